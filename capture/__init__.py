@@ -1,0 +1,1 @@
+"""Getting samples in: sources, importers, the simulated rig, clock sync, the recorder."""

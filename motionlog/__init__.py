@@ -1,0 +1,1 @@
+"""motionlog: record, sync, replay and view human-motion sessions."""

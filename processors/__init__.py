@@ -1,0 +1,1 @@
+"""The processor runtime and one module per processor."""

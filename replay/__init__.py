@@ -1,0 +1,1 @@
+"""Playing logs onto the bus, collecting outputs, orchestrating processors, the Rerun view."""

@@ -1,0 +1,1 @@
+"""Message types, codec, channel catalogue, the MCAP log and the bus contract."""

@@ -1,0 +1,97 @@
+"""The channel catalogue: every topic motionlog knows, with its type, rate, units and frame.
+
+This is the one place a topic is defined. Recorders, importers, processors and the viewer
+look channels up here; derived channels are matched by namespace prefix.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+IMU = "sensor_msgs/msg/Imu"
+JOINT_STATE = "sensor_msgs/msg/JointState"
+COMPRESSED_IMAGE = "sensor_msgs/msg/CompressedImage"
+INSOLE = "motionlog_msgs/msg/InsolePressure"
+MARKERS = "motionlog_msgs/msg/MarkerSet"
+STAMP_EVENT = "motionlog_msgs/msg/StampEvent"
+GAIT_STATE = "motionlog_msgs/msg/GaitState"
+SCALARS = "motionlog_msgs/msg/Scalars"
+
+INSOLE_CELLS = ("heel_l", "heel_r", "arch", "met1", "met3", "met5", "hallux", "toes")
+
+# Lower-body marker set of the simulated rig (and a common Plug-in-Gait-like subset).
+LOWER_BODY_MARKERS = (
+    "LASI", "RASI", "LPSI", "RPSI",
+    "LTHI", "LKNE", "LTIB", "LANK", "LHEE", "LTOE",
+    "RTHI", "RKNE", "RTIB", "RANK", "RHEE", "RTOE",
+)  # fmt: skip
+
+# 22 finger joints per hand (CyberGlove-style): per finger MCP flexion/abduction, PIP, DIP,
+# thumb CMC/MCP/IP plus palm arch and wrist pitch/yaw.
+GLOVE_JOINTS = (
+    "thumb_cmc_flex", "thumb_cmc_abd", "thumb_mcp", "thumb_ip",
+    "index_mcp", "index_abd", "index_pip", "index_dip",
+    "middle_mcp", "middle_abd", "middle_pip", "middle_dip",
+    "ring_mcp", "ring_abd", "ring_pip", "ring_dip",
+    "pinky_mcp", "pinky_abd", "pinky_pip", "pinky_dip",
+    "palm_arch", "wrist_pitch",
+)  # fmt: skip
+
+# Sagittal-plane leg joints the simulator drives (and the gait processors estimate).
+LEG_JOINTS = (
+    "right_hip", "right_knee", "right_ankle",
+    "left_hip", "left_knee", "left_ankle",
+)  # fmt: skip
+
+
+@dataclass(frozen=True)
+class ChannelSpec:
+    """What a topic carries."""
+
+    topic: str
+    type: str
+    rate_hz: float | None  # nominal rate; None for event streams
+    units: str
+    frame: str
+    description: str
+
+
+_SENSORS = [
+    ChannelSpec("/imu/pelvis", IMU, 100.0, "m/s^2, rad/s", "pelvis_imu",
+                "pelvis IMU: acceleration incl. gravity and angular velocity, sensor frame"),
+    ChannelSpec("/imu/left_foot", IMU, 100.0, "m/s^2, rad/s", "left_foot_imu", "left foot IMU"),
+    ChannelSpec("/imu/right_foot", IMU, 100.0, "m/s^2, rad/s", "right_foot_imu", "right foot IMU"),
+    ChannelSpec("/insole/left", INSOLE, 100.0, "kPa", "left_insole", "left pressure insole, 8 cells"),
+    ChannelSpec("/insole/right", INSOLE, 100.0, "kPa", "right_insole", "right pressure insole, 8 cells"),
+    ChannelSpec("/mocap/markers", MARKERS, 120.0, "m", "world", "optical markers, world frame, z up"),
+    ChannelSpec("/glove/left", JOINT_STATE, 100.0, "rad", "left_hand", "left data glove, 22 joints"),
+    ChannelSpec("/glove/right", JOINT_STATE, 100.0, "rad", "right_hand", "right data glove, 22 joints"),
+    ChannelSpec("/camera/side/image/compressed", COMPRESSED_IMAGE, 30.0, "jpeg", "side_camera",
+                "side-view video"),
+]  # fmt: skip
+
+_FIXED = _SENSORS + [
+    ChannelSpec("/sync/stamps", STAMP_EVENT, None, "ns", "shared", "detected foot stamps per device"),
+    ChannelSpec("/truth/gait", GAIT_STATE, 100.0, "1, m/s, m, rad", "world",
+                "simulator truth: gait phase, speed, pelvis velocity and position"),
+    ChannelSpec("/truth/joint_states", JOINT_STATE, 100.0, "rad", "body",
+                "simulator truth: leg joint angles (flexion positive)"),
+    ChannelSpec("/truth/stamps", STAMP_EVENT, None, "ns", "true", "simulator truth: stamp times"),
+]  # fmt: skip
+
+CATALOGUE: dict[str, ChannelSpec] = {c.topic: c for c in _FIXED}
+
+SENSOR_TOPICS: tuple[str, ...] = tuple(c.topic for c in _SENSORS)
+
+# Derived channel namespaces: any topic under these prefixes is a known derived channel.
+DERIVED_NAMESPACES = ("/gait/", "/synth/", "/memd/", "/robot/", "/echo/", "/window_mean/")
+
+
+def lookup(topic: str) -> ChannelSpec | None:
+    """The catalogue entry of ``topic``, or None for a topic the catalogue does not know."""
+    return CATALOGUE.get(topic)
+
+
+def is_truth(topic: str) -> bool:
+    """Truth channels come from the simulator only and are never a processor's input."""
+    return topic.startswith("/truth/")

@@ -1,0 +1,364 @@
+"""The session log: MCAP files of CDR-encoded ROS 2 messages, written and read here only.
+
+Time conventions (ARCHITECTURE.md): ``log_time`` = host receive time in a raw log and shared
+session time after sync; ``publish_time`` = the device's own clock, always.
+
+Structured metadata (session, rig, truth, clock models) is stored as MCAP metadata records
+whose one key ``json`` holds a JSON document; :meth:`LogReader.metadata` decodes it.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import time
+from collections.abc import Iterable, Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, BinaryIO
+
+import numpy as np
+from mcap.exceptions import McapError
+from mcap.reader import make_reader
+from mcap.well_known import MessageEncoding, SchemaEncoding
+from mcap.writer import CompressionType, Writer
+from rosbags.typesys import get_types_from_msg
+
+from . import catalogue
+from .columns import to_columns
+from .errors import MotionlogError
+from .types import encode, schema_text, typestore
+
+PROFILE = "ros2"
+LIBRARY = "motionlog"
+MCAP_MAGIC = b"\x89MCAP0\r\n"
+DEFAULT_CHUNK_SIZE = 1024 * 1024
+DEFAULT_CHUNK_DURATION_NS = 1_000_000_000
+
+
+class LogWriter:
+    """Writes one session log.
+
+    A chunk closes when it reaches ``chunk_size`` bytes, spans ``chunk_duration_ns`` of
+    log time, or has been open ``flush_interval_s`` of wall time; each closed chunk is
+    flushed to the OS, so a killed process loses at most the open chunk (about a second).
+
+    With ``atomic=True`` the file is written as ``<path>.partial`` and renamed on a clean
+    close; a failure removes it, so no half-written output is left looking finished.
+    """
+
+    def __init__(
+        self,
+        path: str | Path,
+        *,
+        atomic: bool = True,
+        chunk_size: int = DEFAULT_CHUNK_SIZE,
+        chunk_duration_ns: int = DEFAULT_CHUNK_DURATION_NS,
+        flush_interval_s: float = 1.0,
+        compression: CompressionType = CompressionType.ZSTD,
+    ) -> None:
+        self.path = Path(path)
+        self._target = self.path.with_name(self.path.name + ".partial") if atomic else self.path
+        try:
+            self._file: BinaryIO = open(self._target, "wb")  # noqa: SIM115 - closed in close()
+        except OSError as exc:
+            raise MotionlogError(f"{self.path}: cannot write ({exc.strerror})") from None
+        self._writer = Writer(self._file, chunk_size=chunk_size, compression=compression)
+        self._writer.start(profile=PROFILE, library=LIBRARY)
+        self._atomic = atomic
+        self._schemas: dict[str, int] = {}
+        self._channels: dict[str, int] = {}
+        self._types: dict[str, str] = {}
+        self._sequence: dict[int, int] = {}
+        self._chunk_duration = chunk_duration_ns
+        self._flush_interval = flush_interval_s
+        self._chunk_start: int | None = None
+        self._last_flush = time.monotonic()
+        self.closed = False
+
+    # -- channels -------------------------------------------------------------------
+    def add_channel(self, topic: str, typename: str, metadata: dict[str, str] | None = None) -> int:
+        """Register ``topic`` carrying ``typename``; returns the channel id (idempotent)."""
+        if topic in self._channels:
+            if self._types[topic] != typename:
+                raise MotionlogError(
+                    f"{topic}: already registered as {self._types[topic]}, not {typename}"
+                )
+            return self._channels[topic]
+        if typename not in self._schemas:
+            self._schemas[typename] = self._writer.register_schema(
+                name=typename,
+                encoding=SchemaEncoding.ROS2,
+                data=schema_text(typename).encode(),
+            )
+        meta = dict(metadata or {})
+        spec = catalogue.lookup(topic)
+        if spec is not None:
+            meta.setdefault("units", spec.units)
+            meta.setdefault("frame", spec.frame)
+            if spec.rate_hz:
+                meta.setdefault("nominal_rate_hz", f"{spec.rate_hz:g}")
+        cid = self._writer.register_channel(
+            topic=topic,
+            message_encoding=MessageEncoding.CDR,
+            schema_id=self._schemas[typename],
+            metadata=meta,
+        )
+        self._channels[topic] = cid
+        self._types[topic] = typename
+        self._sequence[cid] = 0
+        return cid
+
+    def channel_type(self, topic: str) -> str | None:
+        return self._types.get(topic)
+
+    # -- messages -------------------------------------------------------------------
+    def write(self, channel_id: int, log_time: int, publish_time: int, data: bytes) -> None:
+        """Append already-encoded CDR bytes on a registered channel (the hot path)."""
+        seq = self._sequence[channel_id]
+        self._sequence[channel_id] = seq + 1
+        self._writer.add_message(channel_id, log_time, data, publish_time, seq)
+        start = self._chunk_start
+        if start is None:
+            self._chunk_start = log_time
+        elif log_time - start >= self._chunk_duration or log_time < start:
+            self.flush()
+        elif seq % 256 == 0 and time.monotonic() - self._last_flush >= self._flush_interval:
+            self.flush()
+
+    def write_message(
+        self, topic: str, typename: str, msg: Any, log_time: int, publish_time: int
+    ) -> None:
+        """Encode ``msg`` and append it, registering the channel on first use."""
+        cid = self._channels.get(topic)
+        if cid is None:
+            cid = self.add_channel(topic, typename)
+        self.write(cid, log_time, publish_time, encode(msg, typename))
+
+    def flush(self) -> None:
+        """Close the open chunk and hand everything written so far to the OS."""
+        self._writer.flush()
+        self._chunk_start = None
+        self._last_flush = time.monotonic()
+
+    # -- records --------------------------------------------------------------------
+    def add_metadata(self, name: str, document: Any) -> None:
+        """A metadata record holding ``document`` as JSON under the key ``json``."""
+        self._writer.add_metadata(name, {"json": json.dumps(document, sort_keys=True)})
+
+    def add_attachment(self, name: str, media_type: str, data: bytes, log_time: int = 0) -> None:
+        self._writer.add_attachment(
+            create_time=log_time, log_time=log_time, name=name, media_type=media_type, data=data
+        )
+
+    # -- lifetime -------------------------------------------------------------------
+    def close(self) -> None:
+        """Write the summary and index; publish the file under its final name."""
+        if self.closed:
+            return
+        self._writer.finish()
+        self._file.flush()
+        os.fsync(self._file.fileno())
+        self._file.close()
+        self.closed = True
+        if self._atomic:
+            os.replace(self._target, self.path)
+
+    def abort(self) -> None:
+        """Give up: remove an atomic output; a non-atomic one is finished so it stays valid."""
+        if self.closed:
+            return
+        if self._atomic:
+            self._file.close()
+            self.closed = True
+            self._target.unlink(missing_ok=True)
+        else:
+            self.close()
+
+    def __enter__(self) -> LogWriter:
+        return self
+
+    def __exit__(self, exc_type, exc, tb) -> None:
+        if exc_type is None:
+            self.close()
+        else:
+            self.abort()
+
+
+@dataclass(frozen=True)
+class ChannelInfo:
+    """A channel as stored in a log."""
+
+    id: int
+    topic: str
+    type: str
+    count: int
+    metadata: dict[str, str]
+
+
+@dataclass
+class Message:
+    """One message of a log; ``data`` is the CDR payload, :meth:`decode` the message object."""
+
+    topic: str
+    type: str
+    log_time: int
+    publish_time: int
+    sequence: int
+    data: bytes
+
+    def decode(self) -> Any:
+        return typestore().deserialize_cdr(self.data, self.type)
+
+
+@dataclass
+class Channel:
+    """A whole channel as columns: times plus one array per message field."""
+
+    topic: str
+    type: str
+    log_time: np.ndarray  # int64 ns
+    publish_time: np.ndarray  # int64 ns
+    columns: dict[str, np.ndarray] = field(default_factory=dict)
+
+    def __len__(self) -> int:
+        return len(self.log_time)
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        try:
+            return self.columns[name]
+        except KeyError:
+            raise MotionlogError(f"{self.topic}: no field {name!r}") from None
+
+    def first(self, name: str) -> Any:
+        """The value of a field in the first message (for per-channel constants like names)."""
+        return self[name][0]
+
+
+class LogReader:
+    """Reads one session log: channels, decoded messages, whole-channel columns, metadata."""
+
+    def __init__(self, path: str | Path) -> None:
+        self.path = Path(path)
+        try:
+            self._file: BinaryIO = open(self.path, "rb")  # noqa: SIM115 - closed in close()
+        except OSError as exc:
+            raise MotionlogError(f"{self.path}: cannot open ({exc.strerror})") from None
+        if self._file.read(8) != MCAP_MAGIC:
+            self._file.close()
+            raise MotionlogError(f"{self.path}: not an MCAP file")
+        self._file.seek(0)
+        self._reader = make_reader(self._file)
+        try:
+            summary = self._reader.get_summary()
+        except (McapError, EOFError, ValueError, Exception) as exc:  # mcap raises several kinds
+            self._file.close()
+            raise MotionlogError(
+                f"{self.path}: truncated or damaged MCAP ({type(exc).__name__}); "
+                f"`motionlog recover {self.path} -o FIXED.mcap` rewrites what is readable"
+            ) from None
+        if summary is None:
+            self._file.close()
+            raise MotionlogError(f"{self.path}: MCAP without summary; run `motionlog recover`")
+        self.summary = summary
+        stats = summary.statistics
+        counts = stats.channel_message_counts if stats else {}
+        self.channels: dict[str, ChannelInfo] = {}
+        for cid, ch in sorted(summary.channels.items()):
+            schema = summary.schemas.get(ch.schema_id)
+            if schema is None or ch.message_encoding != MessageEncoding.CDR:
+                raise MotionlogError(f"{self.path}: channel {ch.topic} is not ROS 2 CDR")
+            _ensure_type(schema.name, schema.data)
+            self.channels[ch.topic] = ChannelInfo(
+                cid, ch.topic, schema.name, counts.get(cid, 0), dict(ch.metadata)
+            )
+        self.start_time = stats.message_start_time if stats else 0
+        self.end_time = stats.message_end_time if stats else 0
+        self.message_count = stats.message_count if stats else 0
+
+    @property
+    def topics(self) -> list[str]:
+        return list(self.channels)
+
+    def info(self, topic: str) -> ChannelInfo:
+        try:
+            return self.channels[topic]
+        except KeyError:
+            raise MotionlogError(f"{self.path}: no channel {topic}") from None
+
+    def raw_messages(
+        self,
+        topics: Iterable[str] | None = None,
+        start: int | None = None,
+        end: int | None = None,
+        log_time_order: bool = True,
+    ) -> Iterator[Message]:
+        """Messages in ``[start, end)`` of log time, undecoded, in log-time order."""
+        wanted = None if topics is None else [self.info(t).topic for t in topics]
+        for _schema, channel, m in self._reader.iter_messages(
+            topics=wanted, start_time=start, end_time=end, log_time_order=log_time_order
+        ):
+            yield Message(
+                channel.topic,
+                self.channels[channel.topic].type,
+                m.log_time,
+                m.publish_time,
+                m.sequence,
+                m.data,
+            )
+
+    def messages(self, topics=None, start=None, end=None) -> Iterator[tuple[Message, Any]]:
+        """``(message, decoded object)`` pairs in log-time order."""
+        store = typestore()
+        for m in self.raw_messages(topics, start, end):
+            yield m, store.deserialize_cdr(m.data, m.type)
+
+    def channel(self, topic: str, start: int | None = None, end: int | None = None) -> Channel:
+        """A whole channel (or a time range of it) as numpy columns."""
+        info = self.info(topic)
+        store = typestore()
+        log_t, pub_t, msgs = [], [], []
+        for m in self.raw_messages([topic], start, end, log_time_order=False):
+            log_t.append(m.log_time)
+            pub_t.append(m.publish_time)
+            msgs.append(store.deserialize_cdr(m.data, info.type))
+        log_time = np.asarray(log_t, dtype=np.int64)
+        order = np.argsort(log_time, kind="stable")
+        cols = to_columns((msgs[i] for i in order), info.type)
+        if info.type == catalogue.MARKERS and "positions" in cols and cols["positions"].ndim == 2:
+            cols["positions"] = cols["positions"].reshape(len(order), -1, 3)
+        return Channel(
+            topic, info.type, log_time[order], np.asarray(pub_t, dtype=np.int64)[order], cols
+        )
+
+    def metadata(self) -> dict[str, Any]:
+        """Metadata records by name; a ``json`` record is returned decoded."""
+        out: dict[str, Any] = {}
+        for record in self._reader.iter_metadata():
+            data = dict(record.metadata)
+            out[record.name] = json.loads(data["json"]) if set(data) == {"json"} else data
+        return out
+
+    def attachments(self) -> dict[str, tuple[str, bytes]]:
+        """Attachments by name: ``(media type, data)``."""
+        return {a.name: (a.media_type, a.data) for a in self._reader.iter_attachments()}
+
+    def close(self) -> None:
+        self._file.close()
+
+    def __enter__(self) -> LogReader:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+def _ensure_type(typename: str, schema: bytes) -> None:
+    """Register a type found in a file (e.g. written by another tool) from its stored schema."""
+    store = typestore()
+    if typename in store.types:
+        return
+    try:
+        store.register(get_types_from_msg(schema.decode(), typename))
+    except Exception as exc:  # rosbags raises its own parse errors
+        raise MotionlogError(f"cannot parse stored schema of {typename}: {exc}") from None
