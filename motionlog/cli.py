@@ -1,5 +1,45 @@
-"""The ``motionlog`` command line (placeholder, being written)."""
+"""The ``motionlog`` command line.
+
+Each command lives in a ``motionlog/cmd_*.py`` module with ``register(subparsers)``, which
+adds its parser and sets ``func``; heavy imports stay inside the handlers so ``--help`` is
+quick. A :class:`MotionlogError` prints one line and exits 2; never a traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+from motionlog.schemas.errors import MotionlogError
+
+COMMAND_MODULES = (
+    "motionlog.cmd_record",
+    "motionlog.cmd_info",
+    "motionlog.cmd_demo",
+)
 
 
-def main() -> None:
-    raise SystemExit("motionlog: CLI not written yet")
+def parser() -> argparse.ArgumentParser:
+    top = argparse.ArgumentParser(
+        prog="motionlog", description="Record, sync, replay and view human-motion sessions."
+    )
+    sub = top.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    for name in COMMAND_MODULES:
+        importlib.import_module(name).register(sub)
+    return top
+
+
+def main(argv: list[str] | None = None) -> None:
+    args = parser().parse_args(argv)
+    try:
+        code = args.func(args)
+    except MotionlogError as exc:
+        print(f"motionlog: {exc}", file=sys.stderr)
+        raise SystemExit(2) from None
+    except KeyboardInterrupt:
+        print("motionlog: interrupted", file=sys.stderr)
+        raise SystemExit(130) from None
+    except BrokenPipeError:
+        raise SystemExit(0) from None
+    raise SystemExit(code or 0)
