@@ -195,7 +195,9 @@ def _same(a: object, b: object) -> bool:
         return a == b
     if isinstance(a, list) and (not a or isinstance(a[0], str)):
         return list(a) == list(b)
-    return bool(np.array_equal(np.asarray(a, dtype=float), np.asarray(b, dtype=float), equal_nan=True))
+    return bool(
+        np.array_equal(np.asarray(a, dtype=float), np.asarray(b, dtype=float), equal_nan=True)
+    )
 
 
 def _matches_reference(typename: str, data: Sequence[bytes], cols: dict[str, np.ndarray]) -> bool:

@@ -19,7 +19,9 @@ from motionlog.schemas.columns import build
 from motionlog.schemas.log import LogWriter
 from motionlog.schemas.types import encode
 
-UNKNOWN_ARRAY_TOPIC = "/lab/force_plate"  # std_msgs/Float64MultiArray: a type the viewer has no converter for
+UNKNOWN_ARRAY_TOPIC = (
+    "/lab/force_plate"  # std_msgs/Float64MultiArray: a type the viewer has no converter for
+)
 UNKNOWN_SCALARS_TOPIC = "/lab/notes_scalars"  # our Scalars on a topic the catalogue does not know
 FLOAT_ARRAY = "std_msgs/msg/Float64MultiArray"
 START_NS = 1_765_000_000_000_000_000  # an epoch-like host clock, as in a raw recording
@@ -114,7 +116,10 @@ def write_session(
 
     stamp_times = START_NS + (np.arange(1, 4) * 1.5e9).astype(np.int64)
     stamp_times = stamp_times[stamp_times < START_NS + duration_s * 1e9]
-    for topic, devices in (("/sync/stamps", ("imu_pelvis", "insole_left")), ("/truth/stamps", ("truth",))):
+    for topic, devices in (
+        ("/sync/stamps", ("imu_pelvis", "insole_left")),
+        ("/truth/stamps", ("truth",)),
+    ):
         rows, hosts = [], []
         for i, t in enumerate(stamp_times):
             for dev in devices:
@@ -135,11 +140,21 @@ def write_session(
          for x in s))  # fmt: skip
 
     host = _times(duration_s, 50.0, 8_000_000, 1_000_000, rng)
-    add(UNKNOWN_ARRAY_TOPIC, FLOAT_ARRAY, host, host,
-        ({"data": np.array([600 + 100 * np.sin(t / 1e9), 5.0, -3.0])} for t in host))
+    add(
+        UNKNOWN_ARRAY_TOPIC,
+        FLOAT_ARRAY,
+        host,
+        host,
+        ({"data": np.array([600 + 100 * np.sin(t / 1e9), 5.0, -3.0])} for t in host),
+    )
     host = _times(duration_s, 10.0, 9_000_000, 1_000_000, rng)
-    add(UNKNOWN_SCALARS_TOPIC, cat.SCALARS, host, host,
-        ({"names": ["a", "b"], "values": np.array([1.0, float(i)])} for i in range(len(host))))
+    add(
+        UNKNOWN_SCALARS_TOPIC,
+        cat.SCALARS,
+        host,
+        host,
+        ({"names": ["a", "b"], "values": np.array([1.0, float(i)])} for i in range(len(host))),
+    )
 
     events.sort(key=lambda e: e[0])
     with LogWriter(path) as log:
@@ -149,8 +164,12 @@ def write_session(
             log.add_attachment(
                 "marker_set.json",
                 "application/json",
-                json.dumps({"markers": list(cat.LOWER_BODY_MARKERS),
-                            "segments": [["LASI", "RASI"], ["LKNE", "LANK"]]}).encode(),  # fmt: skip
+                json.dumps(
+                    {
+                        "markers": list(cat.LOWER_BODY_MARKERS),
+                        "segments": [["LASI", "RASI"], ["LKNE", "LANK"]],
+                    }
+                ).encode(),  # fmt: skip
             )
         for log_time, publish_time, topic, data in events:
             log.write(ids[topic], log_time, publish_time, data)

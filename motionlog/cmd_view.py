@@ -1,0 +1,114 @@
+"""``motionlog view``: show a session log (or the live bus) in Rerun."""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+from pathlib import Path
+
+from motionlog.schemas.errors import MotionlogError
+
+DEFAULT_WEB_PORT = 9090
+DEFAULT_GRPC_PORT = 9876
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser(
+        "view",
+        help="show a session log (or the live bus) in Rerun",
+        description="Convert a session log to a Rerun recording (.rrd) with a default layout; "
+        "optionally open it in the native viewer (--spawn) or serve the web viewer (--serve). "
+        "With --live, subscribe on the bus and stream into a viewer.",
+    )
+    add_arguments(p)
+    p.set_defaults(func=handler)
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("file", nargs="?", type=Path, help="session log (.mcap)")
+    p.add_argument("-o", "--output", type=Path, help="the .rrd to write (default: FILE.rrd)")
+    mode = p.add_mutually_exclusive_group()
+    mode.add_argument("--spawn", action="store_true", help="open the native Rerun viewer")
+    mode.add_argument("--serve", action="store_true", help="serve the web viewer on localhost")
+    p.add_argument("--live", action="store_true", help="stream the bus (motionlog/**) live")
+    p.add_argument("--topics", nargs="+", metavar="TOPIC", help="only these topics (globs ok)")
+    p.add_argument("--start", type=float, metavar="S", help="from S seconds after log start")
+    p.add_argument("--end", type=float, metavar="S", help="until S seconds after log start")
+    p.add_argument("--connect", action="append", metavar="ENDPOINT",
+                   help="live: Zenoh endpoint to connect to, e.g. tcp/127.0.0.1:7447")  # fmt: skip
+    p.add_argument("--listen", action="append", metavar="ENDPOINT",
+                   help="live: Zenoh endpoint to listen on")  # fmt: skip
+    p.add_argument("--from", dest="types_from", type=Path, metavar="FILE",
+                   help="live: take channel types from this log (else the catalogue)")  # fmt: skip
+    p.add_argument("--duration", type=float, metavar="S",
+                   help="live or --serve: stop after S seconds (default: until Ctrl-C)")  # fmt: skip
+    p.add_argument("--web-port", type=int, default=DEFAULT_WEB_PORT, help="--serve: HTTP port")
+    p.add_argument("--grpc-port", type=int, default=DEFAULT_GRPC_PORT, help="--serve: data port")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+
+def has_display() -> bool:
+    """Whether a native viewer window could open here."""
+    if sys.platform in ("darwin", "win32"):
+        return True
+    return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
+
+
+def handler(args: argparse.Namespace) -> int:
+    if args.live:
+        from motionlog.replay.view_live import run_live
+
+        return run_live(args)
+    if args.file is None:
+        raise MotionlogError("view: give a session log (FILE.mcap) or --live")
+    from motionlog.replay.view import convert
+
+    report = convert(
+        args.file,
+        args.output,
+        topics=args.topics,
+        start_s=args.start,
+        end_s=args.end,
+        progress=not args.no_progress and sys.stderr.isatty(),
+    )
+    rows = sum(s.rows for s in report.shown)
+    print(
+        f"wrote {report.rrd}: {len(report.messages)} channels, {sum(report.messages.values())} "
+        f"messages -> {len(report.shown)} entities, {rows} rows in {report.seconds:.1f} s"
+    )
+    if args.serve:
+        from motionlog.replay.view_serve import serve_rrd
+
+        serve_rrd(report.rrd, web_port=args.web_port, grpc_port=args.grpc_port,
+                  blueprint=report.blueprint, duration_s=args.duration)  # fmt: skip
+        return 0
+    if args.spawn and has_display():
+        from motionlog.replay.view_serve import spawn_viewer
+
+        spawn_viewer(report.rrd)
+        print(f"opened {report.rrd} in the Rerun viewer")
+        return 0
+    if args.spawn:
+        print("no display here: not opening a viewer")
+    print(f"open it with: rerun {report.rrd}")
+    return 0
+
+
+def main(argv: list[str] | None = None) -> None:
+    """Run ``view`` on its own (tests, and before every command module has landed)."""
+    p = argparse.ArgumentParser(prog="motionlog view")
+    add_arguments(p)
+    args = p.parse_args(argv)
+    try:
+        code = handler(args)
+    except MotionlogError as exc:
+        print(f"motionlog: {exc}", file=sys.stderr)
+        raise SystemExit(2) from None
+    except KeyboardInterrupt:
+        raise SystemExit(130) from None
+    raise SystemExit(code or 0)
+
+
+if __name__ == "__main__":
+    main()

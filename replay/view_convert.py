@@ -1,0 +1,494 @@
+"""Channel -> Rerun entity converters, one per kind of channel, chosen from a small table.
+
+Each converter receives a channel in batches (:class:`~motionlog.schemas.log.Channel`
+slices, from a file or from the live bus), logs its per-channel constants once (series
+names, a foot outline, marker labels) and each batch as columns with ``send_columns``.
+Every batch carries two timelines: ``log_time`` (shared session time in a synced log, host
+time in a raw one) and ``device_time`` (MCAP ``publish_time``, the device's own clock).
+
+:data:`ROUTES` maps a topic prefix and/or message type to a converter; the first match
+wins and :class:`GenericConverter` catches everything else, so no channel is ever dropped.
+A derived channel family adds one row to the table (e.g. ``/memd/`` -> a spectrum image).
+"""
+
+from __future__ import annotations
+
+import json
+import re
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import rerun as rr
+
+from motionlog.schemas import catalogue as cat
+from motionlog.schemas.log import Channel
+
+EPOCH_2000_NS = 946_684_800 * 1_000_000_000  # times after this are wall-clock timestamps
+
+# Blueprint tabs, in display order.
+TAB_IMU, TAB_INSOLE, TAB_JOINTS, TAB_GAIT, TAB_OTHER = "IMU", "Insoles", "Joints", "Gait", "Other"
+TABS = (TAB_IMU, TAB_INSOLE, TAB_JOINTS, TAB_GAIT, TAB_OTHER)
+
+
+@dataclass
+class Shown:
+    """One entity the viewer wrote: where it came from, how it is drawn, how many rows."""
+
+    topic: str
+    entity: str
+    kind: str  # scalars, points2d, points3d, lines3d, image, text, markers
+    panel: str | None  # blueprint view the entity belongs to (None: not placed)
+    tab: str = TAB_OTHER
+    rows: int = 0
+
+
+@dataclass
+class ViewContext:
+    """Where converters write: the recording, the timeline encoding, what was shown."""
+
+    rec: rr.RecordingStream
+    origin_ns: int | None = None  # session start; None until the first batch
+    log_timestamps: bool = True  # log_time as wall-clock timestamps (else duration since start)
+    attachments: dict[str, tuple[str, bytes]] = field(default_factory=dict)
+    shown: dict[str, Shown] = field(default_factory=dict)
+    _static: set[str] = field(default_factory=set)
+
+    def set_origin(self, start_ns: int) -> None:
+        """Fix the session start (and so the timeline kind) from the first time seen."""
+        if self.origin_ns is None:
+            self.origin_ns = int(start_ns)
+            self.log_timestamps = self.origin_ns >= EPOCH_2000_NS
+
+    def times(self, batch: Channel) -> list[rr.TimeColumn]:
+        """The two timelines of a batch: ``log_time`` and ``device_time``."""
+        if self.origin_ns is None:
+            self.set_origin(int(batch.log_time[0]))
+        log_t = batch.log_time
+        if self.log_timestamps:
+            shared = rr.TimeColumn("log_time", timestamp=log_t.astype("datetime64[ns]"))
+        else:
+            rel = (log_t - self.origin_ns).astype("timedelta64[ns]")
+            shared = rr.TimeColumn("log_time", duration=rel)
+        # Device clocks differ in origin (boot time, epoch, zero): shown as their raw reading.
+        device = rr.TimeColumn("device_time", duration=batch.publish_time.astype("timedelta64[ns]"))
+        return [shared, device]
+
+    def send(
+        self,
+        entity: str,
+        batch: Channel,
+        columns: Any,
+        *,
+        kind: str,
+        panel: str | None,
+        tab: str = TAB_OTHER,
+        times: list[rr.TimeColumn] | None = None,
+    ) -> None:
+        """``send_columns`` one batch to ``entity`` and count its rows."""
+        self.rec.send_columns(entity, indexes=times or self.times(batch), columns=columns)
+        shown = self.shown.setdefault(entity, Shown(batch.topic, entity, kind, panel, tab))
+        shown.rows += len(batch)
+
+    def static(self, entity: str, *archetypes: Any) -> None:
+        """Log per-entity constants once (the first batch decides)."""
+        if entity in self._static:
+            return
+        self._static.add(entity)
+        for archetype in archetypes:
+            self.rec.log(entity, archetype, static=True)
+
+
+def entity_of(topic: str, *parts: str) -> str:
+    """The entity path under a topic (characters Rerun would need escaped become ``_``)."""
+    base = re.sub(r"[^A-Za-z0-9_\-/]", "_", topic.rstrip("/")) or "/root"
+    if not base.startswith("/"):
+        base = "/" + base
+    return "/".join([base, *parts])
+
+
+def _names(batch: Channel, key: str, width: int) -> list[str]:
+    """Series names from a per-channel string list field, or 0..width-1."""
+    col = batch.columns.get(key)
+    if col is not None and len(col) and isinstance(col[0], list) and len(col[0]) == width:
+        return [str(n) for n in col[0]]
+    return [str(i) for i in range(width)]
+
+
+def _scalars(
+    ctx: ViewContext,
+    batch: Channel,
+    entity: str,
+    values: np.ndarray,
+    names: Sequence[str],
+    panel: str | None,
+    tab: str,
+    times: list[rr.TimeColumn] | None = None,
+) -> None:
+    values = np.asarray(values, dtype=np.float64)
+    if values.ndim == 1:
+        values = values[:, None]
+    ctx.static(entity, rr.SeriesLines(names=list(names)))
+    ctx.send(
+        entity,
+        batch,
+        rr.Scalars.columns(scalars=values),
+        kind="scalars",
+        panel=panel,
+        tab=tab,
+        times=times,
+    )
+
+
+class Converter:
+    """Turns one channel's batches into entities; subclasses override :meth:`add`."""
+
+    def __init__(self, ctx: ViewContext, topic: str, typename: str) -> None:
+        self.ctx = ctx
+        self.topic = topic
+        self.typename = typename
+
+    def add(self, batch: Channel) -> None:
+        raise NotImplementedError
+
+
+class ImuConverter(Converter):
+    """Acceleration and angular velocity as x/y/z plots; orientation when the IMU has one."""
+
+    def add(self, batch: Channel) -> None:
+        ctx, t = self.ctx, self.ctx.times(batch)
+        xyz = ("x", "y", "z")
+        for key, label in (("linear_acceleration", "acceleration"), ("angular_velocity", "gyro")):
+            _scalars(ctx, batch, entity_of(self.topic, key), batch[key], xyz,
+                     f"{self.topic} {label}", TAB_IMU, t)  # fmt: skip
+        cov = batch.columns.get("orientation_covariance")
+        quat = batch.columns.get("orientation")
+        has_orientation = cov is None or (
+            cov.ndim == 2 and cov.shape[1] and (cov[:, 0] != -1).all()
+        )
+        if quat is not None and has_orientation and not _identity(quat):
+            _scalars(ctx, batch, entity_of(self.topic, "orientation"), quat,
+                     ("x", "y", "z", "w"), f"{self.topic} orientation", TAB_IMU, t)  # fmt: skip
+
+
+def _identity(quat: np.ndarray) -> bool:
+    return bool((quat[:, :3] == 0).all() and ((quat[:, 3] == 1) | (quat[:, 3] == 0)).all())
+
+
+# Insole cell centres on a right-foot outline (x lateral, y from toes down to heel, cm);
+# the left foot is the mirror image.
+CELL_XY = {
+    "heel_l": (-1.6, 22.0), "heel_r": (1.6, 22.0), "arch": (1.6, 14.5),
+    "met1": (-2.4, 7.5), "met3": (0.0, 7.0), "met5": (2.6, 8.5),
+    "hallux": (-2.3, 2.0), "toes": (1.2, 3.0),
+}  # fmt: skip
+FOOT_OUTLINE = np.array(
+    [(-1.0, 0.0), (-3.3, 1.0), (-4.0, 5.0), (-3.6, 10.0), (-2.6, 14.0), (-2.6, 19.0),
+     (-2.2, 23.5), (0.0, 25.0), (2.2, 23.5), (3.0, 19.0), (3.4, 13.0), (4.2, 8.0),
+     (3.6, 3.5), (2.2, 1.0), (-1.0, 0.0)], dtype=np.float32)  # fmt: skip
+FOOT_GAP_CM = 6.0  # half distance between the two feet on the map
+PRESSURE_FULL_KPA = 300.0  # top of the colour scale
+_TURBO = np.array(
+    [(48, 18, 59), (70, 134, 251), (26, 228, 182), (164, 252, 60), (251, 185, 56),
+     (228, 70, 10), (122, 4, 3)], dtype=np.float64)  # fmt: skip
+
+
+def pressure_colors(kpa: np.ndarray, full: float = PRESSURE_FULL_KPA) -> np.ndarray:
+    """RGBA uint8 per value: a turbo-like ramp from 0 to ``full`` kPa."""
+    u = np.clip(np.asarray(kpa, dtype=np.float64) / full, 0.0, 1.0) * (len(_TURBO) - 1)
+    lo = np.floor(u).astype(int).clip(0, len(_TURBO) - 2)
+    frac = (u - lo)[..., None]
+    rgb = _TURBO[lo] * (1 - frac) + _TURBO[lo + 1] * frac
+    alpha = np.full(rgb.shape[:-1] + (1,), 255.0)
+    return np.concatenate([rgb, alpha], axis=-1).astype(np.uint8)
+
+
+class InsoleConverter(Converter):
+    """Per-foot heat map on a foot outline, per-cell pressure plots, and total load."""
+
+    def add(self, batch: Channel) -> None:
+        ctx, t = self.ctx, self.ctx.times(batch)
+        kpa = np.asarray(batch["pressures"], dtype=np.float64)
+        if kpa.dtype == object or kpa.ndim != 2:
+            GenericConverter(ctx, self.topic, self.typename).add(batch)
+            return
+        n, cells = kpa.shape
+        names = _names(batch, "cell_names", cells)
+        left = "left" in self.topic
+        side = -1.0 if left else 1.0
+        mirror = -1.0 if left else 1.0
+        xy = np.array([CELL_XY.get(c, (0.0, 12.0 + i)) for i, c in enumerate(names)], np.float32)
+        xy[:, 0] = xy[:, 0] * mirror + side * FOOT_GAP_CM
+        outline = FOOT_OUTLINE.copy()
+        outline[:, 0] = outline[:, 0] * mirror + side * FOOT_GAP_CM
+        heat = entity_of(self.topic, "heatmap")
+        ctx.static(
+            entity_of(self.topic, "outline"), rr.LineStrips2D([outline], colors=[(180, 180, 180)])
+        )
+        ctx.shown.setdefault(
+            entity_of(self.topic, "outline"),
+            Shown(
+                self.topic, entity_of(self.topic, "outline"), "lines2d", "insole map", TAB_INSOLE
+            ),
+        )
+        ctx.static(heat, rr.Points2D(xy, labels=names, radii=1.2))
+        colors = pressure_colors(kpa).reshape(-1, 4)
+        ctx.send(heat, batch, rr.Points2D.columns(colors=colors).partition([cells] * n),
+                 kind="points2d", panel="insole map", tab=TAB_INSOLE, times=t)  # fmt: skip
+        _scalars(ctx, batch, entity_of(self.topic, "pressures"), kpa, names,
+                 f"{self.topic} cells (kPa)", TAB_INSOLE, t)  # fmt: skip
+        _scalars(ctx, batch, entity_of(self.topic, "total"), kpa.sum(axis=1), [self.topic],
+                 "total load (kPa, sum of cells)", TAB_INSOLE, t)  # fmt: skip
+
+
+# Built-in segments of LOWER_BODY_MARKERS (used when the log has no marker_set.json).
+LOWER_BODY_SEGMENTS = (
+    ("LASI", "RASI"), ("RASI", "RPSI"), ("RPSI", "LPSI"), ("LPSI", "LASI"),
+    ("LASI", "LTHI"), ("LTHI", "LKNE"), ("LKNE", "LTIB"), ("LTIB", "LANK"),
+    ("LANK", "LHEE"), ("LHEE", "LTOE"), ("LANK", "LTOE"),
+    ("RASI", "RTHI"), ("RTHI", "RKNE"), ("RKNE", "RTIB"), ("RTIB", "RANK"),
+    ("RANK", "RHEE"), ("RHEE", "RTOE"), ("RANK", "RTOE"),
+)  # fmt: skip
+MARKER_SET_ATTACHMENT = "marker_set.json"
+
+
+def marker_segments(attachments: dict[str, tuple[str, bytes]]) -> list[tuple[str, str]]:
+    """Segments from a ``marker_set.json`` attachment (``{"segments": [[a, b], ...]}``)."""
+    if MARKER_SET_ATTACHMENT in attachments:
+        try:
+            doc = json.loads(attachments[MARKER_SET_ATTACHMENT][1])
+            pairs = doc.get("segments") or doc.get("links") or doc.get("edges") or []
+            out = [(str(a), str(b)) for a, b in pairs]
+            if out:
+                return out
+        except (ValueError, TypeError, AttributeError):
+            pass
+    return list(LOWER_BODY_SEGMENTS)
+
+
+class MarkerConverter(Converter):
+    """Visible markers as labelled 3D points, and line segments between visible pairs."""
+
+    def add(self, batch: Channel) -> None:
+        ctx, t = self.ctx, self.ctx.times(batch)
+        pos = batch["positions"]
+        if pos.dtype == object or pos.ndim != 3:
+            GenericConverter(ctx, self.topic, self.typename).add(batch)
+            return
+        n, m, _ = pos.shape
+        names = _names(batch, "names", m)
+        vis = batch.columns.get("visible")
+        visible = np.isfinite(pos).all(axis=2)
+        if vis is not None and vis.dtype != object and vis.shape == (n, m):
+            visible &= vis.astype(bool)
+        points = entity_of(self.topic, "points")
+        if visible.all():
+            ctx.static(points, rr.Points3D.from_fields(labels=names, radii=0.012))
+            cols = rr.Points3D.columns(positions=pos.reshape(-1, 3)).partition([m] * n)
+        else:
+            ctx.static(points, rr.Points3D.from_fields(radii=0.012))
+            labels = np.broadcast_to(np.array(names, dtype=object), (n, m))[visible]
+            cols = rr.Points3D.columns(positions=pos[visible], labels=list(labels)).partition(
+                visible.sum(axis=1)
+            )
+        ctx.send(points, batch, cols, kind="points3d", panel="3D", tab="3D", times=t)
+        index = {name: i for i, name in enumerate(names)}
+        pairs = [(index[a], index[b]) for a, b in marker_segments(ctx.attachments)
+                 if a in index and b in index]  # fmt: skip
+        if pairs:
+            a, b = np.array(pairs).T
+            ok = visible[:, a] & visible[:, b]  # (n, segments)
+            strips = np.stack([pos[:, a], pos[:, b]], axis=2)[ok]  # (k, 2, 3)
+            lines = entity_of(self.topic, "segments")
+            ctx.static(lines, rr.LineStrips3D.from_fields(colors=[(200, 200, 255)], radii=0.004))
+            col = rr.LineStrips3D.columns(strips=list(strips)).partition(ok.sum(axis=1))
+            ctx.send(lines, batch, col, kind="lines3d", panel="3D", tab="3D", times=t)
+
+
+class JointStateConverter(Converter):
+    """Joint angles (and velocities, efforts when present) as named plots."""
+
+    def add(self, batch: Channel) -> None:
+        ctx, t = self.ctx, self.ctx.times(batch)
+        pos = batch.columns.get("position")
+        if pos is None or pos.dtype == object or pos.ndim != 2:
+            GenericConverter(ctx, self.topic, self.typename).add(batch)
+            return
+        names = _names(batch, "name", pos.shape[1])
+        leg = set(names) <= set(cat.LEG_JOINTS)
+        panel = "leg joint angles (rad)" if leg else f"{self.topic} joint angles (rad)"
+        tab = TAB_GAIT if leg else TAB_JOINTS
+        for key in ("position", "velocity", "effort"):
+            values = batch.columns.get(key)
+            if values is None or values.dtype == object or values.ndim != 2 or not values.shape[1]:
+                continue
+            this_panel = panel if key == "position" else f"{self.topic} {key}"
+            _scalars(ctx, batch, entity_of(self.topic, key), values, names, this_panel, tab, t)
+
+
+class ImageConverter(Converter):
+    """Compressed video frames as encoded images (decoded by the viewer, not here)."""
+
+    MEDIA = {"jpeg": "image/jpeg", "jpg": "image/jpeg", "png": "image/png"}
+
+    def add(self, batch: Channel) -> None:
+        fmt = [str(f).lower() for f in batch["format"]]
+        media = [next((v for k, v in self.MEDIA.items() if k in f), "image/jpeg") for f in fmt]
+        blobs = [bytes(b) for b in batch["data"]]
+        self.ctx.send(
+            entity_of(self.topic, "image"),
+            batch,
+            rr.EncodedImage.columns(blob=blobs, media_type=media),
+            kind="image",
+            panel=self.topic,
+            tab="video",
+        )
+
+
+class StampConverter(Converter):
+    """Stamp events: a text log, and per device a marker series shown on every plot."""
+
+    def add(self, batch: Channel) -> None:
+        ctx = self.ctx
+        devices = [str(d) for d in batch["device"]]
+        idx = batch["stamp_index"]
+        conf = batch["confidence"]
+        text = [f"{self.topic}: {d} stamp #{int(i)} (confidence {float(c):.2f})"
+                for d, i, c in zip(devices, idx, conf, strict=True)]  # fmt: skip
+        log = entity_of(self.topic, "log")
+        ctx.send(log, batch, rr.TextLog.columns(text=text, level=["INFO"] * len(text)),
+                 kind="text", panel="events", tab=TAB_OTHER)  # fmt: skip
+        truth = cat.is_truth(self.topic)
+        for device in sorted(set(devices)):
+            rows = np.array([d == device for d in devices])
+            sub = Channel(self.topic, self.typename, batch.log_time[rows], batch.publish_time[rows])
+            entity = entity_of(self.topic, device)
+            ctx.static(entity, rr.SeriesPoints(
+                names=[f"{'true' if truth else 'detected'} stamp {device}"],
+                markers=["cross" if truth else "diamond"], marker_sizes=[6.0]))  # fmt: skip
+            ctx.send(entity, sub, rr.Scalars.columns(scalars=np.zeros(len(sub))),
+                     kind="markers", panel=None, tab=TAB_OTHER)  # fmt: skip
+
+
+class GaitConverter(Converter):
+    """Gait phase, speed, pelvis velocity and stance as plots; pelvis position in 3D."""
+
+    def add(self, batch: Channel) -> None:
+        ctx, t = self.ctx, self.ctx.times(batch)
+        e = self.topic
+        _scalars(ctx, batch, entity_of(e, "phase"), batch["phase"], [f"{e} phase"],
+                 "gait phase", TAB_GAIT, t)  # fmt: skip
+        _scalars(ctx, batch, entity_of(e, "speed"), batch["speed"], [f"{e} speed"],
+                 "walking speed (m/s)", TAB_GAIT, t)  # fmt: skip
+        _scalars(ctx, batch, entity_of(e, "pelvis_velocity"), batch["pelvis_velocity"],
+                 ("x", "y", "z"), "pelvis velocity (m/s)", TAB_GAIT, t)  # fmt: skip
+        stance = np.stack([batch["left_stance"], batch["right_stance"], batch["walking"]], axis=1)
+        _scalars(ctx, batch, entity_of(e, "stance"), stance.astype(np.float64),
+                 ("left stance", "right stance", "walking"), "stance", TAB_GAIT, t)  # fmt: skip
+        ctx.static(
+            entity_of(e, "pelvis"), rr.Points3D.from_fields(radii=0.03, colors=[(255, 160, 0)])
+        )
+        ctx.send(entity_of(e, "pelvis"), batch,
+                 rr.Points3D.columns(positions=np.asarray(batch["pelvis_position"], np.float64)),
+                 kind="points3d", panel="3D", tab="3D", times=t)  # fmt: skip
+
+
+class ScalarsConverter(Converter):
+    """``motionlog_msgs/Scalars``: one plot of the named values."""
+
+    def add(self, batch: Channel) -> None:
+        values = batch.columns.get("values")
+        if values is None or values.dtype == object or values.ndim != 2:
+            GenericConverter(self.ctx, self.topic, self.typename).add(batch)
+            return
+        names = _names(batch, "names", values.shape[1])
+        _scalars(self.ctx, batch, entity_of(self.topic, "values"), values, names,
+                 self.topic, _tab_of(self.topic))  # fmt: skip
+
+
+def _tab_of(topic: str) -> str:
+    if topic.startswith(("/gait/", "/truth/", "/synth/", "/robot/")):
+        return TAB_GAIT
+    return TAB_OTHER
+
+
+IGNORED_FIELDS = ("stamp", "frame_id")
+
+
+def numeric_fields(batch: Channel) -> dict[str, np.ndarray]:
+    """The plottable columns of a batch: numeric, non-empty, not the header."""
+    out = {}
+    for key, col in batch.columns.items():
+        if key.split(".")[-1] in IGNORED_FIELDS or col.dtype == object:
+            continue
+        if col.dtype.kind not in "biuf" or (col.ndim == 2 and not col.shape[1]) or col.ndim > 2:
+            continue
+        if col.dtype == np.int64 and col.size and np.abs(col).max() > EPOCH_2000_NS // 1000:
+            continue  # nanosecond times (builtin_interfaces/Time) are timelines, not values
+        out[key] = col
+    return out
+
+
+class GenericConverter(Converter):
+    """Any other channel: each numeric field as a plot, else one text row per message."""
+
+    def add(self, batch: Channel) -> None:
+        ctx = self.ctx
+        fields = numeric_fields(batch)
+        t = ctx.times(batch)
+        for key, col in fields.items():
+            width = 1 if col.ndim == 1 else col.shape[1]
+            names = [key] if width == 1 else [f"{key}[{i}]" for i in range(width)]
+            _scalars(ctx, batch, entity_of(self.topic, *key.split(".")), col, names,
+                     self.topic, _tab_of(self.topic), t)  # fmt: skip
+        if not fields:
+            text = [_row_text(batch, i) for i in range(len(batch))]
+            ctx.send(entity_of(self.topic, "log"), batch, rr.TextLog.columns(text=text),
+                     kind="text", panel="events", tab=TAB_OTHER, times=t)  # fmt: skip
+
+
+def _row_text(batch: Channel, i: int, limit: int = 200) -> str:
+    parts = []
+    for key, col in batch.columns.items():
+        value = col[i]
+        if isinstance(value, bytes):
+            value = f"<{len(value)} bytes>"
+        parts.append(f"{key}={value}")
+    text = f"{batch.topic} [{batch.type}] " + ", ".join(parts)
+    return text if len(text) <= limit else text[: limit - 3] + "..."
+
+
+@dataclass(frozen=True)
+class Route:
+    """Which converter shows a channel: by topic prefix, message type, or both."""
+
+    converter: Callable[[ViewContext, str, str], Converter]
+    prefix: str | None = None
+    type: str | None = None
+
+    def matches(self, topic: str, typename: str) -> bool:
+        return (self.prefix is None or topic.startswith(self.prefix)) and (
+            self.type is None or typename == self.type
+        )
+
+
+# First match wins. Derived channel families add their rows here as they land.
+ROUTES: list[Route] = [
+    Route(ImuConverter, type=cat.IMU),
+    Route(InsoleConverter, type=cat.INSOLE),
+    Route(MarkerConverter, type=cat.MARKERS),
+    Route(JointStateConverter, type=cat.JOINT_STATE),
+    Route(ImageConverter, type=cat.COMPRESSED_IMAGE),
+    Route(StampConverter, type=cat.STAMP_EVENT),
+    Route(GaitConverter, type=cat.GAIT_STATE),
+    Route(ScalarsConverter, type=cat.SCALARS),
+]
+
+
+def converter_for(ctx: ViewContext, topic: str, typename: str) -> Converter:
+    """The converter of a channel (the generic one when no route matches)."""
+    for route in ROUTES:
+        if route.matches(topic, typename):
+            return route.converter(ctx, topic, typename)
+    return GenericConverter(ctx, topic, typename)
