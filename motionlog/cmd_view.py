@@ -35,14 +35,28 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--topics", nargs="+", metavar="TOPIC", help="only these topics (globs ok)")
     p.add_argument("--start", type=float, metavar="S", help="from S seconds after log start")
     p.add_argument("--end", type=float, metavar="S", help="until S seconds after log start")
-    p.add_argument("--connect", action="append", metavar="ENDPOINT",
-                   help="live: Zenoh endpoint to connect to, e.g. tcp/127.0.0.1:7447")  # fmt: skip
-    p.add_argument("--listen", action="append", metavar="ENDPOINT",
-                   help="live: Zenoh endpoint to listen on")  # fmt: skip
-    p.add_argument("--from", dest="types_from", type=Path, metavar="FILE",
-                   help="live: take channel types from this log (else the catalogue)")  # fmt: skip
-    p.add_argument("--duration", type=float, metavar="S",
-                   help="live or --serve: stop after S seconds (default: until Ctrl-C)")  # fmt: skip
+    p.add_argument(
+        "--connect",
+        action="append",
+        metavar="ENDPOINT",
+        help="live: Zenoh endpoint to connect to, e.g. tcp/127.0.0.1:7447",
+    )
+    p.add_argument(
+        "--listen", action="append", metavar="ENDPOINT", help="live: Zenoh endpoint to listen on"
+    )
+    p.add_argument(
+        "--from",
+        dest="types_from",
+        type=Path,
+        metavar="FILE",
+        help="live: take channel types from this log (else the catalogue)",
+    )
+    p.add_argument(
+        "--duration",
+        type=float,
+        metavar="S",
+        help="live or --serve: stop after S seconds (default: until Ctrl-C)",
+    )
     p.add_argument("--web-port", type=int, default=DEFAULT_WEB_PORT, help="--serve: HTTP port")
     p.add_argument("--grpc-port", type=int, default=DEFAULT_GRPC_PORT, help="--serve: data port")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -80,8 +94,13 @@ def handler(args: argparse.Namespace) -> int:
     if args.serve:
         from motionlog.replay.view_serve import serve_rrd
 
-        serve_rrd(report.rrd, web_port=args.web_port, grpc_port=args.grpc_port,
-                  blueprint=report.blueprint, duration_s=args.duration)  # fmt: skip
+        serve_rrd(
+            report.rrd,
+            web_port=args.web_port,
+            grpc_port=args.grpc_port,
+            blueprint=report.blueprint,
+            duration_s=args.duration,
+        )
         return 0
     if args.spawn and has_display():
         from motionlog.replay.view_serve import spawn_viewer

@@ -18,10 +18,9 @@ from pathlib import Path
 
 import rerun as rr
 import rerun.blueprint as rrb
-from tqdm import tqdm
-
 from motionlog.schemas.errors import MotionlogError
 from motionlog.schemas.log import LogReader
+from tqdm import tqdm
 
 from .view_blueprint import default_blueprint
 from .view_convert import Converter, Shown, ViewContext, converter_for
@@ -172,8 +171,9 @@ def convert(
             types = {t: reader.channels[t].type for t in chosen}
             buffers = ChannelBuffers(ctx, types)
             total = sum(reader.channels[t].count for t in chosen)
-            bar = tqdm(total=total, unit="msg", desc=f"view {path.name}", disable=not progress,
-                       leave=False)  # fmt: skip
+            bar = tqdm(
+                total=total, unit="msg", desc=f"view {path.name}", disable=not progress, leave=False
+            )
             step = 0
             lo, hi = None, None
             for m in reader.raw_messages(chosen, start, end, log_time_order=False):

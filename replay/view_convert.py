@@ -21,7 +21,6 @@ from typing import Any
 
 import numpy as np
 import rerun as rr
-
 from motionlog.schemas import catalogue as cat
 from motionlog.schemas.log import Channel
 
@@ -160,16 +159,32 @@ class ImuConverter(Converter):
         ctx, t = self.ctx, self.ctx.times(batch)
         xyz = ("x", "y", "z")
         for key, label in (("linear_acceleration", "acceleration"), ("angular_velocity", "gyro")):
-            _scalars(ctx, batch, entity_of(self.topic, key), batch[key], xyz,
-                     f"{self.topic} {label}", TAB_IMU, t)  # fmt: skip
+            _scalars(
+                ctx,
+                batch,
+                entity_of(self.topic, key),
+                batch[key],
+                xyz,
+                f"{self.topic} {label}",
+                TAB_IMU,
+                t,
+            )
         cov = batch.columns.get("orientation_covariance")
         quat = batch.columns.get("orientation")
         has_orientation = cov is None or (
             cov.ndim == 2 and cov.shape[1] and (cov[:, 0] != -1).all()
         )
         if quat is not None and has_orientation and not _identity(quat):
-            _scalars(ctx, batch, entity_of(self.topic, "orientation"), quat,
-                     ("x", "y", "z", "w"), f"{self.topic} orientation", TAB_IMU, t)  # fmt: skip
+            _scalars(
+                ctx,
+                batch,
+                entity_of(self.topic, "orientation"),
+                quat,
+                ("x", "y", "z", "w"),
+                f"{self.topic} orientation",
+                TAB_IMU,
+                t,
+            )
 
 
 def _identity(quat: np.ndarray) -> bool:
@@ -234,12 +249,35 @@ class InsoleConverter(Converter):
         )
         ctx.static(heat, rr.Points2D(xy, labels=names, radii=1.2))
         colors = pressure_colors(kpa).reshape(-1, 4)
-        ctx.send(heat, batch, rr.Points2D.columns(colors=colors).partition([cells] * n),
-                 kind="points2d", panel="insole map", tab=TAB_INSOLE, times=t)  # fmt: skip
-        _scalars(ctx, batch, entity_of(self.topic, "pressures"), kpa, names,
-                 f"{self.topic} cells (kPa)", TAB_INSOLE, t)  # fmt: skip
-        _scalars(ctx, batch, entity_of(self.topic, "total"), kpa.sum(axis=1), [self.topic],
-                 "total load (kPa, sum of cells)", TAB_INSOLE, t)  # fmt: skip
+        ctx.send(
+            heat,
+            batch,
+            rr.Points2D.columns(colors=colors).partition([cells] * n),
+            kind="points2d",
+            panel="insole map",
+            tab=TAB_INSOLE,
+            times=t,
+        )
+        _scalars(
+            ctx,
+            batch,
+            entity_of(self.topic, "pressures"),
+            kpa,
+            names,
+            f"{self.topic} cells (kPa)",
+            TAB_INSOLE,
+            t,
+        )
+        _scalars(
+            ctx,
+            batch,
+            entity_of(self.topic, "total"),
+            kpa.sum(axis=1),
+            [self.topic],
+            "total load (kPa, sum of cells)",
+            TAB_INSOLE,
+            t,
+        )
 
 
 # Built-in segments of LOWER_BODY_MARKERS (used when the log has no marker_set.json).
@@ -294,8 +332,11 @@ class MarkerConverter(Converter):
             )
         ctx.send(points, batch, cols, kind="points3d", panel="3D", tab="3D", times=t)
         index = {name: i for i, name in enumerate(names)}
-        pairs = [(index[a], index[b]) for a, b in marker_segments(ctx.attachments)
-                 if a in index and b in index]  # fmt: skip
+        pairs = [
+            (index[a], index[b])
+            for a, b in marker_segments(ctx.attachments)
+            if a in index and b in index
+        ]
         if pairs:
             a, b = np.array(pairs).T
             ok = visible[:, a] & visible[:, b]  # (n, segments)
@@ -354,21 +395,40 @@ class StampConverter(Converter):
         devices = [str(d) for d in batch["device"]]
         idx = batch["stamp_index"]
         conf = batch["confidence"]
-        text = [f"{self.topic}: {d} stamp #{int(i)} (confidence {float(c):.2f})"
-                for d, i, c in zip(devices, idx, conf, strict=True)]  # fmt: skip
+        text = [
+            f"{self.topic}: {d} stamp #{int(i)} (confidence {float(c):.2f})"
+            for d, i, c in zip(devices, idx, conf, strict=True)
+        ]
         log = entity_of(self.topic, "log")
-        ctx.send(log, batch, rr.TextLog.columns(text=text, level=["INFO"] * len(text)),
-                 kind="text", panel="events", tab=TAB_OTHER)  # fmt: skip
+        ctx.send(
+            log,
+            batch,
+            rr.TextLog.columns(text=text, level=["INFO"] * len(text)),
+            kind="text",
+            panel="events",
+            tab=TAB_OTHER,
+        )
         truth = cat.is_truth(self.topic)
         for device in sorted(set(devices)):
             rows = np.array([d == device for d in devices])
             sub = Channel(self.topic, self.typename, batch.log_time[rows], batch.publish_time[rows])
             entity = entity_of(self.topic, device)
-            ctx.static(entity, rr.SeriesPoints(
-                names=[f"{'true' if truth else 'detected'} stamp {device}"],
-                markers=["cross" if truth else "diamond"], marker_sizes=[6.0]))  # fmt: skip
-            ctx.send(entity, sub, rr.Scalars.columns(scalars=np.zeros(len(sub))),
-                     kind="markers", panel=None, tab=TAB_OTHER)  # fmt: skip
+            ctx.static(
+                entity,
+                rr.SeriesPoints(
+                    names=[f"{'true' if truth else 'detected'} stamp {device}"],
+                    markers=["cross" if truth else "diamond"],
+                    marker_sizes=[6.0],
+                ),
+            )
+            ctx.send(
+                entity,
+                sub,
+                rr.Scalars.columns(scalars=np.zeros(len(sub))),
+                kind="markers",
+                panel=None,
+                tab=TAB_OTHER,
+            )
 
 
 class GaitConverter(Converter):
@@ -377,21 +437,59 @@ class GaitConverter(Converter):
     def add(self, batch: Channel) -> None:
         ctx, t = self.ctx, self.ctx.times(batch)
         e = self.topic
-        _scalars(ctx, batch, entity_of(e, "phase"), batch["phase"], [f"{e} phase"],
-                 "gait phase", TAB_GAIT, t)  # fmt: skip
-        _scalars(ctx, batch, entity_of(e, "speed"), batch["speed"], [f"{e} speed"],
-                 "walking speed (m/s)", TAB_GAIT, t)  # fmt: skip
-        _scalars(ctx, batch, entity_of(e, "pelvis_velocity"), batch["pelvis_velocity"],
-                 ("x", "y", "z"), "pelvis velocity (m/s)", TAB_GAIT, t)  # fmt: skip
+        _scalars(
+            ctx,
+            batch,
+            entity_of(e, "phase"),
+            batch["phase"],
+            [f"{e} phase"],
+            "gait phase",
+            TAB_GAIT,
+            t,
+        )
+        _scalars(
+            ctx,
+            batch,
+            entity_of(e, "speed"),
+            batch["speed"],
+            [f"{e} speed"],
+            "walking speed (m/s)",
+            TAB_GAIT,
+            t,
+        )
+        _scalars(
+            ctx,
+            batch,
+            entity_of(e, "pelvis_velocity"),
+            batch["pelvis_velocity"],
+            ("x", "y", "z"),
+            "pelvis velocity (m/s)",
+            TAB_GAIT,
+            t,
+        )
         stance = np.stack([batch["left_stance"], batch["right_stance"], batch["walking"]], axis=1)
-        _scalars(ctx, batch, entity_of(e, "stance"), stance.astype(np.float64),
-                 ("left stance", "right stance", "walking"), "stance", TAB_GAIT, t)  # fmt: skip
+        _scalars(
+            ctx,
+            batch,
+            entity_of(e, "stance"),
+            stance.astype(np.float64),
+            ("left stance", "right stance", "walking"),
+            "stance",
+            TAB_GAIT,
+            t,
+        )
         ctx.static(
             entity_of(e, "pelvis"), rr.Points3D.from_fields(radii=0.03, colors=[(255, 160, 0)])
         )
-        ctx.send(entity_of(e, "pelvis"), batch,
-                 rr.Points3D.columns(positions=np.asarray(batch["pelvis_position"], np.float64)),
-                 kind="points3d", panel="3D", tab="3D", times=t)  # fmt: skip
+        ctx.send(
+            entity_of(e, "pelvis"),
+            batch,
+            rr.Points3D.columns(positions=np.asarray(batch["pelvis_position"], np.float64)),
+            kind="points3d",
+            panel="3D",
+            tab="3D",
+            times=t,
+        )
 
 
 class ScalarsConverter(Converter):
@@ -403,8 +501,15 @@ class ScalarsConverter(Converter):
             GenericConverter(self.ctx, self.topic, self.typename).add(batch)
             return
         names = _names(batch, "names", values.shape[1])
-        _scalars(self.ctx, batch, entity_of(self.topic, "values"), values, names,
-                 self.topic, _tab_of(self.topic))  # fmt: skip
+        _scalars(
+            self.ctx,
+            batch,
+            entity_of(self.topic, "values"),
+            values,
+            names,
+            self.topic,
+            _tab_of(self.topic),
+        )
 
 
 def _tab_of(topic: str) -> str:
@@ -440,12 +545,27 @@ class GenericConverter(Converter):
         for key, col in fields.items():
             width = 1 if col.ndim == 1 else col.shape[1]
             names = [key] if width == 1 else [f"{key}[{i}]" for i in range(width)]
-            _scalars(ctx, batch, entity_of(self.topic, *key.split(".")), col, names,
-                     self.topic, _tab_of(self.topic), t)  # fmt: skip
+            _scalars(
+                ctx,
+                batch,
+                entity_of(self.topic, *key.split(".")),
+                col,
+                names,
+                self.topic,
+                _tab_of(self.topic),
+                t,
+            )
         if not fields:
             text = [_row_text(batch, i) for i in range(len(batch))]
-            ctx.send(entity_of(self.topic, "log"), batch, rr.TextLog.columns(text=text),
-                     kind="text", panel="events", tab=TAB_OTHER, times=t)  # fmt: skip
+            ctx.send(
+                entity_of(self.topic, "log"),
+                batch,
+                rr.TextLog.columns(text=text),
+                kind="text",
+                panel="events",
+                tab=TAB_OTHER,
+                times=t,
+            )
 
 
 def _row_text(batch: Channel, i: int, limit: int = 200) -> str:

@@ -16,12 +16,11 @@ from dataclasses import dataclass
 from functools import cache
 
 import numpy as np
-from rosbags.typesys.base import Nodetype
-
 from motionlog.schemas import catalogue
 from motionlog.schemas.columns import HEADER, NUMERIC, QUAT, TIME, VEC3, flatten, to_columns
 from motionlog.schemas.log import Channel
 from motionlog.schemas.types import typestore
+from rosbags.typesys.base import Nodetype
 
 CDR_HEADER = 4  # encapsulation header; alignment counts from after it
 SIZE = {name: np.dtype(dt).itemsize for name, dt in NUMERIC.items()}

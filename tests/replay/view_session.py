@@ -12,12 +12,11 @@ import json
 from pathlib import Path
 
 import numpy as np
-from PIL import Image
-
 from motionlog.schemas import catalogue as cat
 from motionlog.schemas.columns import build
 from motionlog.schemas.log import LogWriter
 from motionlog.schemas.types import encode
+from PIL import Image
 
 UNKNOWN_ARRAY_TOPIC = (
     "/lab/force_plate"  # std_msgs/Float64MultiArray: a type the viewer has no converter for
@@ -74,9 +73,21 @@ def write_session(
         s = (host - START_NS) / 1e9
         acc = np.stack([np.sin(6 * s), np.cos(6 * s), 9.81 + 0.5 * np.sin(12 * s)], axis=1)
         gyr = np.stack([0.2 * np.sin(3 * s), 0.1 * np.cos(3 * s), 0.05 * s], axis=1)
-        add(topic, cat.IMU, host, dev,
-            ({"linear_acceleration": a, "angular_velocity": g, "frame_id": topic[5:],
-              "orientation": (0.0, 0.0, 0.0, 1.0)} for a, g in zip(acc, gyr, strict=True)))  # fmt: skip
+        add(
+            topic,
+            cat.IMU,
+            host,
+            dev,
+            (
+                {
+                    "linear_acceleration": a,
+                    "angular_velocity": g,
+                    "frame_id": topic[5:],
+                    "orientation": (0.0, 0.0, 0.0, 1.0),
+                }
+                for a, g in zip(acc, gyr, strict=True)
+            ),
+        )
 
     for k, topic in enumerate(("/insole/left", "/insole/right")):
         host = _times(duration_s, 100.0, 3_000_000 + k * 500_000, 2_000_000, rng)
@@ -84,8 +95,13 @@ def write_session(
         s = (host - START_NS) / 1e9
         phase = np.clip(np.sin(2 * np.pi * s + k * np.pi), 0, None)
         p = (phase[:, None] * np.linspace(120, 20, 8)[None, :]).astype(np.float32)
-        add(topic, cat.INSOLE, host, dev,
-            ({"cell_names": list(cat.INSOLE_CELLS), "pressures": r} for r in p))  # fmt: skip
+        add(
+            topic,
+            cat.INSOLE,
+            host,
+            dev,
+            ({"cell_names": list(cat.INSOLE_CELLS), "pressures": r} for r in p),
+        )
 
     host = _times(duration_s, 120.0, 500_000, 1_000_000, rng)
     s = (host - START_NS) / 1e9
@@ -95,24 +111,45 @@ def write_session(
     visible = np.ones(pos.shape[:2], dtype=bool)
     visible[len(s) // 3 : len(s) // 3 + 30, 8] = False  # an occluded knee marker
     pos[~visible] = np.nan
-    add("/mocap/markers", cat.MARKERS, host, host - START_NS,
-        ({"names": list(cat.LOWER_BODY_MARKERS), "positions": p.reshape(-1), "visible": v}
-         for p, v in zip(pos, visible, strict=True)))  # fmt: skip
+    add(
+        "/mocap/markers",
+        cat.MARKERS,
+        host,
+        host - START_NS,
+        (
+            {"names": list(cat.LOWER_BODY_MARKERS), "positions": p.reshape(-1), "visible": v}
+            for p, v in zip(pos, visible, strict=True)
+        ),
+    )
 
     for k, topic in enumerate(("/glove/left", "/glove/right")):
         host = _times(duration_s, 100.0, 4_000_000 + k * 300_000, 2_000_000, rng)
         s = (host - START_NS) / 1e9
         ang = 0.5 + 0.4 * np.sin(s[:, None] * 2 + np.arange(22)[None, :] / 5)
-        add(topic, cat.JOINT_STATE, host, host - START_NS + 1_000_000_000,
-            ({"name": list(cat.GLOVE_JOINTS), "position": a, "velocity": [], "effort": []}
-             for a in ang))  # fmt: skip
+        add(
+            topic,
+            cat.JOINT_STATE,
+            host,
+            host - START_NS + 1_000_000_000,
+            (
+                {"name": list(cat.GLOVE_JOINTS), "position": a, "velocity": [], "effort": []}
+                for a in ang
+            ),
+        )
 
     if video:
         host = _times(duration_s, 30.0, 6_000_000, 3_000_000, rng)
         frames = _frames(30, *frame_size)
-        add("/camera/side/image/compressed", cat.COMPRESSED_IMAGE, host, host - START_NS,
-            ({"format": "jpeg", "data": frames[i % len(frames)], "frame_id": "side_camera"}
-             for i in range(len(host))))  # fmt: skip
+        add(
+            "/camera/side/image/compressed",
+            cat.COMPRESSED_IMAGE,
+            host,
+            host - START_NS,
+            (
+                {"format": "jpeg", "data": frames[i % len(frames)], "frame_id": "side_camera"}
+                for i in range(len(host))
+            ),
+        )
 
     stamp_times = START_NS + (np.arange(1, 4) * 1.5e9).astype(np.int64)
     stamp_times = stamp_times[stamp_times < START_NS + duration_s * 1e9]
@@ -124,20 +161,48 @@ def write_session(
         for i, t in enumerate(stamp_times):
             for dev in devices:
                 hosts.append(t)
-                rows.append({"device": dev, "device_time": int(t - START_NS), "stamp_index": i,
-                             "confidence": 0.9})  # fmt: skip
+                rows.append(
+                    {
+                        "device": dev,
+                        "device_time": int(t - START_NS),
+                        "stamp_index": i,
+                        "confidence": 0.9,
+                    }
+                )
         hosts_arr = np.asarray(hosts, dtype=np.int64)
         add(topic, cat.STAMP_EVENT, hosts_arr, hosts_arr, rows)
 
     host = _times(duration_s, 100.0, 0, 0, rng)
     s = (host - START_NS) / 1e9
-    add("/truth/gait", cat.GAIT_STATE, host, host,
-        ({"phase": float(x % 1.0), "speed": 1.2, "pelvis_velocity": (1.2, 0.0, 0.05 * np.sin(6 * x)),
-          "pelvis_position": (1.2 * x, 0.0, 0.9), "heading": 0.0, "left_stance": (x % 1) < 0.6,
-          "right_stance": (x % 1) > 0.4, "walking": True} for x in s))  # fmt: skip
-    add("/truth/joint_states", cat.JOINT_STATE, host, host,
-        ({"name": list(cat.LEG_JOINTS), "position": 0.3 * np.sin(2 * np.pi * x + np.arange(6))}
-         for x in s))  # fmt: skip
+    add(
+        "/truth/gait",
+        cat.GAIT_STATE,
+        host,
+        host,
+        (
+            {
+                "phase": float(x % 1.0),
+                "speed": 1.2,
+                "pelvis_velocity": (1.2, 0.0, 0.05 * np.sin(6 * x)),
+                "pelvis_position": (1.2 * x, 0.0, 0.9),
+                "heading": 0.0,
+                "left_stance": (x % 1) < 0.6,
+                "right_stance": (x % 1) > 0.4,
+                "walking": True,
+            }
+            for x in s
+        ),
+    )
+    add(
+        "/truth/joint_states",
+        cat.JOINT_STATE,
+        host,
+        host,
+        (
+            {"name": list(cat.LEG_JOINTS), "position": 0.3 * np.sin(2 * np.pi * x + np.arange(6))}
+            for x in s
+        ),
+    )
 
     host = _times(duration_s, 50.0, 8_000_000, 1_000_000, rng)
     add(
@@ -169,7 +234,7 @@ def write_session(
                         "markers": list(cat.LOWER_BODY_MARKERS),
                         "segments": [["LASI", "RASI"], ["LKNE", "LANK"]],
                     }
-                ).encode(),  # fmt: skip
+                ).encode(),
             )
         for log_time, publish_time, topic, data in events:
             log.write(ids[topic], log_time, publish_time, data)

@@ -1,0 +1,252 @@
+"""``motionlog view``: the .rrd read back with the Rerun SDK must match the MCAP it came from."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from collections import defaultdict
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pyarrow as pa
+import pytest
+import rerun as rr
+from motionlog.replay.view import convert
+from motionlog.schemas import catalogue as cat
+from motionlog.schemas.errors import MotionlogError
+from motionlog.schemas.log import LogReader
+from view_session import UNKNOWN_ARRAY_TOPIC, UNKNOWN_SCALARS_TOPIC, write_session
+
+
+@dataclass
+class EntityRows:
+    """What an entity holds in an .rrd: temporal rows, log_time range, component names."""
+
+    rows: int = 0
+    times: list[np.ndarray] = field(default_factory=list)
+    components: set[str] = field(default_factory=set)
+    static_components: set[str] = field(default_factory=set)
+
+    @property
+    def log_time(self) -> np.ndarray:
+        return np.concatenate(self.times) if self.times else np.zeros(0, np.int64)
+
+
+def read_rrd(path: Path) -> dict[str, EntityRows]:
+    out: dict[str, EntityRows] = defaultdict(EntityRows)
+    for chunk in rr.chunk.RrdReader(path).stream():
+        batch = chunk.to_record_batch()
+        ent = out[chunk.entity_path]
+        names = {n for n in batch.schema.names if ":" in n}
+        if chunk.is_static:
+            ent.static_components |= names
+            continue
+        ent.rows += chunk.num_rows
+        ent.components |= names
+        col = batch.column("log_time")
+        ent.times.append(_ns(col))
+    return dict(out)
+
+
+def _ns(col: pa.Array) -> np.ndarray:
+    if pa.types.is_timestamp(col.type) or pa.types.is_duration(col.type):
+        col = col.cast(pa.int64())
+    return np.asarray(col.to_numpy(zero_copy_only=False), dtype=np.int64)
+
+
+@pytest.fixture(scope="module")
+def session(tmp_path_factory) -> Path:
+    return write_session(tmp_path_factory.mktemp("view") / "session.mcap", duration_s=6.0)
+
+
+@pytest.fixture(scope="module")
+def converted(session, tmp_path_factory):
+    rrd = tmp_path_factory.mktemp("view_out") / "session.rrd"
+    report = convert(session, rrd, progress=False)
+    return report, read_rrd(rrd)
+
+
+def test_every_channel_has_its_rows_and_time_range(session, converted):
+    report, entities = converted
+    with LogReader(session) as log:
+        channels = {t: log.channel(t) for t in log.topics}
+    assert set(report.messages) == set(channels)
+    for topic, ch in channels.items():
+        under = {p: e for p, e in entities.items() if p.startswith(topic + "/") and e.rows}
+        assert under, f"{topic}: nothing in the .rrd"
+        full = [e for e in under.values() if e.rows == len(ch)]
+        assert full, (
+            f"{topic}: no entity with all {len(ch)} rows: {[e.rows for e in under.values()]}"
+        )
+        for ent in full:
+            t = ent.log_time
+            assert t.min() == ch.log_time.min() and t.max() == ch.log_time.max(), topic
+
+
+def test_sensor_streams_are_drawn_as_their_kind(session, converted):
+    report, entities = converted
+    with LogReader(session) as log:
+        counts = {t: c.count for t, c in log.channels.items()}
+        imu = log.channel("/imu/pelvis")
+    for topic in ("/imu/pelvis", "/imu/left_foot", "/imu/right_foot"):
+        for key in ("linear_acceleration", "angular_velocity"):
+            ent = entities[f"{topic}/{key}"]
+            assert ent.rows == counts[topic] and "Scalars:scalars" in ent.components
+            assert "SeriesLines:names" in ent.static_components
+    for side in ("left", "right"):
+        assert "Points2D:colors" in entities[f"/insole/{side}/heatmap"].components
+        assert "Points2D:positions" in entities[f"/insole/{side}/heatmap"].static_components
+        assert entities[f"/insole/{side}/total"].rows == counts[f"/insole/{side}"]
+        assert "LineStrips2D:strips" in entities[f"/insole/{side}/outline"].static_components
+        assert entities[f"/glove/{side}/position"].rows == counts[f"/glove/{side}"]
+    assert "Points3D:positions" in entities["/mocap/markers/points"].components
+    # the occluded marker makes labels per row; segments come from the attachment's pairs
+    assert "Points3D:labels" in entities["/mocap/markers/points"].components
+    assert entities["/mocap/markers/segments"].rows == counts["/mocap/markers"]
+    img = entities["/camera/side/image/compressed/image"]
+    assert img.rows == counts["/camera/side/image/compressed"]
+    assert "EncodedImage:blob" in img.components
+    assert entities["/sync/stamps/log"].rows == counts["/sync/stamps"]
+    assert "TextLog:text" in entities["/truth/stamps/log"].components
+    assert entities["/truth/gait/phase"].rows == counts["/truth/gait"]
+    assert entities["/truth/joint_states/position"].rows == counts["/truth/joint_states"]
+    # unknown channels appear as generic scalar fields, never dropped
+    assert entities[f"{UNKNOWN_ARRAY_TOPIC}/data"].rows == counts[UNKNOWN_ARRAY_TOPIC]
+    assert entities[f"{UNKNOWN_SCALARS_TOPIC}/values"].rows == counts[UNKNOWN_SCALARS_TOPIC]
+    assert report.converters[UNKNOWN_ARRAY_TOPIC] == "GenericConverter"
+    assert "TextDocument:text" in entities["/motionlog/channels"].static_components
+    # values survive: the first acceleration row in the .rrd is the first message's
+    first = _first_scalars(report.rrd, "/imu/pelvis/linear_acceleration")
+    np.testing.assert_allclose(first, imu["linear_acceleration"][0])
+
+
+def _first_scalars(rrd: Path, entity: str) -> np.ndarray:
+    best = None
+    for chunk in rr.chunk.RrdReader(rrd).stream():
+        if chunk.entity_path != entity or chunk.is_static:
+            continue
+        batch = chunk.to_record_batch()
+        t = _ns(batch.column("log_time"))
+        i = int(np.argmin(t))
+        if best is None or t[i] < best[0]:
+            best = (t[i], np.asarray(batch.column("Scalars:scalars")[i].as_py(), dtype=float))
+    assert best is not None
+    return best[1]
+
+
+def test_blueprint_is_stored(converted):
+    report, _ = converted
+    reader = rr.chunk.RrdReader(report.rrd)
+    assert len(reader.recordings()) == 1
+    assert reader.blueprints(), "no default blueprint in the .rrd"
+
+
+def test_topics_and_time_window(session, tmp_path):
+    rrd = tmp_path / "window.rrd"
+    report = convert(
+        session, rrd, topics=["/imu/*", "/sync/stamps"], start_s=1.0, end_s=3.5, progress=False
+    )
+    entities = read_rrd(rrd)
+    with LogReader(session) as log:
+        start, end = log.start_time + 1_000_000_000, log.start_time + 3_500_000_000
+        want = defaultdict(int)
+        for m in log.raw_messages(None, start, end):
+            want[m.topic] += 1
+    assert set(report.messages) == {
+        "/imu/pelvis",
+        "/imu/left_foot",
+        "/imu/right_foot",
+        "/sync/stamps",
+    }
+    for topic, n in report.messages.items():
+        assert n == want[topic] > 0
+    assert entities["/imu/left_foot/angular_velocity"].rows == want["/imu/left_foot"]
+    t = entities["/imu/pelvis/linear_acceleration"].log_time
+    assert t.min() >= start and t.max() < end
+    assert not any(p.startswith(("/insole", "/mocap", "/camera")) for p in entities)
+
+
+def test_duration_timeline_for_logs_without_wall_clock(tmp_path):
+    from motionlog.schemas.columns import build
+    from motionlog.schemas.log import LogWriter
+
+    path = tmp_path / "zero.mcap"
+    with LogWriter(path) as log:
+        for i in range(50):
+            t = 2_000_000_000 + i * 10_000_000
+            msg = build(cat.IMU, {"stamp": t, "linear_acceleration": (0, 0, 9.8)})
+            log.write_message("/imu/pelvis", cat.IMU, msg, t, t)
+    report = convert(path, tmp_path / "zero.rrd", progress=False)
+    ent = read_rrd(report.rrd)["/imu/pelvis/linear_acceleration"]
+    assert ent.rows == 50
+    assert ent.log_time.min() == 0 and ent.log_time.max() == 49 * 10_000_000  # since log start
+
+
+def test_bad_topic_pattern_is_a_user_error_and_writes_nothing(session, tmp_path):
+    rrd = tmp_path / "none.rrd"
+    with pytest.raises(MotionlogError, match="no channel matches"):
+        convert(session, rrd, topics=["/nope/*"])
+    assert not rrd.exists() and not list(tmp_path.iterdir())
+
+
+def _run_view(*args: str, env: dict | None = None) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [sys.executable, "-m", "motionlog.cmd_view", *args],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        env=env,
+    )
+
+
+def test_cli_headless_writes_rrd_and_says_how_to_open_it(session, tmp_path):
+    env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
+    out = tmp_path / "cli.rrd"
+    proc = _run_view(str(session), "-o", str(out), "--spawn", "--no-progress", env=env)
+    assert proc.returncode == 0, proc.stderr
+    assert f"rerun {out}" in proc.stdout and "no display" in proc.stdout
+    assert read_rrd(out)["/imu/pelvis/linear_acceleration"].rows > 0
+
+
+@pytest.mark.parametrize("content", [None, b"not an mcap at all"])
+def test_cli_bad_input_is_one_line_exit_2(tmp_path, content):
+    src = tmp_path / "bad.mcap"
+    if content is not None:
+        src.write_bytes(content)
+    proc = _run_view(str(src), "-o", str(tmp_path / "bad.rrd"))
+    assert proc.returncode == 2
+    assert proc.stderr.startswith("motionlog: ") and "Traceback" not in proc.stderr
+    assert len(proc.stderr.strip().splitlines()) == 1
+    assert not (tmp_path / "bad.rrd").exists()
+
+
+def test_rerun_own_mcap_loader_decodes_standard_types(session):
+    """Rerun's MCAP reader opens our raw file: Imu, JointState, CompressedImage decoded."""
+    with LogReader(session) as log:
+        counts = {t: c.count for t, c in log.channels.items()}
+        imu = log.channel("/imu/left_foot")
+    rows: dict[tuple[str, str], int] = defaultdict(int)
+    first_imu = None
+    for chunk in rr.chunk.McapReader(session).stream():
+        if chunk.is_static:
+            continue
+        batch = chunk.to_record_batch()
+        for name in ("Scalars:scalars", "EncodedImage:blob"):
+            if name in batch.schema.names:
+                rows[(chunk.entity_path, name)] += chunk.num_rows
+        if chunk.entity_path == "/imu/left_foot" and first_imu is None:
+            t = _ns(batch.column("message_log_time"))
+            first_imu = batch.column("Scalars:scalars")[int(np.argmin(t))].as_py()
+    for topic in ("/imu/pelvis", "/imu/left_foot", "/imu/right_foot"):
+        assert rows[(topic, "Scalars:scalars")] == counts[topic]
+    for topic in ("/glove/left", "/glove/right", "/truth/joint_states"):
+        assert rows[(f"{topic}/position", "Scalars:scalars")] == counts[topic]
+    topic = "/camera/side/image/compressed"
+    assert rows[(topic, "EncodedImage:blob")] == counts[topic]
+    # decoded values, not just rows: Rerun's Imu scalars hold our acceleration and gyro
+    values = np.asarray(first_imu, dtype=float)
+    for key in ("linear_acceleration", "angular_velocity"):
+        v = imu[key][0]
+        assert any(np.allclose(values[i : i + 3], v) for i in range(len(values) - 2)), key
