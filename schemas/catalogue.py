@@ -87,6 +87,17 @@ SENSOR_TOPICS: tuple[str, ...] = tuple(c.topic for c in _SENSORS)
 DERIVED_NAMESPACES = ("/gait/", "/synth/", "/memd/", "/robot/", "/echo/", "/window_mean/")
 
 
+# Namespaces of sensor and imported channels whose exact topic depends on the rig or file.
+SOURCE_NAMESPACES = ("/imu/", "/insole/", "/mocap/", "/glove/", "/camera/", "/analog/", "/xdf/")
+
+
+def is_known(topic: str) -> bool:
+    """Whether ``topic`` is in the catalogue or under one of its namespaces."""
+    return topic in CATALOGUE or topic.startswith(
+        SOURCE_NAMESPACES + DERIVED_NAMESPACES + ("/sync/", "/truth/")
+    )
+
+
 def lookup(topic: str) -> ChannelSpec | None:
     """The catalogue entry of ``topic``, or None for a topic the catalogue does not know."""
     return CATALOGUE.get(topic)

@@ -25,8 +25,9 @@ from mcap.writer import CompressionType, Writer
 from rosbags.typesys import get_types_from_msg
 
 from . import catalogue
-from .columns import to_columns
+from .columns import flatten, to_columns
 from .errors import MotionlogError
+from .layout import decode_fixed
 from .types import encode, schema_text, typestore
 
 PROFILE = "ros2"
@@ -316,17 +317,15 @@ class LogReader:
     def channel(self, topic: str, start: int | None = None, end: int | None = None) -> Channel:
         """A whole channel (or a time range of it) as numpy columns."""
         info = self.info(topic)
-        store = typestore()
-        log_t, pub_t, msgs = [], [], []
+        log_t, pub_t, payloads = [], [], []
         for m in self.raw_messages([topic], start, end, log_time_order=False):
             log_t.append(m.log_time)
             pub_t.append(m.publish_time)
-            msgs.append(store.deserialize_cdr(m.data, info.type))
+            payloads.append(m.data)
         log_time = np.asarray(log_t, dtype=np.int64)
         order = np.argsort(log_time, kind="stable")
-        cols = to_columns((msgs[i] for i in order), info.type)
-        if info.type == catalogue.MARKERS and "positions" in cols and cols["positions"].ndim == 2:
-            cols["positions"] = cols["positions"].reshape(len(order), -1, 3)
+        payloads = [payloads[i] for i in order]
+        cols = payloads_to_columns(payloads, info.type)
         return Channel(
             topic, info.type, log_time[order], np.asarray(pub_t, dtype=np.int64)[order], cols
         )
@@ -351,6 +350,25 @@ class LogReader:
 
     def __exit__(self, *exc) -> None:
         self.close()
+
+
+def payloads_to_columns(payloads: list[bytes], typename: str) -> dict[str, np.ndarray]:
+    """Columns of many CDR payloads of one type: vectorized when the layout is fixed."""
+    if not payloads:
+        return {}
+    store = typestore()
+    cols = decode_fixed(payloads, typename)
+    if cols is None:
+        cols = to_columns((store.deserialize_cdr(p, typename) for p in payloads), typename)
+    else:  # strings of a fixed layout are the same in every message: take them from the first
+        for key, value in flatten(store.deserialize_cdr(payloads[0], typename), typename).items():
+            if key not in cols:
+                col = np.empty(len(payloads), dtype=object)
+                col[:] = [value] * len(payloads)
+                cols[key] = col
+    if typename == catalogue.MARKERS and cols["positions"].ndim == 2:
+        cols["positions"] = cols["positions"].reshape(len(payloads), -1, 3)
+    return cols
 
 
 def _ensure_type(typename: str, schema: bytes) -> None:
