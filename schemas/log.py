@@ -110,8 +110,9 @@ class LogWriter:
         self._sequence[cid] = 0
         return cid
 
-    def channel_type(self, topic: str) -> str | None:
-        return self._types.get(topic)
+    def channel_id(self, topic: str) -> int:
+        """The id of a registered channel."""
+        return self._channels[topic]
 
     # -- messages -------------------------------------------------------------------
     def write(self, channel_id: int, log_time: int, publish_time: int, data: bytes) -> None:
@@ -146,6 +147,10 @@ class LogWriter:
     def add_metadata(self, name: str, document: Any) -> None:
         """A metadata record holding ``document`` as JSON under the key ``json``."""
         self._writer.add_metadata(name, {"json": json.dumps(document, sort_keys=True)})
+
+    def add_metadata_strings(self, name: str, data: dict[str, str]) -> None:
+        """A plain MCAP metadata record (string to string), e.g. copied from another file."""
+        self._writer.add_metadata(name, data)
 
     def add_attachment(self, name: str, media_type: str, data: bytes, log_time: int = 0) -> None:
         self._writer.add_attachment(
