@@ -19,11 +19,13 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def record(args: argparse.Namespace) -> int:
     from motionlog.schemas.errors import MotionlogError
+    from motionlog.schemas.log import check_writable
 
     if not args.sim:
         raise MotionlogError("record: give --sim (real sources come with --config)")
     if args.duration <= 0:
         raise MotionlogError(f"record: --duration must be positive, got {args.duration}")
+    check_writable(args.output)
     stats = record_sim(args.output, args.duration, args.seed, args.realtime, not args.no_video)
     print(
         f"{args.output}: {stats.messages} messages, {stats.bytes / 1e6:.1f} MB of payload, "

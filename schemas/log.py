@@ -37,6 +37,19 @@ DEFAULT_CHUNK_SIZE = 1024 * 1024
 DEFAULT_CHUNK_DURATION_NS = 1_000_000_000
 
 
+def check_writable(path: str | Path) -> Path:
+    """Fail early, before any work, if ``path`` cannot be created."""
+    path = Path(path)
+    parent = path.parent if str(path.parent) else Path(".")
+    if path.is_dir():
+        raise MotionlogError(f"{path}: is a folder, not a file")
+    if not parent.is_dir():
+        raise MotionlogError(f"{path}: cannot write (no folder {parent})")
+    if not os.access(parent, os.W_OK):
+        raise MotionlogError(f"{path}: cannot write (folder not writable)")
+    return path
+
+
 class LogWriter:
     """Writes one session log.
 
@@ -302,7 +315,7 @@ class LogReader:
         """Messages in ``[start, end)`` of log time, undecoded, in log-time order."""
         wanted = None if topics is None else [self.info(t).topic for t in topics]
         for _schema, channel, m in self._reader.iter_messages(
-            topics=wanted, start_time=start, end_time=end, log_time_order=log_time_order
+            topics=wanted, starting_at=start, ending_before=end, log_time_order=log_time_order
         ):
             yield Message(
                 channel.topic,

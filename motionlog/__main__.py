@@ -1,0 +1,3 @@
+from motionlog.cli import main
+
+main()

@@ -1,0 +1,140 @@
+"""The session log: writer guarantees, reader API, recovery, and bad input."""
+
+from __future__ import annotations
+
+import subprocess
+
+import numpy as np
+import pytest
+
+from motionlog.capture.recorder import record_session
+from motionlog.schemas import catalogue as c
+from motionlog.schemas.columns import build
+from motionlog.schemas.errors import MotionlogError
+from motionlog.schemas.log import LogReader, LogWriter
+from motionlog.schemas.recover import recover
+from motionlog.schemas.summary import summarize
+from tests.conftest import MOTIONLOG, small_session
+
+
+@pytest.fixture
+def recorded(tmp_path):
+    path = tmp_path / "s.mcap"
+    record_session(small_session(5.0), path, progress=False)
+    return path
+
+
+def test_log_layout_times_metadata_and_attachments(recorded):
+    with LogReader(recorded) as log:
+        assert set(log.topics) == {"/imu/pelvis", "/insole/left", "/mocap/markers",
+                                   "/glove/left", "/camera/side/image/compressed"}  # fmt: skip
+        s = log.summary
+        assert all(ci.compression == "zstd" for ci in s.chunk_indexes)
+        assert len(s.chunk_indexes) >= 5  # <= 1 s of log time per chunk over 5 s
+        assert all(ci.message_index_offsets for ci in s.chunk_indexes)
+        imu = log.channel("/imu/pelvis")
+        assert np.array_equal(imu["stamp"], imu.publish_time)  # header.stamp = device clock
+        assert (imu.log_time - imu.publish_time > 1e18).all()  # log_time = host (epoch) time
+        assert imu["linear_acceleration"].shape == (500, 3)
+        markers = log.channel("/mocap/markers")
+        assert markers["positions"].shape == (600, 16, 3)
+        assert np.isnan(markers["positions"][~markers["visible"]]).all()
+        assert log.info("/mocap/markers").metadata["nominal_rate_hz"] == "120"
+        meta = log.metadata()
+        assert meta["motionlog.session"]["subject"] == "test"
+        assert meta["motionlog.recording"] == {"complete": True, "error": ""}
+        assert "pelvis_imu" in meta["motionlog.rig"]["devices"]
+        assert log.attachments()["marker_set.json"][0] == "application/json"
+        # a time range of log time
+        mid = (log.start_time + log.end_time) // 2
+        part = log.channel("/imu/pelvis", start=mid)
+        assert 0 < len(part) < 500 and (part.log_time >= mid).all()
+
+
+def test_summary_reports_rates_and_dropouts(tmp_path):
+    session = small_session(10.0)
+    imu = session.streams[0]
+    keep = np.ones(len(imu), bool)
+    keep[100:105] = False  # 5 samples lost
+    imu.host_time, imu.device_time = imu.host_time[keep], imu.device_time[keep]
+    imu.columns = {k: v[keep] for k, v in imu.columns.items()}
+    path = tmp_path / "d.mcap"
+    record_session(session, path, progress=False)
+    by_topic = {ch["topic"]: ch for ch in summarize(path)["channels"]}
+    assert by_topic["/imu/pelvis"]["rate_hz"] == pytest.approx(100, rel=1e-6)
+    assert by_topic["/imu/pelvis"]["dropouts"] == 5 and by_topic["/imu/pelvis"]["gaps"] == 1
+    assert by_topic["/mocap/markers"]["rate_hz"] == pytest.approx(120, rel=1e-3)
+    assert by_topic["/insole/left"]["dropouts"] == 0
+
+
+def test_atomic_writer_leaves_nothing_on_failure(tmp_path):
+    out = tmp_path / "out.mcap"
+    with pytest.raises(RuntimeError), LogWriter(out) as w:
+        w.write_message("/imu/pelvis", c.IMU, build(c.IMU, {"stamp": 1}), 1, 1)
+        raise RuntimeError("processing failed")
+    assert not out.exists() and not list(tmp_path.iterdir())
+
+
+def test_recover_a_truncated_log(recorded, tmp_path):
+    data = recorded.read_bytes()
+    broken = tmp_path / "broken.mcap"
+    broken.write_bytes(data[: len(data) * 2 // 3])
+    with pytest.raises(MotionlogError, match="truncated or damaged.*recover"):
+        LogReader(broken)
+    stats = recover(broken, tmp_path / "fixed.mcap")
+    assert stats.truncated and stats.messages > 0
+    with LogReader(tmp_path / "fixed.mcap") as log, LogReader(recorded) as full:
+        assert 0 < log.message_count == stats.messages < full.message_count
+        assert log.metadata()["motionlog.session"]["subject"] == "test"
+        # every recovered message is byte-identical to the original's
+        got = [(m.topic, m.log_time, m.data) for m in log.raw_messages()]
+        want = [(m.topic, m.log_time, m.data) for m in full.raw_messages()]
+        assert set(got) <= set(want)
+
+
+def run_cli(*args, cwd=None):
+    return subprocess.run([*MOTIONLOG, *map(str, args)], capture_output=True, text=True, cwd=cwd)
+
+
+def assert_user_error(proc, *words):
+    assert proc.returncode == 2, proc.stderr
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("motionlog: "), proc.stderr
+    assert "Traceback" not in proc.stderr
+    for w in words:
+        assert w in lines[0], (w, lines[0])
+
+
+def test_bad_input_gets_one_line_and_exit_2(recorded, tmp_path):
+    text = tmp_path / "notes.mcap"
+    text.write_text("not a log\n")
+    assert_user_error(run_cli("info", text), str(text), "not an MCAP file")
+    assert_user_error(run_cli("info", tmp_path / "missing.mcap"), "missing.mcap", "cannot open")
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(recorded.read_bytes()[:5000])
+    assert_user_error(run_cli("info", cut), "cut.mcap", "truncated")
+    assert_user_error(run_cli("record", "--sim", "-o", tmp_path / "no" / "dir" / "x.mcap",
+                              "--duration", "1"), "x.mcap", "cannot write", "no folder")  # fmt: skip
+    assert not (tmp_path / "no").exists()
+    assert_user_error(run_cli("recover", text, "-o", tmp_path / "y.mcap"), "not an MCAP file")
+    assert not (tmp_path / "y.mcap").exists()
+    ok = run_cli("info", recorded, "--json")
+    assert ok.returncode == 0 and '"/imu/pelvis"' in ok.stdout
+
+
+def test_recorder_rejects_bad_streams(tmp_path):
+    session = small_session(1.0)
+    session.streams[0].device_time[50] = session.streams[0].device_time[40]
+    with pytest.raises(
+        MotionlogError, match=r"/imu/pelvis: device time not increasing at sample 50"
+    ):
+        record_session(session, tmp_path / "a.mcap", progress=False)
+    session = small_session(1.0)
+    session.streams[1].topic = "/nonsense/topic"
+    with pytest.raises(MotionlogError, match="/nonsense/topic: unknown topic"):
+        record_session(session, tmp_path / "b.mcap", progress=False)
+    session = small_session(1.0)
+    session.streams[1].type = "motionlog_msgs/msg/NoSuchType"
+    with pytest.raises(MotionlogError, match="unknown message type"):
+        record_session(session, tmp_path / "c.mcap", progress=False)
+    assert not list(tmp_path.iterdir())  # nothing written for rejected input
