@@ -113,8 +113,9 @@ def test_bad_input_gets_one_line_and_exit_2(recorded, tmp_path):
     cut = tmp_path / "cut.mcap"
     cut.write_bytes(recorded.read_bytes()[:5000])
     assert_user_error(run_cli("info", cut), "cut.mcap", "truncated")
-    assert_user_error(run_cli("record", "--sim", "-o", tmp_path / "no" / "dir" / "x.mcap",
-                              "--duration", "1"), "x.mcap", "cannot write", "no folder")  # fmt: skip
+    nowhere = tmp_path / "no" / "dir" / "x.mcap"
+    record = run_cli("record", "--sim", "-o", nowhere, "--duration", "1")
+    assert_user_error(record, "x.mcap", "cannot write", "no folder")
     assert not (tmp_path / "no").exists()
     assert_user_error(run_cli("recover", text, "-o", tmp_path / "y.mcap"), "not an MCAP file")
     assert not (tmp_path / "y.mcap").exists()
