@@ -18,9 +18,10 @@ from pathlib import Path
 
 import rerun as rr
 import rerun.blueprint as rrb
-from motionlog.schemas.errors import MotionlogError
-from motionlog.schemas.log import LogReader
 from tqdm import tqdm
+
+from motionlog.schemas.errors import MotionlogError
+from motionlog.schemas.log import Channel, LogReader
 
 from .view_blueprint import default_blueprint
 from .view_convert import Converter, Shown, ViewContext, converter_for
@@ -103,9 +104,13 @@ class ChannelBuffers:
         conv = self.converters.get(topic)
         if conv is None:
             conv = self.converters[topic] = converter_for(self.ctx, topic, typename)
-        batch = decode_batch(topic, typename, buf[0], buf[1], buf[2])
+        batch = self.decode(topic, typename, buf[0], buf[1], buf[2])
         conv.add(batch)
         self.counts[topic] += len(batch)
+
+    def decode(self, topic: str, typename: str, log_t, pub_t, data) -> Channel:
+        """One buffered batch as columns (live viewing overrides the device time)."""
+        return decode_batch(topic, typename, log_t, pub_t, data)
 
     def flush_all(self) -> None:
         for topic in list(self.buffers):

@@ -21,6 +21,7 @@ from typing import Any
 
 import numpy as np
 import rerun as rr
+
 from motionlog.schemas import catalogue as cat
 from motionlog.schemas.log import Channel
 

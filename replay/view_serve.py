@@ -11,6 +11,7 @@ from pathlib import Path
 
 import rerun as rr
 import rerun.blueprint as rrb
+
 from motionlog.schemas.errors import MotionlogError
 
 from .view import APPLICATION_ID

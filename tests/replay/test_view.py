@@ -13,11 +13,12 @@ import numpy as np
 import pyarrow as pa
 import pytest
 import rerun as rr
+
 from motionlog.replay.view import convert
 from motionlog.schemas import catalogue as cat
 from motionlog.schemas.errors import MotionlogError
 from motionlog.schemas.log import LogReader
-from view_session import UNKNOWN_ARRAY_TOPIC, UNKNOWN_SCALARS_TOPIC, write_session
+from tests.replay.view_session import UNKNOWN_ARRAY_TOPIC, UNKNOWN_SCALARS_TOPIC, write_session
 
 
 @dataclass
@@ -250,3 +251,67 @@ def test_rerun_own_mcap_loader_decodes_standard_types(session):
     for key in ("linear_acceleration", "angular_velocity"):
         v = imu[key][0]
         assert any(np.allclose(values[i : i + 3], v) for i in range(len(values) - 2)), key
+
+
+def _free_port() -> int:
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def test_live_view_streams_the_bus_into_an_rrd(session, tmp_path):
+    """A real Zenoh publisher on loopback; the live viewer in its own process."""
+    import signal
+    import time
+
+    import zenoh
+
+    port = _free_port()
+    endpoint = f"tcp/127.0.0.1:{port}"
+    cfg = zenoh.Config()
+    cfg.insert_json5("mode", '"peer"')
+    cfg.insert_json5("listen/endpoints", f'["{endpoint}"]')
+    cfg.insert_json5("scouting/multicast/enabled", "false")
+    topics = ["/imu/pelvis", "/insole/left", "/camera/side/image/compressed", UNKNOWN_ARRAY_TOPIC]
+    with LogReader(session) as log:
+        msgs = [m for m in log.raw_messages(topics) if m.log_time < log.start_time + 2_000_000_000]
+    sent = defaultdict(int)
+    out = tmp_path / "live.rrd"
+    with zenoh.open(cfg) as bus:
+        pubs = {
+            t: bus.declare_publisher(
+                "motionlog" + t,
+                congestion_control=zenoh.CongestionControl.BLOCK,
+                reliability=zenoh.Reliability.RELIABLE,
+            )
+            for t in topics
+        }
+        viewer = subprocess.Popen(
+            [sys.executable, "-m", "motionlog.cmd_view", "--live", "--connect", endpoint,
+             "--from", str(session), "-o", str(out), "--duration", "60"],
+            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        )  # fmt: skip
+        try:
+            deadline = time.monotonic() + 30
+            while not all(p.matching_status.matching for p in pubs.values()):
+                assert time.monotonic() < deadline, "live viewer never subscribed"
+                assert viewer.poll() is None, viewer.communicate()
+                time.sleep(0.05)
+            for m in msgs:
+                pubs[m.topic].put(m.data)
+                sent[m.topic] += 1
+            time.sleep(1.5)
+        finally:
+            viewer.send_signal(signal.SIGINT)
+            stdout, stderr = viewer.communicate(timeout=60)
+    assert viewer.returncode == 0, stderr
+    assert f"{len(msgs)} messages on {len(topics)} topics" in stdout
+    entities = read_rrd(out)
+    assert entities["/imu/pelvis/linear_acceleration"].rows == sent["/imu/pelvis"] > 0
+    assert entities["/insole/left/heatmap"].rows == sent["/insole/left"] > 0
+    image = "/camera/side/image/compressed/image"
+    assert entities[image].rows == sent["/camera/side/image/compressed"] > 0
+    assert entities[f"{UNKNOWN_ARRAY_TOPIC}/data"].rows == sent[UNKNOWN_ARRAY_TOPIC] > 0
+    assert rr.chunk.RrdReader(out).blueprints()

@@ -12,11 +12,12 @@ import json
 from pathlib import Path
 
 import numpy as np
+from PIL import Image
+
 from motionlog.schemas import catalogue as cat
 from motionlog.schemas.columns import build
 from motionlog.schemas.log import LogWriter
 from motionlog.schemas.types import encode
-from PIL import Image
 
 UNKNOWN_ARRAY_TOPIC = (
     "/lab/force_plate"  # std_msgs/Float64MultiArray: a type the viewer has no converter for
