@@ -61,7 +61,9 @@ def _wait_for_line(proc: subprocess.Popen, needle: str, timeout_s: float) -> str
             return line
         if not line and proc.poll() is not None:
             break
-    raise AssertionError(f"no {needle!r} from the viewer: {proc.stderr.read() if proc.stderr else ''}")
+    raise AssertionError(
+        f"no {needle!r} from the viewer: {proc.stderr.read() if proc.stderr else ''}"
+    )
 
 
 def frame_on_screen(png: bytes) -> bool:
@@ -96,7 +98,10 @@ def test_served_web_viewer_shows_the_session(tmp_path):
                 break
             except OSError:
                 time.sleep(0.1)
-        opts = {"binary": CHROMIUM, "args": [*CHROME_FLAGS, f"--user-data-dir={tmp_path / 'chrome'}"]}
+        opts = {
+            "binary": CHROMIUM,
+            "args": [*CHROME_FLAGS, f"--user-data-dir={tmp_path / 'chrome'}"],
+        }
         caps = {"capabilities": {"alwaysMatch": {"goog:chromeOptions": opts}}}
         sid = _webdriver(base, "POST", "/session", caps)["value"]["sessionId"]
         _webdriver(base, "POST", f"/session/{sid}/url", {"url": url})
