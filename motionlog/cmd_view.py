@@ -112,22 +112,3 @@ def handler(args: argparse.Namespace) -> int:
         print("no display here: not opening a viewer")
     print(f"open it with: rerun {report.rrd}")
     return 0
-
-
-def main(argv: list[str] | None = None) -> None:
-    """Run ``view`` on its own (tests, and before every command module has landed)."""
-    p = argparse.ArgumentParser(prog="motionlog view")
-    add_arguments(p)
-    args = p.parse_args(argv)
-    try:
-        code = handler(args)
-    except MotionlogError as exc:
-        print(f"motionlog: {exc}", file=sys.stderr)
-        raise SystemExit(2) from None
-    except KeyboardInterrupt:
-        raise SystemExit(130) from None
-    raise SystemExit(code or 0)
-
-
-if __name__ == "__main__":
-    main()

@@ -21,7 +21,7 @@ import rerun.blueprint as rrb
 from tqdm import tqdm
 
 from motionlog.schemas.errors import MotionlogError
-from motionlog.schemas.log import Channel, LogReader
+from motionlog.schemas.log import Channel, LogReader, check_writable
 
 from .view_blueprint import default_blueprint
 from .view_convert import Converter, Shown, ViewContext, converter_for
@@ -141,6 +141,22 @@ def log_overview(ctx: ViewContext, reader: LogReader, counts: dict[str, int]) ->
         )
 
 
+def _messages(reader: LogReader, topics: list[str], start: int | None, end: int | None):
+    """Messages in storage order; a damaged file becomes one clear error, not a traceback."""
+    it = reader.raw_messages(topics, start, end, log_time_order=False)
+    while True:
+        try:
+            m = next(it)
+        except StopIteration:
+            return
+        except Exception as exc:  # the mcap reader raises many kinds on damaged chunks
+            raise MotionlogError(
+                f"{reader.path}: damaged MCAP while reading ({type(exc).__name__}: {exc}); "
+                f"`motionlog recover` rewrites what is readable"
+            ) from None
+        yield m
+
+
 def default_rrd_path(mcap: Path) -> Path:
     return mcap.with_suffix(".rrd")
 
@@ -161,9 +177,9 @@ def convert(
     with LogReader(path) as reader:
         chosen = select_topics(reader.topics, topics, path)
         start, end = time_window(reader, start_s, end_s)
+        check_writable(rrd)
         partial = rrd.with_name(f".{rrd.name}.partial")
         try:
-            rrd.parent.mkdir(parents=True, exist_ok=True)
             rec = rr.RecordingStream(APPLICATION_ID, recording_id=f"{path.stem}-{os.getpid()}")
             rec.save(partial)
         except (OSError, RuntimeError, ValueError) as exc:
@@ -181,7 +197,7 @@ def convert(
             )
             step = 0
             lo, hi = None, None
-            for m in reader.raw_messages(chosen, start, end, log_time_order=False):
+            for m in _messages(reader, chosen, start, end):
                 buffers.add(m.topic, m.log_time, m.publish_time, m.data)
                 lo = m.log_time if lo is None or m.log_time < lo else lo
                 hi = m.log_time if hi is None or m.log_time > hi else hi

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import os
 import subprocess
-import sys
 from collections import defaultdict
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -18,6 +17,7 @@ from motionlog.replay.view import convert
 from motionlog.schemas import catalogue as cat
 from motionlog.schemas.errors import MotionlogError
 from motionlog.schemas.log import LogReader
+from tests.conftest import MOTIONLOG
 from tests.replay.view_session import UNKNOWN_ARRAY_TOPIC, UNKNOWN_SCALARS_TOPIC, write_session
 
 
@@ -194,7 +194,7 @@ def test_bad_topic_pattern_is_a_user_error_and_writes_nothing(session, tmp_path)
 
 def _run_view(*args: str, env: dict | None = None) -> subprocess.CompletedProcess:
     return subprocess.run(
-        [sys.executable, "-m", "motionlog.cmd_view", *args],
+        [*MOTIONLOG, "view", *args],
         capture_output=True,
         text=True,
         timeout=120,
@@ -289,7 +289,7 @@ def test_live_view_streams_the_bus_into_an_rrd(session, tmp_path):
             for t in topics
         }
         viewer = subprocess.Popen(
-            [sys.executable, "-m", "motionlog.cmd_view", "--live", "--connect", endpoint,
+            [*MOTIONLOG, "view", "--live", "--connect", endpoint,
              "--from", str(session), "-o", str(out), "--duration", "60"],
             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
         )  # fmt: skip
@@ -315,3 +315,37 @@ def test_live_view_streams_the_bus_into_an_rrd(session, tmp_path):
     assert entities[image].rows == sent["/camera/side/image/compressed"] > 0
     assert entities[f"{UNKNOWN_ARRAY_TOPIC}/data"].rows == sent[UNKNOWN_ARRAY_TOPIC] > 0
     assert rr.chunk.RrdReader(out).blueprints()
+
+
+def test_cli_damaged_file_and_unwritable_output(session, tmp_path):
+    data = bytearray(session.read_bytes())
+    mid = len(data) // 3
+    data[mid : mid + 4096] = bytes(4096)  # wipe part of a chunk; summary and footer intact
+    damaged = tmp_path / "damaged.mcap"
+    damaged.write_bytes(bytes(data))
+    out = tmp_path / "damaged.rrd"
+    proc = _run_view(str(damaged), "-o", str(out), "--no-progress")
+    assert proc.returncode == 2 and proc.stderr.startswith("motionlog: ")
+    assert "Traceback" not in proc.stderr and len(proc.stderr.strip().splitlines()) == 1
+    assert not out.exists() and not list(tmp_path.glob(".*partial"))
+    proc = _run_view(str(session), "-o", str(tmp_path / "no" / "such" / "dir" / "x.rrd"))
+    assert proc.returncode == 2 and "cannot write" in proc.stderr
+
+
+def test_simulated_session_every_sensor_stream_has_its_rows(tmp_path):
+    pytest.importorskip("motionlog.capture.sim", reason="simulator (capture/sim) not on this branch")
+    from motionlog.cmd_record import record_sim
+
+    raw = tmp_path / "sim.mcap"
+    record_sim(raw, 5.0, 3, video=True)
+    report = convert(raw, tmp_path / "sim.rrd", progress=False)
+    entities = read_rrd(report.rrd)
+    with LogReader(raw) as log:
+        counts = {t: c.count for t, c in log.channels.items()}
+    assert set(report.messages) == set(counts)
+    for topic in cat.SENSOR_TOPICS:
+        if topic in counts:
+            rows = [e.rows for p, e in entities.items() if p.startswith(topic + "/")]
+            assert counts[topic] in rows, f"{topic}: {counts[topic]} messages, rows {rows}"
+    for topic, n in counts.items():
+        assert any(p.startswith(topic + "/") and e.rows for p, e in entities.items()), topic

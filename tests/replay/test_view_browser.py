@@ -15,7 +15,6 @@ import shutil
 import signal
 import socket
 import subprocess
-import sys
 import time
 import urllib.request
 from pathlib import Path
@@ -24,6 +23,7 @@ import numpy as np
 import pytest
 from PIL import Image
 
+from tests.conftest import MOTIONLOG
 from tests.replay.view_session import write_session
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
@@ -79,7 +79,7 @@ def test_served_web_viewer_shows_the_session(tmp_path):
     session = write_session(tmp_path / "session.mcap", duration_s=6.0)
     web, grpc, driver_port = _free_port(), _free_port(), _free_port()
     serve = subprocess.Popen(
-        [sys.executable, "-m", "motionlog.cmd_view", str(session), "-o", str(tmp_path / "s.rrd"),
+        [*MOTIONLOG, "view", str(session), "-o", str(tmp_path / "s.rrd"),
          "--serve", "--web-port", str(web), "--grpc-port", str(grpc), "--duration", "180"],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
     )  # fmt: skip
