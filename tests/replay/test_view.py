@@ -333,7 +333,7 @@ def test_cli_damaged_file_and_unwritable_output(session, tmp_path):
 
 
 def test_simulated_session_every_sensor_stream_has_its_rows(tmp_path):
-    pytest.importorskip("motionlog.capture.sim", reason="simulator (capture/sim) not on this branch")
+    pytest.importorskip("motionlog.capture.sim", reason="simulator (capture/sim) not here yet")
     from motionlog.cmd_record import record_sim
 
     raw = tmp_path / "sim.mcap"
@@ -347,5 +347,5 @@ def test_simulated_session_every_sensor_stream_has_its_rows(tmp_path):
         if topic in counts:
             rows = [e.rows for p, e in entities.items() if p.startswith(topic + "/")]
             assert counts[topic] in rows, f"{topic}: {counts[topic]} messages, rows {rows}"
-    for topic, n in counts.items():
+    for topic in counts:
         assert any(p.startswith(topic + "/") and e.rows for p, e in entities.items()), topic
