@@ -142,6 +142,23 @@ def test_blueprint_is_stored(converted):
     reader = rr.chunk.RrdReader(report.rrd)
     assert len(reader.recordings()) == 1
     assert reader.blueprints(), "no default blueprint in the .rrd"
+    views, containers = {}, set()
+    for chunk in reader.stream(store=reader.blueprints()[0]):
+        batch = chunk.to_record_batch()
+        cols = batch.schema.names
+        if "ViewBlueprint:display_name" in cols:
+            name = batch.column("ViewBlueprint:display_name").to_pylist()[0][0]
+            views[name] = batch.column("ViewBlueprint:class_identifier").to_pylist()[0][0]
+        if "ContainerBlueprint:display_name" in cols:
+            containers.add(batch.column("ContainerBlueprint:display_name").to_pylist()[0][0])
+    assert views["body (3D)"] == "3D"
+    assert views["insole pressure (kPa)"] == "2D"
+    assert views["/camera/side/image/compressed"] == "2D"
+    assert views["events"] == "TextLog"
+    for topic in ("/imu/pelvis", "/imu/left_foot", "/imu/right_foot"):
+        assert views[f"{topic} acceleration"] == views[f"{topic} gyro"] == "TimeSeries"
+    assert views["gait phase"] == views["leg joint angles (rad)"] == "TimeSeries"
+    assert {"IMU", "Insoles", "Joints", "Gait", "Other"} <= containers
 
 
 def test_topics_and_time_window(session, tmp_path):
