@@ -27,12 +27,17 @@ class EntityRows:
 
     rows: int = 0
     times: list[np.ndarray] = field(default_factory=list)
+    device: list[np.ndarray] = field(default_factory=list)
     components: set[str] = field(default_factory=set)
     static_components: set[str] = field(default_factory=set)
 
     @property
     def log_time(self) -> np.ndarray:
         return np.concatenate(self.times) if self.times else np.zeros(0, np.int64)
+
+    @property
+    def device_time(self) -> np.ndarray:
+        return np.concatenate(self.device) if self.device else np.zeros(0, np.int64)
 
 
 def read_rrd(path: Path) -> dict[str, EntityRows]:
@@ -46,8 +51,9 @@ def read_rrd(path: Path) -> dict[str, EntityRows]:
             continue
         ent.rows += chunk.num_rows
         ent.components |= names
-        col = batch.column("log_time")
-        ent.times.append(_ns(col))
+        ent.times.append(_ns(batch.column("log_time")))
+        if "device_time" in batch.schema.names:
+            ent.device.append(_ns(batch.column("device_time")))
     return dict(out)
 
 
@@ -327,6 +333,10 @@ def test_live_view_streams_the_bus_into_an_rrd(session, tmp_path):
     assert f"{len(msgs)} messages on {len(topics)} topics" in stdout
     entities = read_rrd(out)
     assert entities["/imu/pelvis/linear_acceleration"].rows == sent["/imu/pelvis"] > 0
+    with LogReader(session) as log:  # device time = the messages' own header stamps
+        stamps = log.channel("/imu/pelvis")["stamp"][: sent["/imu/pelvis"]]
+    got = np.sort(entities["/imu/pelvis/linear_acceleration"].device_time)
+    np.testing.assert_array_equal(got, np.sort(stamps))
     assert entities["/insole/left/heatmap"].rows == sent["/insole/left"] > 0
     image = "/camera/side/image/compressed/image"
     assert entities[image].rows == sent["/camera/side/image/compressed"] > 0
@@ -366,3 +376,22 @@ def test_simulated_session_every_sensor_stream_has_its_rows(tmp_path):
             assert counts[topic] in rows, f"{topic}: {counts[topic]} messages, rows {rows}"
     for topic in counts:
         assert any(p.startswith(topic + "/") and e.rows for p, e in entities.items()), topic
+
+
+def test_recorder_output_converts(tmp_path):
+    """A log written by the recorder (capture/recorder.py) from hand-made samples."""
+    from motionlog.capture.recorder import record_session
+    from tests.conftest import small_session
+
+    raw = tmp_path / "rec.mcap"
+    record_session(small_session(3.0), raw, progress=False)
+    report = convert(raw, tmp_path / "rec.rrd", progress=False)
+    entities = read_rrd(report.rrd)
+    with LogReader(raw) as log:
+        channels = {t: log.channel(t) for t in log.topics}
+    for topic, ch in channels.items():
+        full = [e for p, e in entities.items() if p.startswith(topic + "/") and e.rows == len(ch)]
+        assert full, topic
+        # device_time is the MCAP publish_time, the device's own clock
+        np.testing.assert_array_equal(np.sort(full[0].device_time), np.sort(ch.publish_time))
+    assert "/imu/pelvis/orientation" not in entities  # covariance -1: the IMU has none
