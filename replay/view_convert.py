@@ -105,7 +105,7 @@ def entity_of(topic: str, *parts: str) -> str:
     base = re.sub(r"[^A-Za-z0-9_\-/]", "_", topic.rstrip("/")) or "/root"
     if not base.startswith("/"):
         base = "/" + base
-    return "/".join([base, *parts])
+    return "/".join([base, *(re.sub(r"[^A-Za-z0-9_\-]", "_", p) or "_" for p in parts)])
 
 
 def _names(batch: Channel, key: str, width: int) -> list[str]:
