@@ -1,0 +1,362 @@
+"""One underlying body motion on a fine time grid, from the protocol plan.
+
+The pelvis follows the seed-003 description: forward velocity with a double sinusoid per
+stride (fastest in double support), vertical oscillation twice per stride (lowest in double
+support), lateral sway once per stride, pelvic rotation, obliquity and tilt, all scaled by the
+walking speed. Feet follow footprints (see :mod:`feet`); the pelvis height is then capped,
+smoothly, so that both ankles stay within reach of the legs, which keeps the leg inverse
+kinematics (and so joint angles, markers, foot IMUs and insoles) consistent with the stance
+foot resting on the floor.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.ndimage import gaussian_filter1d, minimum_filter1d
+from scipy.signal import lfilter
+
+from .feet import FootGrid, Footprint, render_foot
+from .protocol import Segment, smoothstep5
+from .rotations import rot_zyx
+from .skeleton import BODY, Body
+
+GRID_DT = 0.002  # s
+GRID_PAD = 1.0  # s of grid before 0 and after the duration
+PELVIS_TILT = np.radians(5.0)  # anterior tilt at rest
+G = 9.81
+
+
+@dataclass
+class Motion:
+    """The body on the grid ``t`` (seconds of true time)."""
+
+    t: np.ndarray
+    pelvis: np.ndarray  # (n, 3) hip-centre position, world (x along the line, z up)
+    ypr: np.ndarray  # (n, 3) pelvis yaw, pitch (anterior tilt +), roll (left side up +)
+    heading: np.ndarray  # walking direction, unwrapped
+    phase: np.ndarray  # gait phase 0..1 (0 while not walking)
+    speed: np.ndarray  # mean stride speed, m/s
+    walking: np.ndarray  # bool
+    feet: dict[str, FootGrid]
+    force: dict[str, np.ndarray]  # vertical ground reaction force per foot, N
+    stamps: list[dict] = field(default_factory=list)  # {"t": s, "foot": side}
+    prints: dict[str, list[Footprint]] = field(default_factory=dict)
+    body: Body = BODY
+
+    def index(self, tq: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Grid interval and fraction of query times, for fast linear interpolation."""
+        x = (np.asarray(tq, dtype=float) - self.t[0]) / GRID_DT
+        i = np.clip(np.floor(x).astype(np.int64), 0, len(self.t) - 2)
+        return i, np.clip(x - i, 0.0, 1.0)
+
+    @staticmethod
+    def lerp(arr: np.ndarray, i: np.ndarray, f: np.ndarray) -> np.ndarray:
+        a, b = arr[i], arr[i + 1]
+        if arr.ndim == 1:
+            return a + (b - a) * f
+        return a + (b - a) * f[:, None]
+
+
+def _lowpass_noise(rng: np.random.Generator, n: int, sigma: float, fc: float) -> np.ndarray:
+    """Smooth random wander (twice one-pole filtered white noise), std about ``sigma``."""
+    a = np.exp(-2 * np.pi * fc * GRID_DT)
+    x = lfilter([1 - a], [1, -a], rng.normal(0, 1, n))
+    x = lfilter([1 - a], [1, -a], x)
+    s = x.std()
+    return x * (sigma / s if s > 0 else 0.0)
+
+
+def _minjerk(s: np.ndarray) -> np.ndarray:
+    return smoothstep5(s)
+
+
+def build_motion(
+    segments: list[Segment], duration_s: float, rng: np.random.Generator, body: Body = BODY
+) -> Motion:
+    """Render the protocol onto the grid and derive the ground reaction forces."""
+    t = np.arange(-GRID_PAD, duration_s + GRID_PAD + GRID_DT / 2, GRID_DT)
+    n = len(t)
+    z0 = body.stand_height
+    pelvis = np.zeros((n, 3))
+    pelvis[:, 2] = z0
+    ypr = np.zeros((n, 3))
+    ypr[:, 1] = PELVIS_TILT
+    heading = np.zeros(n)
+    phase = np.zeros(n)
+    speed = np.zeros(n)
+    walking = np.zeros(n, dtype=bool)
+    walk_env = np.zeros(n)
+    knee_margin = np.zeros(n)
+    fw = body.foot_half_width
+    prints = {
+        "left": [Footprint(0.0, fw, 0.0, -np.inf)],
+        "right": [Footprint(0.0, -fw, 0.0, -np.inf)],
+    }
+    stamps: list[dict] = []
+    jolts: list[float] = []
+
+    def span(a: float, b: float) -> slice:
+        i0 = int(np.clip(np.ceil((a - t[0]) / GRID_DT - 1e-9), 0, n))
+        i1 = int(np.clip(np.ceil((b - t[0]) / GRID_DT - 1e-9), 0, n))
+        return slice(i0, i1)
+
+    def to_world(x0, y0, psi, u, w):
+        c, s = np.cos(psi), np.sin(psi)
+        return x0 + c * u - s * w, y0 + s * u + c * w
+
+    def step(
+        side: str,
+        t_off: float,
+        new: Footprint,
+        off_kind="flat",
+        th_off=0.0,
+        t_heeloff=np.inf,
+        d_off=0.1,
+    ) -> None:
+        cur = prints[side][-1]
+        cur.t_off, cur.off_kind, cur.th_off, cur.t_heeloff, cur.d_off = (
+            t_off,
+            off_kind,
+            th_off,
+            t_heeloff,
+            d_off,
+        )
+        prints[side].append(new)
+
+    for seg in segments:
+        if seg.t0 > t[-1]:
+            break
+        sl = span(seg.t0, seg.t1)
+        ts = t[sl]
+        # defaults for the segment: standing where it starts
+        pelvis[sl, 0], pelvis[sl, 1], pelvis[sl, 2] = seg.x0, seg.y0, z0
+        ypr[sl, 0], ypr[sl, 1], ypr[sl, 2] = seg.heading, PELVIS_TILT, 0.0
+        heading[sl] = seg.heading
+        if seg.kind == "stamp":
+            side = seg.foot
+            other = "left" if side == "right" else "right"
+            t_lift = seg.t0 + 0.3
+            win = np.minimum(
+                _minjerk((ts - seg.t0) / 0.3), 1 - _minjerk((ts - seg.t_impact - 0.05) / 0.3)
+            )
+            shift = 0.035 * (1.0 if other == "left" else -1.0)
+            px, py = to_world(seg.x0, seg.y0, seg.heading, 0.0, shift * win)
+            pelvis[sl, 0], pelvis[sl, 1] = px, py
+            pelvis[sl, 2] = z0 - 0.01 * win
+            cur = prints[side][-1]
+            v_imp = 2.0 * seg.lift_m / 0.115
+            step(
+                side,
+                t_lift,
+                Footprint(
+                    cur.x,
+                    cur.y,
+                    cur.yaw,
+                    seg.t_impact,
+                    d_on=0.25,
+                    land_vel=np.array([0.0, 0.0, -v_imp]),
+                    impulse=25.0 * v_imp,
+                    pulse_tau=0.010,
+                    swing="stamp",
+                    lift=seg.lift_m,
+                    stamp_index=len(stamps),
+                ),
+                d_off=0.28,
+            )
+            stamps.append({"t": seg.t_impact, "foot": side})
+            jolts.append(seg.t_impact)
+        elif seg.kind == "turn":
+            s = (ts - seg.t0) / (seg.t1 - seg.t0)
+            ypr[sl, 0] = seg.heading + seg.turn * _minjerk(s)
+            heading[sl] = ypr[sl, 0]
+            pelvis[sl, 2] = z0 - 0.006 * (1 - np.cos(8 * np.pi * s)) / 2
+            first = seg.foot
+            second = "right" if first == "left" else "left"
+            swing = 0.45
+            gap = (seg.t1 - seg.t0 - 0.2 - swing) / 3
+            for j, side in enumerate([first, second, first, second]):
+                t_off = seg.t0 + 0.1 + j * gap
+                yaw_j = seg.heading + seg.turn * (0.5 if j < 2 else 1.0)
+                lat = fw if side == "left" else -fw
+                fx, fy = to_world(seg.x0, seg.y0, yaw_j, 0.0, lat)
+                step(
+                    side,
+                    t_off,
+                    Footprint(
+                        float(fx),
+                        float(fy),
+                        yaw_j,
+                        t_off + swing,
+                        land_vel=np.array([0.0, 0.0, -0.12]),
+                        impulse=1.0,
+                        swing="step",
+                        lift=0.05,
+                    ),
+                )
+        elif seg.kind == "walk":
+            _walk(
+                seg,
+                ts,
+                sl,
+                pelvis,
+                ypr,
+                phase,
+                speed,
+                walking,
+                walk_env,
+                knee_margin,
+                prints,
+                step,
+                to_world,
+                body,
+            )
+
+    # postural sway and small irregularities on top of the plan
+    pelvis[:, 0] += _lowpass_noise(rng, n, 0.003, 0.4)
+    pelvis[:, 1] += _lowpass_noise(rng, n, 0.003, 0.4)
+    pelvis[:, 2] += _lowpass_noise(rng, n, 0.0015, 0.6)
+    ypr[:, 0] += _lowpass_noise(rng, n, np.radians(0.6), 0.4)
+    ypr[:, 2] += _lowpass_noise(rng, n, np.radians(0.4), 0.5)
+    for ti in jolts:  # the body jolts when a stamp lands
+        m = (t > ti) & (t < ti + 0.3)
+        x = t[m] - ti
+        pelvis[m, 2] -= 0.0012 * np.exp(-x / 0.035) * np.sin(2 * np.pi * 11.0 * x)
+
+    feet = {side: render_foot(prints[side], t, body) for side in ("left", "right")}
+    _cap_pelvis_height(pelvis, ypr, feet, walk_env, knee_margin, body)
+    force = _ground_forces(t, pelvis, feet, body)
+    return Motion(t, pelvis, ypr, heading, phase, speed, walking, feet, force, stamps, prints, body)
+
+
+def _walk(
+    seg,
+    ts,
+    sl,
+    pelvis,
+    ypr,
+    phase,
+    speed,
+    walking,
+    walk_env,
+    knee_margin,
+    prints,
+    step,
+    to_world,
+    body,
+) -> None:
+    plan = seg.walk
+    phi = plan.phase_of(ts - seg.t0)
+    env = plan.envelope(phi)
+    vbar = plan.stride_at(phi) / plan.period_at(phi)
+    u = plan.progress(phi)
+    w = (0.03 - 0.008 * vbar) * env * np.cos(2 * np.pi * (phi - 0.2))
+    px, py = to_world(seg.x0, seg.y0, seg.heading, u, w)
+    pelvis[sl, 0], pelvis[sl, 1] = px, py
+    # height: planned double sinusoid, later blended with the legs' reach (see _cap_pelvis_height)
+    pelvis[sl, 2] = body.stand_height - env * (
+        0.01 + 0.02 * vbar + (0.005 + 0.01 * vbar) * np.cos(4 * np.pi * (phi - 0.45))
+    )
+    walk_env[sl] = env
+    knee_margin[sl] = env * (0.006 + 0.006 * vbar)
+    ypr[sl, 0] = seg.heading + env * np.radians(2 + 3 * vbar / 1.5) * np.cos(
+        2 * np.pi * (phi - 0.4)
+    )
+    ypr[sl, 1] = PELVIS_TILT + env * np.radians(1 + vbar) * np.cos(4 * np.pi * (phi - 0.5))
+    ypr[sl, 2] = env * np.radians(2 + 3 * vbar / 1.5) * np.cos(2 * np.pi * (phi - 0.1))
+    speed[sl] = plan.speed_at(phi)
+    n = plan.n_strides
+    on = (phi >= 0) & (phi < n + 0.4)
+    walking[sl] = on
+    phase[sl] = np.where(on, np.mod(phi, 1.0), 0.0)
+
+    u_end = float(plan.progress(plan.phase[-1]))
+    fw = body.foot_half_width
+    psi = seg.heading
+
+    def events(side: str, first: float, count: int) -> None:
+        lat = fw if side == "left" else -fw
+        for k in range(count):
+            p_to, p_hs = first + k, first + k + 0.4
+            t_to = seg.t0 + float(plan.time_of(p_to))
+            t_hs = seg.t0 + float(plan.time_of(p_hs))
+            period = float(plan.period_at(p_hs))
+            v = float(plan.stride_at(p_hs) / period)
+            last = k == count - 1
+            target = u_end if last else float(plan.progress(p_hs) + 0.22 * plan.stride_at(p_hs))
+            fx, fy = to_world(seg.x0, seg.y0, psi, target, lat)
+            th_on = np.radians(5.0 if last else 8 + 12 * v / 1.5)
+            th_off = np.radians((20 if k == 0 else 30) + 25 * v / 1.5)
+            v_down = 0.1 + 0.15 * v
+            land = np.array([np.cos(psi), np.sin(psi), 0.0]) * 0.1 * v + np.array([0, 0, -v_down])
+            step(
+                side,
+                t_to,
+                Footprint(
+                    float(fx),
+                    float(fy),
+                    psi,
+                    t_hs,
+                    on_kind="heel",
+                    th_on=th_on,
+                    t_flat=t_hs + 0.1 * period,
+                    d_on=0.1 * period,
+                    land_vel=land,
+                    impulse=6.0 * v_down,
+                    swing="walk",
+                    lift=0.03 + 0.02 * v / 1.5,
+                ),
+                off_kind="toe",
+                th_off=th_off,
+                t_heeloff=t_to - 0.28 * period,
+                d_off=0.1 * period,
+            )
+
+    events("right", 0.0, n + 1)
+    events("left", 0.5, n)
+
+
+def _cap_pelvis_height(pelvis, ypr, feet, walk_env, knee_margin, body: Body) -> None:
+    """Keep both ankles within the legs' reach.
+
+    While walking the pelvis rides the reach limit of the stance leg(s), rounded (an inverted
+    pendulum over each stance foot: the two arcs per stride are the vertical double sinusoid),
+    a little below it so the stance knee stays flexed. Elsewhere the planned height is kept
+    and only cut where it would exceed the reach.
+    """
+    rot = rot_zyx(ypr[:, 0], ypr[:, 1], ypr[:, 2])
+    reach = body.reach()
+    caps = []
+    for side, sign in (("left", 1.0), ("right", -1.0)):
+        off = rot[:, :, 1] * (sign * body.hip_half_width)
+        hip_xy = pelvis[:, :2] + off[:, :2]
+        d2 = np.sum((feet[side].ankle[:, :2] - hip_xy) ** 2, axis=1)
+        dz = np.sqrt(np.maximum(reach**2 - d2, 0.0))
+        caps.append(feet[side].ankle[:, 2] + dz - off[:, 2])
+    cap = np.minimum(caps[0], caps[1])
+    k = int(round(0.06 / GRID_DT))
+    smooth_cap = gaussian_filter1d(minimum_filter1d(cap, 2 * k + 1), 0.04 / GRID_DT) - knee_margin
+    z = (1 - walk_env) * pelvis[:, 2] + walk_env * smooth_cap
+    pelvis[:, 2] = np.minimum(z, cap - 1e-4)
+
+
+def _ground_forces(t, pelvis, feet, body: Body) -> dict[str, np.ndarray]:
+    """Vertical ground reaction force per foot: body weight plus the pelvis' vertical
+    acceleration, shared by the feet that can carry it, plus landing impacts."""
+    k = 10  # 20 ms smoothing of the centre-of-mass acceleration
+    z = np.convolve(pelvis[:, 2], np.ones(k) / k, mode="same")
+    acc = np.gradient(np.gradient(z, GRID_DT), GRID_DT)
+    acc[:k] = acc[-k:] = 0.0
+    total = np.maximum(body.mass_kg * (G + acc), 0.0)
+    a_l, a_r = feet["left"].load_share, feet["right"].load_share
+    denom = np.maximum(a_l + a_r, 1e-9)
+    out = {}
+    for side, a in (("left", a_l), ("right", a_r)):
+        f = total * a / denom
+        for t_on, impulse, tau in feet[side].pulses:
+            m = (t >= t_on) & (t < t_on + 12 * tau)
+            x = (t[m] - t_on) / tau
+            f[m] += impulse / (tau * np.e) * x * np.exp(1 - x)
+        out[side] = f
+    return out

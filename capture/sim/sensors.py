@@ -1,0 +1,262 @@
+"""Per-device sensor models: what each device measures of the one simulated body.
+
+Each function takes the body motion and the true instants at which a device sampled, and
+returns the measured columns (names as in :mod:`motionlog.schemas.columns`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from motionlog.schemas.catalogue import GLOVE_JOINTS, INSOLE_CELLS, LOWER_BODY_MARKERS
+from scipy.signal import lfilter
+
+from .body import GRID_DT, G, Motion
+from .kinematics import pose_at
+from .rotations import body_rates, quat_xyzw, rot_zyx, small_rotation
+from .skeleton import (
+    ANKLE_MARKER_LATERAL,
+    HEEL_MARKER,
+    KNEE_MARKER_LATERAL,
+    PELVIS_MARKERS,
+    THIGH_MARKER,
+    TIBIA_MARKER,
+    TOE_MARKER,
+    foot_rotation,
+)
+
+ACCEL_RANGE = 16 * G  # +-16 g, as common MEMS IMUs
+GYRO_RANGE = np.radians(2000.0)
+PELVIS_IMU_AT = (-0.13, 0.0, 0.06)  # on the sacrum, pelvis frame
+FOOT_IMU_AT = (0.06, 0.0, 0.015)  # on the instep, foot frame (origin at the ankle)
+
+
+def _wander(rng: np.random.Generator, n: int, sigma: float, fc_hz: float, rate_hz: float):
+    a = np.exp(-2 * np.pi * fc_hz / rate_hz)
+    x = lfilter([1 - a], [1, -a], rng.normal(0, 1, n))
+    s = x.std() if n > 1 else 1.0
+    return x * (sigma / s if s > 0 else 0.0)
+
+
+@dataclass(frozen=True)
+class ImuModel:
+    """Where an IMU sits and how it errs (truth for the physics checks)."""
+
+    segment: str  # pelvis | left_foot | right_foot
+    mount: np.ndarray  # segment <- sensor rotation (3, 3)
+    accel_bias: np.ndarray  # m/s^2, sensor frame
+    gyro_bias: np.ndarray  # rad/s
+    world_yaw: float  # yaw of the IMU's own world frame (its heading reference) in the mocap world
+
+    @staticmethod
+    def random(segment: str, rng: np.random.Generator) -> ImuModel:
+        return ImuModel(
+            segment,
+            small_rotation(rng, np.radians(2.0 if segment == "pelvis" else 3.0)),
+            rng.normal(0.0, 0.04, 3),
+            rng.normal(0.0, 0.004, 3),
+            float(rng.uniform(-np.pi, np.pi)),
+        )
+
+    def to_json(self) -> dict:
+        return {
+            "segment": self.segment,
+            "mount_segment_from_sensor": self.mount.tolist(),
+            "accel_bias": self.accel_bias.tolist(),
+            "gyro_bias": self.gyro_bias.tolist(),
+            "world_yaw_rad": self.world_yaw,
+            "position_in_segment": list(PELVIS_IMU_AT if self.segment == "pelvis" else FOOT_IMU_AT),
+        }
+
+
+def _segment_frame(motion: Motion, segment: str, tq: np.ndarray):
+    """Sensor-site position (N, 3) and segment rotation (N, 3, 3) at times ``tq``."""
+    i, f = motion.index(tq)
+    lerp = Motion.lerp
+    if segment == "pelvis":
+        ypr = lerp(motion.ypr, i, f)
+        rot = rot_zyx(ypr[:, 0], ypr[:, 1], ypr[:, 2])
+        pos = lerp(motion.pelvis, i, f) + np.einsum("nij,j->ni", rot, PELVIS_IMU_AT)
+    else:
+        foot = motion.feet[segment.split("_")[0]]
+        rot = foot_rotation(lerp(foot.yaw, i, f), lerp(foot.pitch, i, f))
+        pos = lerp(foot.ankle, i, f) + np.einsum("nij,j->ni", rot, FOOT_IMU_AT)
+    return pos, rot
+
+
+def imu_columns(
+    motion: Motion, model: ImuModel, t: np.ndarray, rate_hz: float, rng: np.random.Generator
+) -> dict[str, np.ndarray]:
+    """Specific force incl. gravity and angular velocity in the sensor frame, and the
+    orientation an on-board filter reports (IMU world frame <- sensor), with noise and bias.
+
+    Each sample averages over its sampling interval (the sensor's anti-alias filter), so
+    integrating the acceleration reproduces the velocity change exactly, impacts included.
+    """
+    h = 0.5 / rate_hz
+    grid_t = motion.t
+    # velocity of the sensor site on the grid, then mean acceleration over [t-h, t+h]
+    pos_g, _ = _segment_frame(motion, model.segment, grid_t)
+    vel_g = np.gradient(pos_g, GRID_DT, axis=0)
+    i0, f0 = motion.index(t - h)
+    i1, f1 = motion.index(t + h)
+    acc = (Motion.lerp(vel_g, i1, f1) - Motion.lerp(vel_g, i0, f0)) / (2 * h)
+    _, rot = _segment_frame(motion, model.segment, t)
+    _, rot0 = _segment_frame(motion, model.segment, t - h)
+    _, rot1 = _segment_frame(motion, model.segment, t + h)
+    r_ws = rot @ model.mount  # world <- sensor
+    f_world = acc + np.array([0.0, 0.0, G])
+    f_sensor = np.einsum("nji,nj->ni", r_ws, f_world)
+    w_body = body_rates(rot0 @ model.mount, rot1 @ model.mount, 2 * h)
+    n = len(t)
+    f_sensor += model.accel_bias + rng.normal(0.0, 0.03, (n, 3))
+    w_body += model.gyro_bias + rng.normal(0.0, 0.004, (n, 3))
+    # orientation estimate: small tilt error, slow heading wander
+    err = rot_zyx(
+        _wander(rng, n, np.radians(0.8), 0.02, rate_hz),
+        _wander(rng, n, np.radians(0.2), 0.05, rate_hz) + rng.normal(0, np.radians(0.05), n),
+        _wander(rng, n, np.radians(0.2), 0.05, rate_hz) + rng.normal(0, np.radians(0.05), n),
+    )
+    c, s = np.cos(model.world_yaw), np.sin(model.world_yaw)
+    r_ew = np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]])  # IMU world <- mocap world
+    quat = quat_xyzw(np.einsum("ij,njk->nik", r_ew, r_ws) @ err)
+    return {
+        "linear_acceleration": np.clip(f_sensor, -ACCEL_RANGE, ACCEL_RANGE),
+        "angular_velocity": np.clip(w_body, -GYRO_RANGE, GYRO_RANGE),
+        "orientation": quat,
+    }
+
+
+# Insole cells: position along the foot (0 heel .. 1 toe tip), medial(+)/lateral(-), area m^2, gain
+_CELLS = {
+    "heel_l": (0.10, 0.35, 0.0016, 1.0),
+    "heel_r": (0.10, -0.35, 0.0016, 1.0),
+    "arch": (0.40, -0.55, 0.0020, 0.35),
+    "met1": (0.68, 0.60, 0.0012, 1.0),
+    "met3": (0.70, 0.00, 0.0012, 1.0),
+    "met5": (0.66, -0.65, 0.0012, 0.9),
+    "hallux": (0.90, 0.50, 0.0010, 0.9),
+    "toes": (0.94, -0.30, 0.0010, 0.6),
+}
+
+
+def insole_columns(
+    motion: Motion, side: str, t: np.ndarray, rng: np.random.Generator
+) -> dict[str, np.ndarray]:
+    """Plantar pressure (kPa) of 8 cells: the foot's vertical load spread around the centre
+    of pressure, which rolls heel -> lateral midfoot -> medial forefoot -> hallux in stance."""
+    i, f = motion.index(t)
+    force = np.maximum(Motion.lerp(motion.force[side], i, f), 0.0)
+    cop = Motion.lerp(motion.feet[side].cop, i, f)
+    ml = np.interp(cop, [0.0, 0.3, 0.6, 0.95], [0.0, -0.35, 0.1, 0.5])
+    spec = np.array([_CELLS[c] for c in INSOLE_CELLS])
+    gain = spec[:, 3] * rng.uniform(0.9, 1.1, len(spec))  # cell-to-cell sensitivity
+    w = np.exp(
+        -(((cop[:, None] - spec[:, 0]) / 0.16) ** 2) - ((ml[:, None] - spec[:, 1]) / 0.8) ** 2
+    )
+    w *= spec[:, 3]
+    w /= w.sum(axis=1, keepdims=True)
+    kpa = force[:, None] * w / spec[:, 2] / 1000.0 * gain / spec[:, 3]
+    kpa += rng.normal(0.0, 1.2, kpa.shape)
+    return {"pressures": np.clip(kpa, 0.0, None).astype(np.float32)}
+
+
+def marker_columns(
+    motion: Motion, t: np.ndarray, rng: np.random.Generator, rate_hz: float
+) -> dict[str, np.ndarray]:
+    """Marker positions from forward kinematics (+0.3 mm noise) and occlusion gaps."""
+    pose = pose_at(motion, t)
+    pos = {}
+    for name, local in PELVIS_MARKERS.items():
+        pos[name] = pose.pelvis + np.einsum("nij,j->ni", pose.pelvis_rot, local)
+    for side, p in (("left", "L"), ("right", "R")):
+        leg = pose.legs[side]
+        frot = pose.foot_rot[side]
+        pos[p + "THI"] = (
+            leg.hip
+            + THIGH_MARKER[0] * motion.body.thigh * leg.thigh_dir
+            + THIGH_MARKER[1] * leg.lateral
+        )
+        pos[p + "KNE"] = leg.knee + KNEE_MARKER_LATERAL * leg.lateral
+        pos[p + "TIB"] = (
+            leg.knee
+            + TIBIA_MARKER[0] * motion.body.shank * leg.shank_dir
+            + TIBIA_MARKER[1] * leg.lateral
+        )
+        sign = 1.0 if side == "left" else -1.0
+        pos[p + "ANK"] = leg.ankle + ANKLE_MARKER_LATERAL * sign * frot[:, :, 1]
+        pos[p + "HEE"] = leg.ankle + np.einsum("nij,j->ni", frot, HEEL_MARKER)
+        pos[p + "TOE"] = leg.ankle + np.einsum("nij,j->ni", frot, TOE_MARKER)
+    n, m = len(t), len(LOWER_BODY_MARKERS)
+    xyz = np.stack([pos[name] for name in LOWER_BODY_MARKERS], axis=1)
+    xyz += rng.normal(0.0, 0.0003, xyz.shape)
+    visible = np.ones((n, m), dtype=bool)
+    duration = (t[-1] - t[0]) if n else 0.0
+    for j, name in enumerate(LOWER_BODY_MARKERS):
+        rate = 0.06 if name[1:] in ("HEE", "TOE", "ANK", "PSI") else 0.03  # gaps per second
+        for start in rng.uniform(0, n, rng.poisson(rate * duration)).astype(int):
+            visible[start : start + int(rng.uniform(0.04, 0.4) * rate_hz), j] = False
+    xyz[~visible] = np.nan
+    return {"positions": xyz.reshape(n, 3 * m), "visible": visible}
+
+
+def glove_columns(
+    motion: Motion, side: str, t: np.ndarray, rng: np.random.Generator, rate_hz: float
+) -> dict[str, np.ndarray]:
+    """22 finger joint angles: a relaxed hand that sways with the arm swing, drifts a little
+    and now and then closes into a grip and opens again."""
+    n = len(t)
+    i, f = motion.index(t)
+    phase = Motion.lerp(motion.phase, i, f)
+    speed = Motion.lerp(motion.speed, i, f)
+    names = list(GLOVE_JOINTS)
+    rest = np.array(
+        [
+            0.35,
+            0.45,
+            0.25,
+            0.20,
+            0.35,
+            0.02,
+            0.45,
+            0.30,
+            0.40,
+            0.00,
+            0.50,
+            0.32,
+            0.45,
+            -0.03,
+            0.55,
+            0.35,
+            0.50,
+            -0.06,
+            0.58,
+            0.36,
+            0.10,
+            0.05,
+        ]
+    )
+    flex = np.array(
+        [
+            ("mcp" in j or "pip" in j or "dip" in j or j in ("thumb_ip", "thumb_cmc_flex"))
+            for j in names
+        ],
+        dtype=float,
+    )
+    swing_sign = 1.0 if side == "left" else -1.0
+    sway = swing_sign * np.sin(2 * np.pi * phase) * (speed / 1.5)
+    q = rest + rng.normal(0, 0.03, 22)
+    q = np.broadcast_to(q, (n, 22)).copy()
+    q += 0.06 * sway[:, None] * flex  # fingers lag the arm swing
+    q[:, names.index("wrist_pitch")] += 0.18 * sway
+    grip = np.zeros(n)
+    tt = t - t[0]
+    for t0 in rng.uniform(0, max(tt[-1], 1e-3), rng.poisson(max(tt[-1], 0) / 15.0)):
+        d = rng.uniform(0.8, 2.0)
+        grip += np.exp(-0.5 * ((tt - t0) / (0.25 * d)) ** 2) * rng.uniform(0.6, 1.0)
+    q += np.clip(grip, 0, 1)[:, None] * flex * 0.9
+    for k in range(22):
+        q[:, k] += _wander(rng, n, 0.03, 0.3, rate_hz)
+    q += rng.normal(0.0, 0.004, q.shape)
+    return {"position": q}
