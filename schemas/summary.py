@@ -98,7 +98,9 @@ def format_summary(s: dict[str, Any]) -> str:
     if not s["complete"]:
         lines.append("recording: INCOMPLETE (stopped early)")
     if s["session"]:
-        lines.append("session:   " + ", ".join(f"{k}={v}" for k, v in sorted(s["session"].items())))
+        keys = ("subject", "source", "seed", "duration_s")
+        shown = [f"{k}={s['session'][k]}" for k in keys if k in s["session"]]
+        lines.append("session:   " + ", ".join(shown))
     lines.append("")
     head = ("topic", "type", "count", "rate Hz", "nominal", "gaps", "drop")
     lines.append("{:34} {:34} {:>7} {:>8} {:>7} {:>5} {:>5}".format(*head))
