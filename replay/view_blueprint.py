@@ -13,6 +13,12 @@ import rerun.blueprint as rrb
 
 from .view_convert import TABS, Shown
 
+LEGEND_MAX_SERIES = 8  # more series than this: no legend (it would cover the plot)
+
+
+def _legend(series: int) -> rrb.PlotLegend:
+    return rrb.PlotLegend(corner=rrb.Corner2D.RightTop, visible=series <= LEGEND_MAX_SERIES)
+
 
 def default_blueprint(shown: Iterable[Shown]) -> rrb.Blueprint:
     """Views grouped by panel; tabs in :data:`TABS` order; nothing shown is left unplaced."""
@@ -41,7 +47,11 @@ def default_blueprint(shown: Iterable[Shown]) -> rrb.Blueprint:
     tabs: list[rrb.Container | rrb.View] = []
     for tab in TABS:
         views = [
-            rrb.TimeSeriesView(name=panel, contents=[s.entity for s in items] + markers)
+            rrb.TimeSeriesView(
+                name=panel,
+                contents=[s.entity for s in items] + markers,
+                plot_legend=_legend(sum(s.series for s in items)),
+            )
             for (t, panel), items in panels.items()
             if t == tab and all(s.kind == "scalars" for s in items)
         ]

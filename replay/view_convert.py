@@ -42,6 +42,7 @@ class Shown:
     panel: str | None  # blueprint view the entity belongs to (None: not placed)
     tab: str = TAB_OTHER
     rows: int = 0
+    series: int = 1  # plotted series (for the legend)
 
 
 @dataclass
@@ -130,6 +131,7 @@ def _scalars(
     if values.ndim == 1:
         values = values[:, None]
     ctx.static(entity, rr.SeriesLines(names=list(names)))
+    fresh = entity not in ctx.shown
     ctx.send(
         entity,
         batch,
@@ -139,6 +141,8 @@ def _scalars(
         tab=tab,
         times=times,
     )
+    if fresh:
+        ctx.shown[entity].series = values.shape[1]
 
 
 class Converter:
@@ -248,7 +252,7 @@ class InsoleConverter(Converter):
                 self.topic, entity_of(self.topic, "outline"), "lines2d", "insole map", TAB_INSOLE
             ),
         )
-        ctx.static(heat, rr.Points2D(xy, labels=names, radii=1.2))
+        ctx.static(heat, rr.Points2D(xy, labels=names, radii=1.2, show_labels=False))
         colors = pressure_colors(kpa).reshape(-1, 4)
         ctx.send(
             heat,
@@ -323,10 +327,12 @@ class MarkerConverter(Converter):
             visible &= vis.astype(bool)
         points = entity_of(self.topic, "points")
         if visible.all():
-            ctx.static(points, rr.Points3D.from_fields(labels=names, radii=0.012))
+            ctx.static(
+                points, rr.Points3D.from_fields(labels=names, radii=0.012, show_labels=False)
+            )
             cols = rr.Points3D.columns(positions=pos.reshape(-1, 3)).partition([m] * n)
         else:
-            ctx.static(points, rr.Points3D.from_fields(radii=0.012))
+            ctx.static(points, rr.Points3D.from_fields(radii=0.012, show_labels=False))
             labels = np.broadcast_to(np.array(names, dtype=object), (n, m))[visible]
             cols = rr.Points3D.columns(positions=pos[visible], labels=list(labels)).partition(
                 visible.sum(axis=1)
