@@ -26,9 +26,10 @@ GOAL_S = 30.0
 def make_session(path: Path, minutes: float, seed: int) -> str:
     """Write the session to convert; returns where it came from."""
     if importlib.util.find_spec("motionlog.capture.sim") is not None:
-        from motionlog.cmd_record import record_sim
+        from motionlog.capture.recorder import record_session
+        from motionlog.capture.sim import simulate
 
-        record_sim(path, minutes * 60.0, seed, video=True)
+        record_session(simulate(minutes * 60.0, seed, video=True), path, progress=False)
         return "simulated rig (capture.sim)"
     sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
     from tests.replay.view_session import write_session

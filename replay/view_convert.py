@@ -20,6 +20,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+import pyarrow as pa
 import rerun as rr
 
 from motionlog.schemas import catalogue as cat
@@ -310,6 +311,17 @@ def marker_segments(attachments: dict[str, tuple[str, bytes]]) -> list[tuple[str
     return list(LOWER_BODY_SEGMENTS)
 
 
+def segment_strips(strips: np.ndarray) -> pa.Array:
+    """(k, 2, 3) segment end points as Rerun's LineStrip3D arrow array, built in one go
+    (the SDK's per-strip conversion costs ~15 us a segment)."""
+    k = len(strips)
+    dtype = rr.components.LineStrip3DBatch._ARROW_DATATYPE
+    flat = pa.array(np.ascontiguousarray(strips, dtype=np.float32).reshape(-1), pa.float32())
+    points = pa.FixedSizeListArray.from_arrays(flat, type=dtype.value_type)
+    offsets = pa.array(np.arange(0, 2 * k + 1, 2, dtype=np.int32))
+    return pa.ListArray.from_arrays(offsets, points, type=dtype)
+
+
 class MarkerConverter(Converter):
     """Visible markers as labelled 3D points, and line segments between visible pairs."""
 
@@ -350,7 +362,7 @@ class MarkerConverter(Converter):
             strips = np.stack([pos[:, a], pos[:, b]], axis=2)[ok]  # (k, 2, 3)
             lines = entity_of(self.topic, "segments")
             ctx.static(lines, rr.LineStrips3D.from_fields(colors=[(200, 200, 255)], radii=0.004))
-            col = rr.LineStrips3D.columns(strips=list(strips)).partition(ok.sum(axis=1))
+            col = rr.LineStrips3D.columns(strips=segment_strips(strips)).partition(ok.sum(axis=1))
             ctx.send(lines, batch, col, kind="lines3d", panel="3D", tab="3D", times=t)
 
 

@@ -395,3 +395,23 @@ def test_recorder_output_converts(tmp_path):
         # device_time is the MCAP publish_time, the device's own clock
         np.testing.assert_array_equal(np.sort(full[0].device_time), np.sort(ch.publish_time))
     assert "/imu/pelvis/orientation" not in entities  # covariance -1: the IMU has none
+
+
+def test_marker_segments_follow_the_attachment(session, converted):
+    report, _ = converted
+    with LogReader(session) as log:
+        markers = log.channel("/mocap/markers")
+    names = list(markers["names"][0])
+    first, t0 = None, None
+    for chunk in rr.chunk.RrdReader(report.rrd).stream():
+        if chunk.entity_path == "/mocap/markers/segments" and not chunk.is_static:
+            batch = chunk.to_record_batch()
+            t = _ns(batch.column("log_time"))
+            i = int(np.argmin(t))
+            if t0 is None or t[i] < t0:
+                t0, first = t[i], batch.column("LineStrips3D:strips")[i].as_py()
+    pos = markers["positions"][0]
+    want = [
+        [pos[names.index(a)], pos[names.index(b)]] for a, b in (("LASI", "RASI"), ("LKNE", "LANK"))
+    ]
+    np.testing.assert_allclose(np.array(first), np.array(want), rtol=1e-6)  # float32 in Rerun
