@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import os
 import subprocess
+import sys
 from collections import defaultdict
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -415,3 +416,18 @@ def test_marker_segments_follow_the_attachment(session, converted):
         [pos[names.index(a)], pos[names.index(b)]] for a, b in (("LASI", "RASI"), ("LKNE", "LANK"))
     ]
     np.testing.assert_allclose(np.array(first), np.array(want), rtol=1e-6)  # float32 in Rerun
+
+
+def test_rerun_cli_verifies_the_rrd(converted, tmp_path):
+    """This Rerun version's own checker loads every chunk we wrote (archetypes, blueprint)."""
+    report, _ = converted
+    rerun_cli = Path(sys.executable).with_name("rerun")
+    if not rerun_cli.exists():
+        pytest.skip(f"rerun CLI not installed next to {sys.executable}")
+    env = {**os.environ, "XDG_CONFIG_HOME": str(tmp_path), "XDG_DATA_HOME": str(tmp_path)}
+    proc = subprocess.run(
+        [str(rerun_cli), "rrd", "verify", str(report.rrd)],
+        capture_output=True, text=True, timeout=120, env=env, stdin=subprocess.DEVNULL,
+    )  # fmt: skip
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert "verified without error" in proc.stdout + proc.stderr
