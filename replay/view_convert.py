@@ -450,6 +450,24 @@ class StampConverter(Converter):
             )
 
 
+# Text events (LSL string markers, C3D events); the importers add the type to the catalogue.
+TEXT_EVENT = getattr(cat, "TEXT_EVENT", "motionlog_msgs/msg/TextEvent")
+
+
+class TextEventConverter(Converter):
+    """Text events as rows of a text log."""
+
+    def add(self, batch: Channel) -> None:
+        source = batch.columns.get("source")
+        texts = batch["text"]
+        rows = [
+            f"{source[i]}: {texts[i]}" if source is not None and source[i] else str(texts[i])
+            for i in range(len(batch))
+        ]
+        self.ctx.send(entity_of(self.topic, "log"), batch, rr.TextLog.columns(text=rows),
+                      kind="text", panel="events", tab=TAB_OTHER)  # fmt: skip
+
+
 class GaitConverter(Converter):
     """Gait phase, speed, pelvis velocity and stance as plots; pelvis position in 3D."""
 
@@ -620,6 +638,7 @@ ROUTES: list[Route] = [
     Route(JointStateConverter, type=cat.JOINT_STATE),
     Route(ImageConverter, type=cat.COMPRESSED_IMAGE),
     Route(StampConverter, type=cat.STAMP_EVENT),
+    Route(TextEventConverter, type=TEXT_EVENT),
     Route(GaitConverter, type=cat.GAIT_STATE),
     Route(ScalarsConverter, type=cat.SCALARS),
 ]

@@ -431,3 +431,23 @@ def test_rerun_cli_verifies_the_rrd(converted, tmp_path):
     )  # fmt: skip
     assert proc.returncode == 0, proc.stderr[-2000:]
     assert "verified without error" in proc.stdout + proc.stderr
+
+
+def test_text_events_become_a_text_log(tmp_path):
+    from motionlog.replay.view_convert import TEXT_EVENT
+    from motionlog.schemas.columns import build
+    from motionlog.schemas.log import LogWriter
+    from motionlog.schemas.types import typestore
+
+    if TEXT_EVENT not in typestore().types:
+        pytest.skip(f"{TEXT_EVENT} not on this branch yet (comes with the importers)")
+    path = tmp_path / "events.mcap"
+    with LogWriter(path) as log:
+        for i in range(5):
+            t = 1_767_225_600_000_000_000 + i * 1_000_000_000
+            msg = build(TEXT_EVENT, {"stamp": t, "source": "c3d", "text": f"Left Foot Strike {i}"})
+            log.write_message("/mocap/events", TEXT_EVENT, msg, t, t)
+    report = convert(path, tmp_path / "events.rrd", progress=False)
+    ent = read_rrd(report.rrd)["/mocap/events/log"]
+    assert ent.rows == 5 and "TextLog:text" in ent.components
+    assert report.converters["/mocap/events"] == "TextEventConverter"
