@@ -384,7 +384,9 @@ class JointStateConverter(Converter):
             if values is None or values.dtype == object or values.ndim != 2 or not values.shape[1]:
                 continue
             this_panel = panel if key == "position" else f"{self.topic} {key}"
-            _scalars(ctx, batch, entity_of(self.topic, key), values, names, this_panel, tab, t)
+            # leg joints of truth, measurement and synthesis share a plot: say whose
+            series = [f"{n} ({self.topic})" for n in names] if leg else names
+            _scalars(ctx, batch, entity_of(self.topic, key), values, series, this_panel, tab, t)
 
 
 class ImageConverter(Converter):
@@ -469,64 +471,30 @@ class TextEventConverter(Converter):
 
 
 class GaitConverter(Converter):
-    """Gait phase, speed, pelvis velocity and stance as plots; pelvis position in 3D."""
+    """Gait phase, speed, pelvis velocity and stance as plots; pelvis position in 3D.
+
+    Plots are shared by every GaitState channel (truth and estimates overlay), so each
+    series carries its topic in its name.
+    """
+
+    PLOTS = (
+        ("phase", ("phase",), "gait phase"),
+        ("speed", ("speed",), "walking speed (m/s)"),
+        ("pelvis_velocity", ("x", "y", "z"), "pelvis velocity (m/s)"),
+        ("stance", ("left stance", "right stance", "walking"), "stance"),
+    )
 
     def add(self, batch: Channel) -> None:
-        ctx, t = self.ctx, self.ctx.times(batch)
-        e = self.topic
-        _scalars(
-            ctx,
-            batch,
-            entity_of(e, "phase"),
-            batch["phase"],
-            [f"{e} phase"],
-            "gait phase",
-            TAB_GAIT,
-            t,
-        )
-        _scalars(
-            ctx,
-            batch,
-            entity_of(e, "speed"),
-            batch["speed"],
-            [f"{e} speed"],
-            "walking speed (m/s)",
-            TAB_GAIT,
-            t,
-        )
-        _scalars(
-            ctx,
-            batch,
-            entity_of(e, "pelvis_velocity"),
-            batch["pelvis_velocity"],
-            ("x", "y", "z"),
-            "pelvis velocity (m/s)",
-            TAB_GAIT,
-            t,
-        )
+        ctx, t, e = self.ctx, self.ctx.times(batch), self.topic
         stance = np.stack([batch["left_stance"], batch["right_stance"], batch["walking"]], axis=1)
-        _scalars(
-            ctx,
-            batch,
-            entity_of(e, "stance"),
-            stance.astype(np.float64),
-            ("left stance", "right stance", "walking"),
-            "stance",
-            TAB_GAIT,
-            t,
-        )
-        ctx.static(
-            entity_of(e, "pelvis"), rr.Points3D.from_fields(radii=0.03, colors=[(255, 160, 0)])
-        )
-        ctx.send(
-            entity_of(e, "pelvis"),
-            batch,
-            rr.Points3D.columns(positions=np.asarray(batch["pelvis_position"], np.float64)),
-            kind="points3d",
-            panel="3D",
-            tab="3D",
-            times=t,
-        )
+        for key, series, panel in self.PLOTS:
+            values = stance if key == "stance" else batch[key]
+            names = [f"{e} {s}" for s in series]
+            _scalars(ctx, batch, entity_of(e, key), values, names, panel, TAB_GAIT, t)
+        pelvis = entity_of(e, "pelvis")
+        ctx.static(pelvis, rr.Points3D.from_fields(radii=0.03, colors=[(255, 160, 0)]))
+        positions = rr.Points3D.columns(positions=np.asarray(batch["pelvis_position"], np.float64))
+        ctx.send(pelvis, batch, positions, kind="points3d", panel="3D", tab="3D", times=t)
 
 
 class ScalarsConverter(Converter):
