@@ -162,35 +162,16 @@ class ImuConverter(Converter):
     """Acceleration and angular velocity as x/y/z plots; orientation when the IMU has one."""
 
     def add(self, batch: Channel) -> None:
-        ctx, t = self.ctx, self.ctx.times(batch)
-        xyz = ("x", "y", "z")
+        ctx, t, topic = self.ctx, self.ctx.times(batch), self.topic
         for key, label in (("linear_acceleration", "acceleration"), ("angular_velocity", "gyro")):
-            _scalars(
-                ctx,
-                batch,
-                entity_of(self.topic, key),
-                batch[key],
-                xyz,
-                f"{self.topic} {label}",
-                TAB_IMU,
-                t,
-            )
+            entity = entity_of(topic, key)
+            _scalars(ctx, batch, entity, batch[key], "xyz", f"{topic} {label}", TAB_IMU, t)
         cov = batch.columns.get("orientation_covariance")
         quat = batch.columns.get("orientation")
-        has_orientation = cov is None or (
-            cov.ndim == 2 and cov.shape[1] and (cov[:, 0] != -1).all()
-        )
-        if quat is not None and has_orientation and not _identity(quat):
-            _scalars(
-                ctx,
-                batch,
-                entity_of(self.topic, "orientation"),
-                quat,
-                ("x", "y", "z", "w"),
-                f"{self.topic} orientation",
-                TAB_IMU,
-                t,
-            )
+        known = cov is None or (cov.ndim == 2 and cov.shape[1] and (cov[:, 0] != -1).all())
+        if quat is not None and known and not _identity(quat):  # covariance[0] = -1: none
+            entity = entity_of(topic, "orientation")
+            _scalars(ctx, batch, entity, quat, "xyzw", f"{topic} orientation", TAB_IMU, t)
 
 
 def _identity(quat: np.ndarray) -> bool:
@@ -229,61 +210,34 @@ class InsoleConverter(Converter):
     """Per-foot heat map on a foot outline, per-cell pressure plots, and total load."""
 
     def add(self, batch: Channel) -> None:
-        ctx, t = self.ctx, self.ctx.times(batch)
-        kpa = np.asarray(batch["pressures"], dtype=np.float64)
-        if kpa.dtype == object or kpa.ndim != 2:
-            GenericConverter(ctx, self.topic, self.typename).add(batch)
+        ctx, t, topic = self.ctx, self.ctx.times(batch), self.topic
+        raw = batch["pressures"]
+        if raw.dtype == object or raw.ndim != 2:  # ragged cells: plot what there is
+            GenericConverter(ctx, topic, self.typename).add(batch)
             return
+        kpa = raw.astype(np.float64)
         n, cells = kpa.shape
         names = _names(batch, "cell_names", cells)
-        left = "left" in self.topic
-        side = -1.0 if left else 1.0
-        mirror = -1.0 if left else 1.0
+        side = -1.0 if "left" in topic else 1.0  # left foot: mirrored, drawn on the left
         xy = np.array([CELL_XY.get(c, (0.0, 12.0 + i)) for i, c in enumerate(names)], np.float32)
-        xy[:, 0] = xy[:, 0] * mirror + side * FOOT_GAP_CM
         outline = FOOT_OUTLINE.copy()
-        outline[:, 0] = outline[:, 0] * mirror + side * FOOT_GAP_CM
-        heat = entity_of(self.topic, "heatmap")
-        ctx.static(
-            entity_of(self.topic, "outline"), rr.LineStrips2D([outline], colors=[(180, 180, 180)])
-        )
-        ctx.shown.setdefault(
-            entity_of(self.topic, "outline"),
-            Shown(
-                self.topic, entity_of(self.topic, "outline"), "lines2d", "insole map", TAB_INSOLE
-            ),
-        )
+        for arr in (xy, outline):
+            arr[:, 0] = arr[:, 0] * side + side * FOOT_GAP_CM
+        line = entity_of(topic, "outline")
+        ctx.static(line, rr.LineStrips2D([outline], colors=[(180, 180, 180)]))
+        ctx.shown.setdefault(line, Shown(topic, line, "lines2d", "insole map", TAB_INSOLE))
+        heat = entity_of(topic, "heatmap")
         ctx.static(heat, rr.Points2D(xy, labels=names, radii=1.2, show_labels=False))
-        colors = pressure_colors(kpa).reshape(-1, 4)
-        ctx.send(
-            heat,
-            batch,
-            rr.Points2D.columns(colors=colors).partition([cells] * n),
-            kind="points2d",
-            panel="insole map",
-            tab=TAB_INSOLE,
-            times=t,
-        )
-        _scalars(
-            ctx,
-            batch,
-            entity_of(self.topic, "pressures"),
-            kpa,
-            names,
-            f"{self.topic} cells (kPa)",
-            TAB_INSOLE,
-            t,
-        )
-        _scalars(
-            ctx,
-            batch,
-            entity_of(self.topic, "total"),
-            kpa.sum(axis=1),
-            [self.topic],
-            "total load (kPa, sum of cells)",
-            TAB_INSOLE,
-            t,
-        )
+        colors = rr.Points2D.columns(colors=pressure_colors(kpa).reshape(-1, 4))
+        ctx.send(heat, batch, colors.partition([cells] * n), kind="points2d",
+                 panel="insole map", tab=TAB_INSOLE, times=t)  # fmt: skip
+        entity = entity_of(topic, "pressures")
+        _scalars(ctx, batch, entity, kpa, names, f"{topic} cells (kPa)", TAB_INSOLE, t)
+        total = entity_of(topic, "total")
+        _scalars(ctx, batch, total, kpa.sum(axis=1), [topic], TOTAL_PANEL, TAB_INSOLE, t)
+
+
+TOTAL_PANEL = "total load (kPa, sum of cells)"
 
 
 # Built-in segments of LOWER_BODY_MARKERS (used when the log has no marker_set.json).
@@ -433,7 +387,7 @@ class StampConverter(Converter):
         for device in sorted(set(devices)):
             rows = np.array([d == device for d in devices])
             sub = Channel(self.topic, self.typename, batch.log_time[rows], batch.publish_time[rows])
-            entity = entity_of(self.topic, device)
+            entity = entity_of(self.topic, "markers", device)
             ctx.static(
                 entity,
                 rr.SeriesPoints(
