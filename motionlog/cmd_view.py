@@ -26,7 +26,12 @@ def register(subparsers) -> None:
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("file", nargs="?", type=Path, help="session log (.mcap)")
+    p.add_argument(
+        "file",
+        nargs="?",
+        type=Path,
+        help="session log (.mcap); with --live, a log to take channel types from",
+    )
     p.add_argument("-o", "--output", type=Path, help="the .rrd to write (default: FILE.rrd)")
     mode = p.add_mutually_exclusive_group()
     mode.add_argument("--spawn", action="store_true", help="open the native Rerun viewer")
@@ -72,6 +77,13 @@ def has_display() -> bool:
 def handler(args: argparse.Namespace) -> int:
     if args.live:
         from motionlog.replay.view_live import run_live
+
+        if args.start is not None or args.end is not None:
+            raise MotionlogError("view --live: --start/--end apply to a log file, not the bus")
+        if args.file is not None:  # `view --live raw.mcap`: the log names the channel types
+            if args.types_from is not None:
+                raise MotionlogError("view --live: give the types log as FILE or --from, not both")
+            args.types_from = args.file
 
         return run_live(args)
     if args.file is None:

@@ -15,9 +15,11 @@ from __future__ import annotations
 
 import argparse
 import collections
+import fnmatch
 import signal
 import threading
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import rerun as rr
@@ -128,6 +130,11 @@ def run_live(args: argparse.Namespace) -> int:
     if out is None and not args.serve and not args.spawn:
         out = Path(f"live-{time.strftime('%Y%m%d-%H%M%S')}.rrd")
     resolve = TypeResolver(args.types_from)
+    patterns = args.topics or ["*"]
+
+    def wanted(topic: str) -> bool:
+        return any(topic == p or fnmatch.fnmatchcase(topic, p) for p in patterns)
+
     rec = rr.RecordingStream(APPLICATION_ID, recording_id=f"live-{time.time_ns()}")
     sinks, note = _sinks(args, out)
     rec.set_sinks(*sinks)
@@ -167,7 +174,7 @@ def run_live(args: argparse.Namespace) -> int:
     try:
         while not stop.is_set() and (deadline is None or time.monotonic() < deadline):
             time.sleep(FLUSH_INTERVAL_S)
-            received += _drain(inbox, buffers, resolve)
+            received += _drain(inbox, buffers, resolve, wanted)
             buffers.flush_all()
             now = time.monotonic()
             if len(ctx.shown) != shown_before and now - last_blueprint >= BLUEPRINT_INTERVAL_S:
@@ -176,7 +183,7 @@ def run_live(args: argparse.Namespace) -> int:
     finally:
         sub.undeclare()
         session.close()
-        received += _drain(inbox, buffers, resolve)
+        received += _drain(inbox, buffers, resolve, wanted)
         buffers.flush_all()
         if ctx.shown:
             rec.send_blueprint(default_blueprint(ctx.shown.values()))
@@ -192,11 +199,18 @@ def run_live(args: argparse.Namespace) -> int:
     return 0
 
 
-def _drain(inbox: collections.deque, buffers: LiveBuffers, resolve: TypeResolver) -> int:
+def _drain(
+    inbox: collections.deque,
+    buffers: LiveBuffers,
+    resolve: TypeResolver,
+    wanted: Callable[[str], bool],
+) -> int:
     n = 0
     while inbox:
         key, t, data, att = inbox.popleft()
         topic = topic_of(key)
+        if not wanted(topic):
+            continue
         typename = resolve(topic, att)
         if typename is None:
             continue

@@ -299,8 +299,10 @@ def test_live_view_streams_the_bus_into_an_rrd(session, tmp_path):
     cfg.insert_json5("listen/endpoints", f'["{endpoint}"]')
     cfg.insert_json5("scouting/multicast/enabled", "false")
     topics = ["/imu/pelvis", "/insole/left", "/camera/side/image/compressed", UNKNOWN_ARRAY_TOPIC]
+    published = [*topics, "/glove/left"]  # on the bus, but not in the viewer's --topics
     with LogReader(session) as log:
-        msgs = [m for m in log.raw_messages(topics) if m.log_time < log.start_time + 2_000_000_000]
+        two_s = log.start_time + 2_000_000_000
+        msgs = [m for m in log.raw_messages(published) if m.log_time < two_s]
     sent = defaultdict(int)
     out = tmp_path / "live.rrd"
     with zenoh.open(cfg) as bus:
@@ -310,11 +312,12 @@ def test_live_view_streams_the_bus_into_an_rrd(session, tmp_path):
                 congestion_control=zenoh.CongestionControl.BLOCK,
                 reliability=zenoh.Reliability.RELIABLE,
             )
-            for t in topics
+            for t in published
         }
         viewer = subprocess.Popen(
             [*MOTIONLOG, "view", "--live", "--connect", endpoint,
-             "--from", str(session), "-o", str(out), "--duration", "60"],
+             "--from", str(session), "-o", str(out), "--duration", "60",
+             "--topics", "/imu/*", "/insole/left", "/camera/*", "/lab/*"],
             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
         )  # fmt: skip
         try:
@@ -331,7 +334,9 @@ def test_live_view_streams_the_bus_into_an_rrd(session, tmp_path):
             viewer.send_signal(signal.SIGINT)
             stdout, stderr = viewer.communicate(timeout=60)
     assert viewer.returncode == 0, stderr
-    assert f"{len(msgs)} messages on {len(topics)} topics" in stdout
+    viewed = sum(n for t, n in sent.items() if t in topics)
+    assert f"{viewed} messages on {len(topics)} topics" in stdout
+    assert sent["/glove/left"] > 0 and not any(p.startswith("/glove") for p in read_rrd(out))
     entities = read_rrd(out)
     assert entities["/imu/pelvis/linear_acceleration"].rows == sent["/imu/pelvis"] > 0
     with LogReader(session) as log:  # device time = the messages' own header stamps
