@@ -16,6 +16,7 @@ from __future__ import annotations
 import argparse
 import collections
 import fnmatch
+import re
 import signal
 import threading
 import time
@@ -48,6 +49,11 @@ def zenoh_config(connect: list[str] | None, listen: list[str] | None):
 
     import zenoh
 
+    for flag, endpoints in (("--connect", connect), ("--listen", listen)):
+        for endpoint in endpoints or []:
+            if not re.fullmatch(r"[a-z0-9]+/\S+", endpoint):
+                raise MotionlogError(f"view --live: {flag} {endpoint!r} is not an endpoint "
+                                     f"like tcp/127.0.0.1:7447")  # fmt: skip
     cfg = zenoh.Config()
     cfg.insert_json5("mode", '"peer"')
     if connect:
@@ -129,6 +135,7 @@ def run_live(args: argparse.Namespace) -> int:
     out = args.output
     if out is None and not args.serve and not args.spawn:
         out = Path(f"live-{time.strftime('%Y%m%d-%H%M%S')}.rrd")
+    cfg = zenoh_config(args.connect, args.listen)  # bad endpoints fail before any output
     resolve = TypeResolver(args.types_from)
     patterns = args.topics or ["*"]
 
@@ -161,12 +168,13 @@ def run_live(args: argparse.Namespace) -> int:
     def on_signal(_sig, _frame) -> None:
         stop.set()
 
-    old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
     try:
-        session = zenoh.open(zenoh_config(args.connect, args.listen))
+        session = zenoh.open(cfg)
     except zenoh.ZError as exc:
+        rec.disconnect()
         raise MotionlogError(f"view --live: cannot open the bus ({exc})") from None
     sub = session.declare_subscriber(KEY_PREFIX + "**", on_sample)
+    old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
     print(f"view --live: subscribed to {KEY_PREFIX}**; {note}", flush=True)
     deadline = None if args.duration is None else time.monotonic() + args.duration
     shown_before, last_blueprint = 0, 0.0
