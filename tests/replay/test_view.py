@@ -456,3 +456,10 @@ def test_text_events_become_a_text_log(tmp_path):
     ent = read_rrd(report.rrd)["/mocap/events/log"]
     assert ent.rows == 5 and "TextLog:text" in ent.components
     assert report.converters["/mocap/events"] == "TextEventConverter"
+
+
+def test_cli_live_bad_endpoint_is_a_user_error(tmp_path):
+    out = tmp_path / "live.rrd"
+    proc = _run_view("--live", "--connect", "bogus", "-o", str(out), "--duration", "1")
+    assert proc.returncode == 2 and "not an endpoint" in proc.stderr
+    assert "Traceback" not in proc.stderr and not out.exists()
