@@ -69,6 +69,11 @@ def time_window(
     end = None if end_s is None else reader.start_time + int(end_s * 1e9)
     if start is not None and end is not None and end <= start:
         raise MotionlogError(f"{reader.path}: --end {end_s} is not after --start {start_s}")
+    span = (reader.end_time - reader.start_time) / 1e9
+    if (start is not None and start > reader.end_time) or (
+        end is not None and end <= reader.start_time
+    ):
+        raise MotionlogError(f"{reader.path}: the log spans 0-{span:.1f} s; nothing in that window")
     return start, end
 
 

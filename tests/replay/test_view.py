@@ -213,6 +213,10 @@ def test_bad_topic_pattern_is_a_user_error_and_writes_nothing(session, tmp_path)
     rrd = tmp_path / "none.rrd"
     with pytest.raises(MotionlogError, match="no channel matches"):
         convert(session, rrd, topics=["/nope/*"])
+    with pytest.raises(MotionlogError, match="nothing in that window"):
+        convert(session, rrd, start_s=100.0)
+    with pytest.raises(MotionlogError, match="is not after"):
+        convert(session, rrd, start_s=3.0, end_s=2.0)
     assert not rrd.exists() and not list(tmp_path.iterdir())
 
 
