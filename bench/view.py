@@ -3,8 +3,9 @@
 The session is the simulated rig (``motionlog.capture.sim``) when it is installed, else the
 synthetic session of the viewer tests with the same channel mix. Figures, all from this run:
 
-1. baseline: one pass reading every message of the MCAP (no decoding, no Rerun);
-2. conversion: ``motionlog view`` MCAP -> .rrd (decode, convert, write, blueprint);
+1. baselines: one pass reading every message of the MCAP (no decoding, no Rerun), and
+   ``LogReader.channel`` for each topic (columns only, no Rerun: one file pass per topic);
+2. conversion: ``motionlog view`` MCAP -> .rrd (one pass, decode, convert, write, blueprint);
 3. sizes: .rrd vs MCAP.
 
     python bench/view.py [--minutes 10] [--json]
@@ -49,6 +50,16 @@ def read_pass(path: Path) -> tuple[float, int]:
     return time.perf_counter() - t, n
 
 
+def per_channel_reads(path: Path) -> float:
+    from motionlog.schemas.log import LogReader
+
+    t = time.perf_counter()
+    with LogReader(path) as log:
+        for topic in log.topics:
+            log.channel(topic)
+    return time.perf_counter() - t
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--minutes", type=float, default=10.0)
@@ -64,6 +75,7 @@ def main() -> None:
         source = make_session(mcap, args.minutes, args.seed)
         make_s = time.perf_counter() - t
         read_s, messages = read_pass(mcap)
+        channels_s = per_channel_reads(mcap)
         report = convert(mcap, Path(tmp) / "session.rrd", progress=False)
         mcap_mb = mcap.stat().st_size / 1e6
         rrd_mb = report.rrd.stat().st_size / 1e6
@@ -78,7 +90,9 @@ def main() -> None:
         "rows": rows,
         "make_session_s": round(make_s, 2),
         "read_pass_s": round(read_s, 2),
+        "per_channel_reads_s": round(channels_s, 2),
         "convert_s": round(report.seconds, 2),
+        "convert_vs_per_channel_reads": round(report.seconds / channels_s, 2),
         "convert_vs_read_pass": round(report.seconds / read_s, 2),
         "messages_per_s": round(messages / report.seconds),
         "x_real_time": round(duration_s / report.seconds, 1),
@@ -91,6 +105,7 @@ def main() -> None:
     print(f"session: {source}, {duration_s:.0f} s, {messages} messages on "
           f"{len(report.messages)} channels (made in {make_s:.1f} s)")  # fmt: skip
     print(f"baseline read pass (no decoding):  {read_s:6.2f} s")
+    print(f"baseline LogReader.channel per topic (columns, no Rerun): {channels_s:6.2f} s")
     print(f"motionlog view -> .rrd:            {report.seconds:6.2f} s  "
           f"({report.seconds / read_s:.1f}x the read pass, {duration_s / report.seconds:.0f}x "
           f"real time, {messages / report.seconds:,.0f} msg/s; goal < {GOAL_S:.0f} s)")  # fmt: skip
