@@ -157,8 +157,8 @@ def build_motion(
                     seg.t_impact,
                     d_on=0.25,
                     land_vel=np.array([0.0, 0.0, -v_imp]),
-                    impulse=25.0 * v_imp,
-                    pulse_tau=0.010,
+                    impulse=45.0 * v_imp,  # a leg driven into the floor
+                    pulse_tau=0.012,
                     swing="stamp",
                     lift=seg.lift_m,
                     stamp_index=len(stamps),
@@ -219,13 +219,13 @@ def build_motion(
     pelvis[:, 2] += _lowpass_noise(rng, n, 0.0015, 0.6)
     ypr[:, 0] += _lowpass_noise(rng, n, np.radians(0.6), 0.4)
     ypr[:, 2] += _lowpass_noise(rng, n, np.radians(0.4), 0.5)
+    feet = {side: render_foot(prints[side], t, body) for side in ("left", "right")}
+    _cap_pelvis_height(pelvis, ypr, feet, walk_env, knee_margin, body)
     for ti in jolts:  # the body jolts when a stamp lands
         m = (t > ti) & (t < ti + 0.3)
         x = t[m] - ti
         pelvis[m, 2] -= 0.0012 * np.exp(-x / 0.035) * np.sin(2 * np.pi * 11.0 * x)
 
-    feet = {side: render_foot(prints[side], t, body) for side in ("left", "right")}
-    _cap_pelvis_height(pelvis, ypr, feet, walk_env, knee_margin, body)
     force = _ground_forces(t, pelvis, feet, body)
     return Motion(t, pelvis, ypr, heading, phase, speed, walking, feet, force, stamps, prints, body)
 
@@ -256,7 +256,7 @@ def _walk(
     pelvis[sl, 0], pelvis[sl, 1] = px, py
     # height: planned double sinusoid, later blended with the legs' reach (see _cap_pelvis_height)
     pelvis[sl, 2] = body.stand_height - env * (
-        0.01 + 0.02 * vbar + (0.005 + 0.01 * vbar) * np.cos(4 * np.pi * (phi - 0.45))
+        0.008 + 0.012 * vbar + (0.006 + 0.01 * vbar) * np.cos(4 * np.pi * (phi - 0.45))
     )
     walk_env[sl] = env
     knee_margin[sl] = env * (0.006 + 0.006 * vbar)
@@ -320,10 +320,10 @@ def _walk(
 def _cap_pelvis_height(pelvis, ypr, feet, walk_env, knee_margin, body: Body) -> None:
     """Keep both ankles within the legs' reach.
 
-    While walking the pelvis rides the reach limit of the stance leg(s), rounded (an inverted
-    pendulum over each stance foot: the two arcs per stride are the vertical double sinusoid),
-    a little below it so the stance knee stays flexed. Elsewhere the planned height is kept
-    and only cut where it would exceed the reach.
+    The pelvis rides the reach limit of the stance leg(s) where the plan would exceed it,
+    rounded (an inverted pendulum over each stance foot: the two arcs per stride are the
+    vertical double sinusoid), a little below it while walking so the stance knee stays
+    flexed.
     """
     rot = rot_zyx(ypr[:, 0], ypr[:, 1], ypr[:, 2])
     reach = body.reach()
@@ -335,10 +335,10 @@ def _cap_pelvis_height(pelvis, ypr, feet, walk_env, knee_margin, body: Body) -> 
         dz = np.sqrt(np.maximum(reach**2 - d2, 0.0))
         caps.append(feet[side].ankle[:, 2] + dz - off[:, 2])
     cap = np.minimum(caps[0], caps[1])
-    k = int(round(0.06 / GRID_DT))
-    smooth_cap = gaussian_filter1d(minimum_filter1d(cap, 2 * k + 1), 0.04 / GRID_DT) - knee_margin
-    z = (1 - walk_env) * pelvis[:, 2] + walk_env * smooth_cap
-    pelvis[:, 2] = np.minimum(z, cap - 1e-4)
+    target = np.minimum(pelvis[:, 2], cap - knee_margin)
+    sigma = 0.035 / GRID_DT
+    smooth = gaussian_filter1d(minimum_filter1d(target, 2 * int(2 * sigma) + 1), sigma)
+    pelvis[:, 2] = np.minimum(smooth, cap - 1e-4)
 
 
 def _ground_forces(t, pelvis, feet, body: Body) -> dict[str, np.ndarray]:

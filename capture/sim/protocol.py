@@ -131,10 +131,18 @@ def _walk_plan(rng: np.random.Generator, distance: float) -> WalkPlan:
         speed *= rng.uniform(0.9, 1.1)
         periods.append(period)
         strides.append(speed * period * rng.uniform(0.92, 1.08))  # stride length varies too
-    mean_stride = 0.5 * (strides[0] + strides[1])
-    n = max(2, int(round(distance / mean_stride + 0.325)))
-    change = float(rng.uniform(1.0, max(1.2, n - 2.0))) if j != i else 1e9
-    return WalkPlan(n, (periods[0], periods[1]), (strides[0], strides[1]), change, distance, names)
+    if j == i:
+        periods[1], strides[1] = periods[0], strides[0]
+    where = float(rng.random())
+    best = None
+    for n in range(2, 16):  # the stride count that needs the least stretching of the strides
+        change = 1.0 + where * (max(1.2, n - 2.0) - 1.0) if j != i else 1e9
+        plan = WalkPlan(
+            n, (periods[0], periods[1]), (strides[0], strides[1]), change, distance, names
+        )
+        if best is None or abs(np.log(plan.scale)) < abs(np.log(best.scale)):
+            best = plan
+    return best
 
 
 def plan_protocol(duration_s: float, rng: np.random.Generator) -> list[Segment]:
@@ -166,7 +174,7 @@ def plan_protocol(duration_s: float, rng: np.random.Generator) -> list[Segment]:
     add("stand", rng.uniform(2.0, 3.0))
     stamp()
     while t < duration_s + 1.0:
-        add("stand", rng.uniform(0.8, 1.5))
+        add("stand", rng.uniform(1.0, 1.5))
         end_x = LINE_LENGTH_M if np.cos(heading) > 0 else 0.0
         dist = abs(end_x - x) + rng.uniform(-0.1, 0.1)
         plan = _walk_plan(rng, dist)

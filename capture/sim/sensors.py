@@ -114,9 +114,9 @@ def imu_columns(
     w_body += model.gyro_bias + rng.normal(0.0, 0.004, (n, 3))
     # orientation estimate: small tilt error, slow heading wander
     err = rot_zyx(
-        _wander(rng, n, np.radians(0.8), 0.02, rate_hz),
-        _wander(rng, n, np.radians(0.2), 0.05, rate_hz) + rng.normal(0, np.radians(0.05), n),
-        _wander(rng, n, np.radians(0.2), 0.05, rate_hz) + rng.normal(0, np.radians(0.05), n),
+        _wander(rng, n, np.radians(0.5), 0.01, rate_hz),
+        _wander(rng, n, np.radians(0.1), 0.01, rate_hz) + rng.normal(0, np.radians(0.05), n),
+        _wander(rng, n, np.radians(0.1), 0.01, rate_hz) + rng.normal(0, np.radians(0.05), n),
     )
     c, s = np.cos(model.world_yaw), np.sin(model.world_yaw)
     r_ew = np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]])  # IMU world <- mocap world
@@ -128,36 +128,56 @@ def imu_columns(
     }
 
 
-# Insole cells: position along the foot (0 heel .. 1 toe tip), medial(+)/lateral(-), area m^2, gain
+# Insole cells: position along the foot (0 heel .. 1 toe tip), medial (+) / lateral (-), area m^2
 _CELLS = {
-    "heel_l": (0.10, 0.35, 0.0016, 1.0),
-    "heel_r": (0.10, -0.35, 0.0016, 1.0),
-    "arch": (0.40, -0.55, 0.0020, 0.35),
-    "met1": (0.68, 0.60, 0.0012, 1.0),
-    "met3": (0.70, 0.00, 0.0012, 1.0),
-    "met5": (0.66, -0.65, 0.0012, 0.9),
-    "hallux": (0.90, 0.50, 0.0010, 0.9),
-    "toes": (0.94, -0.30, 0.0010, 0.6),
+    "heel_l": (0.10, 0.35, 0.0016),
+    "heel_r": (0.10, -0.35, 0.0016),
+    "arch": (0.40, -0.55, 0.0020),
+    "met1": (0.68, 0.60, 0.0012),
+    "met3": (0.70, 0.00, 0.0012),
+    "met5": (0.66, -0.65, 0.0012),
+    "hallux": (0.90, 0.50, 0.0010),
+    "toes": (0.94, -0.30, 0.0010),
 }
+_FRONT = ("met1", "met3", "met5", "hallux", "toes")
 
 
 def insole_columns(
     motion: Motion, side: str, t: np.ndarray, rng: np.random.Generator
 ) -> dict[str, np.ndarray]:
-    """Plantar pressure (kPa) of 8 cells: the foot's vertical load spread around the centre
-    of pressure, which rolls heel -> lateral midfoot -> medial forefoot -> hallux in stance."""
+    """Plantar pressure (kPa) of 8 cells from the foot's vertical load and centre of pressure.
+
+    The load splits between the heel and the forefoot as the centre of pressure moves
+    (heel strike -> flat foot -> push-off); on the forefoot it rolls from the lateral
+    metatarsals to met1 and the hallux. Standing loads heel and forefoot about evenly.
+    """
     i, f = motion.index(t)
     force = np.maximum(Motion.lerp(motion.force[side], i, f), 0.0)
     cop = Motion.lerp(motion.feet[side].cop, i, f)
-    ml = np.interp(cop, [0.0, 0.3, 0.6, 0.95], [0.0, -0.35, 0.1, 0.5])
-    spec = np.array([_CELLS[c] for c in INSOLE_CELLS])
-    gain = spec[:, 3] * rng.uniform(0.9, 1.1, len(spec))  # cell-to-cell sensitivity
-    w = np.exp(
-        -(((cop[:, None] - spec[:, 0]) / 0.16) ** 2) - ((ml[:, None] - spec[:, 1]) / 0.8) ** 2
+    names = list(INSOLE_CELLS)
+    spec = {c: _CELLS[c] for c in names}
+    front = np.clip((cop - 0.12) / (0.75 - 0.12), 0.0, 1.0)
+    arch = 0.08 * 4 * front * (1 - front)
+    load = np.zeros((len(t), len(names)))
+    ml_heel = 0.1 * np.sin(np.pi * front)  # a little lateral as the foot flattens
+    for c, share in (("heel_l", 0.5 + ml_heel), ("heel_r", 0.5 - ml_heel)):
+        load[:, names.index(c)] = (1 - front) * (1 - arch) * share
+    load[:, names.index("arch")] = arch
+    c_front = np.maximum(cop, 0.64)
+    ml = np.interp(cop, [0.3, 0.6, 0.95], [-0.45, 0.05, 0.5])
+    w = np.stack(
+        [
+            np.exp(-(((c_front - spec[c][0]) / 0.12) ** 2) - ((ml - spec[c][1]) / 0.7) ** 2)
+            for c in _FRONT
+        ],
+        axis=1,
     )
-    w *= spec[:, 3]
     w /= w.sum(axis=1, keepdims=True)
-    kpa = force[:, None] * w / spec[:, 2] / 1000.0 * gain / spec[:, 3]
+    for k, c in enumerate(_FRONT):
+        load[:, names.index(c)] = front * (1 - arch) * w[:, k]
+    area = np.array([spec[c][2] for c in names])
+    gain = rng.uniform(0.9, 1.1, len(names))  # cell-to-cell sensitivity
+    kpa = force[:, None] * load / area / 1000.0 * gain
     kpa += rng.normal(0.0, 1.2, kpa.shape)
     return {"pressures": np.clip(kpa, 0.0, None).astype(np.float32)}
 
