@@ -14,7 +14,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.ndimage import gaussian_filter1d, minimum_filter1d
+from scipy.ndimage import gaussian_filter1d, maximum_filter1d, minimum_filter1d
 from scipy.signal import lfilter
 
 from .feet import FootGrid, Footprint, render_foot
@@ -256,7 +256,7 @@ def _walk(
     pelvis[sl, 0], pelvis[sl, 1] = px, py
     # height: planned double sinusoid, later blended with the legs' reach (see _cap_pelvis_height)
     pelvis[sl, 2] = body.stand_height - env * (
-        0.008 + 0.012 * vbar + (0.006 + 0.01 * vbar) * np.cos(4 * np.pi * (phi - 0.45))
+        0.004 + 0.006 * vbar + (0.006 + 0.01 * vbar) * np.cos(4 * np.pi * (phi - 0.45))
     )
     walk_env[sl] = env
     knee_margin[sl] = env * (0.006 + 0.006 * vbar)
@@ -320,10 +320,10 @@ def _walk(
 def _cap_pelvis_height(pelvis, ypr, feet, walk_env, knee_margin, body: Body) -> None:
     """Keep both ankles within the legs' reach.
 
-    The pelvis rides the reach limit of the stance leg(s) where the plan would exceed it,
-    rounded (an inverted pendulum over each stance foot: the two arcs per stride are the
-    vertical double sinusoid), a little below it while walking so the stance knee stays
-    flexed.
+    The planned path (standing height, or the double sinusoid while walking) is lowered,
+    smoothly and stride by stride, until it clears the reach of the stance leg(s) with a
+    margin that keeps the stance knee flexed; what still touches the limit in double support
+    is rounded off. Longer, faster strides so walk lower, as people do.
     """
     rot = rot_zyx(ypr[:, 0], ypr[:, 1], ypr[:, 2])
     reach = body.reach()
@@ -334,11 +334,16 @@ def _cap_pelvis_height(pelvis, ypr, feet, walk_env, knee_margin, body: Body) -> 
         d2 = np.sum((feet[side].ankle[:, :2] - hip_xy) ** 2, axis=1)
         dz = np.sqrt(np.maximum(reach**2 - d2, 0.0))
         caps.append(feet[side].ankle[:, 2] + dz - off[:, 2])
-    cap = np.minimum(caps[0], caps[1])
-    target = np.minimum(pelvis[:, 2], cap - knee_margin)
-    sigma = 0.035 / GRID_DT
+    cap = np.minimum(caps[0], caps[1]) - knee_margin
+    # lower the planned path stride by stride until it clears the reach limit ...
+    over = np.maximum(pelvis[:, 2] - cap, 0.0)
+    half = int(0.5 / GRID_DT)
+    drop = gaussian_filter1d(maximum_filter1d(over, 2 * half + 1), 0.15 / GRID_DT)
+    target = np.minimum(pelvis[:, 2] - drop, cap)
+    # ... and round what still touches it
+    sigma = 0.03 / GRID_DT
     smooth = gaussian_filter1d(minimum_filter1d(target, 2 * int(2 * sigma) + 1), sigma)
-    pelvis[:, 2] = np.minimum(smooth, cap - 1e-4)
+    pelvis[:, 2] = np.minimum(smooth, cap + knee_margin - 1e-4)
 
 
 def _ground_forces(t, pelvis, feet, body: Body) -> dict[str, np.ndarray]:

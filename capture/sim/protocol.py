@@ -128,9 +128,9 @@ def _walk_plan(rng: np.random.Generator, distance: float) -> WalkPlan:
     for k in (i, j):
         _, speed, period = PACES[k]
         period *= rng.uniform(0.93, 1.07)
-        speed *= rng.uniform(0.9, 1.1)
+        speed *= rng.uniform(0.92, 1.08)
         periods.append(period)
-        strides.append(speed * period * rng.uniform(0.92, 1.08))  # stride length varies too
+        strides.append(speed * period * rng.uniform(0.95, 1.05))  # stride length varies too
     if j == i:
         periods[1], strides[1] = periods[0], strides[0]
     where = float(rng.random())
