@@ -360,8 +360,9 @@ def _ground_forces(t, pelvis, feet, body: Body) -> dict[str, np.ndarray]:
     for side, a in (("left", a_l), ("right", a_r)):
         f = total * a / denom
         for t_on, impulse, tau in feet[side].pulses:
-            m = (t >= t_on) & (t < t_on + 12 * tau)
-            x = (t[m] - t_on) / tau
-            f[m] += impulse / (tau * np.e) * x * np.exp(1 - x)
+            i0 = max(int(np.ceil((t_on - t[0]) / GRID_DT)), 0)
+            i1 = min(i0 + int(12 * tau / GRID_DT) + 1, len(t))
+            x = (t[i0:i1] - t_on) / tau
+            f[i0:i1] += impulse / (tau * np.e) * x * np.exp(1 - x)
         out[side] = f
     return out

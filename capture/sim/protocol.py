@@ -37,16 +37,16 @@ class WalkPlan:
     distance_m: float
     paces: tuple[str, str]
     scale: float = 1.0  # stride-length factor that makes the pelvis cover distance_m
+    phase_step: float = PHASE_STEP
     phase: np.ndarray = field(init=False, repr=False)
     t_rel: np.ndarray = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
         end = self.n_strides + 0.5
-        self.phase = np.arange(PHASE_START, end + PHASE_STEP / 2, PHASE_STEP)
+        step = self.phase_step
+        self.phase = np.arange(PHASE_START, end + step / 2, step)
         period = self.period_at(self.phase)
-        self.t_rel = np.concatenate(
-            [[0.0], np.cumsum(0.5 * (period[1:] + period[:-1]) * PHASE_STEP)]
-        )
+        self.t_rel = np.concatenate([[0.0], np.cumsum(0.5 * (period[1:] + period[:-1]) * step)])
         self.scale = self.distance_m / float(self._progress_grid()[-1])
         del self._u  # recomputed with the scale applied
 
@@ -92,7 +92,7 @@ class WalkPlan:
                 * self.stride_at(self.phase)
                 * (1 + self.surge(self.phase))
             )
-            self._u = np.concatenate([[0.0], np.cumsum(0.5 * (f[1:] + f[:-1]) * PHASE_STEP)])
+            self._u = np.concatenate([[0.0], np.cumsum(0.5 * (f[1:] + f[:-1]) * self.phase_step)])
         return self._u
 
     def time_of(self, phi) -> np.ndarray:
@@ -134,15 +134,16 @@ def _walk_plan(rng: np.random.Generator, distance: float) -> WalkPlan:
     if j == i:
         periods[1], strides[1] = periods[0], strides[0]
     where = float(rng.random())
-    best = None
-    for n in range(2, 16):  # the stride count that needs the least stretching of the strides
+
+    def plan(n: int, step: float) -> WalkPlan:
         change = 1.0 + where * (max(1.2, n - 2.0) - 1.0) if j != i else 1e9
-        plan = WalkPlan(
-            n, (periods[0], periods[1]), (strides[0], strides[1]), change, distance, names
-        )
-        if best is None or abs(np.log(plan.scale)) < abs(np.log(best.scale)):
-            best = plan
-    return best
+        return WalkPlan(n, (periods[0], periods[1]), (strides[0], strides[1]), change, distance,
+                        names, phase_step=step)  # fmt: skip
+
+    # the stride count that needs the least stretching of the strides (coarse search)
+    guess = int(round(distance / (0.5 * (strides[0] + strides[1])) + 0.3))
+    n = min(range(max(2, guess - 2), guess + 3), key=lambda k: abs(np.log(plan(k, 1 / 50).scale)))
+    return plan(n, PHASE_STEP)
 
 
 def plan_protocol(duration_s: float, rng: np.random.Generator) -> list[Segment]:
