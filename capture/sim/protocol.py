@@ -159,8 +159,13 @@ def plan_protocol(duration_s: float, rng: np.random.Generator) -> list[Segment]:
         t += dur
         return seg
 
+    last_foot = ["left" if rng.random() < 0.5 else "right"]
+
     def stamp() -> None:
-        foot = "right" if rng.random() < 0.6 else "left"
+        # the feet take turns (now and then the same foot twice), so each insole sees stamps
+        other = "left" if last_foot[0] == "right" else "right"
+        foot = last_foot[0] if rng.random() < 0.15 else other
+        last_foot[0] = foot
         lift_start = 0.3
         rise, fall = rng.uniform(0.26, 0.34), rng.uniform(0.10, 0.13)
         dur = lift_start + rise + fall + rng.uniform(0.35, 0.5)
