@@ -10,6 +10,7 @@ import json
 from dataclasses import asdict
 
 import numpy as np
+
 from motionlog.capture.samples import Device, Session, StreamSamples
 from motionlog.schemas import catalogue as cat
 

@@ -9,8 +9,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from motionlog.schemas.catalogue import GLOVE_JOINTS, INSOLE_CELLS, LOWER_BODY_MARKERS
 from scipy.signal import lfilter
+
+from motionlog.schemas.catalogue import GLOVE_JOINTS, INSOLE_CELLS, LOWER_BODY_MARKERS
 
 from .body import GRID_DT, G, Motion
 from .kinematics import pose_at

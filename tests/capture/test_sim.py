@@ -12,9 +12,10 @@ import os
 
 import numpy as np
 import pytest
+from PIL import Image
+
 from motionlog.capture.sim import simulate
 from motionlog.schemas import catalogue as cat
-from PIL import Image
 
 G = 9.81
 
