@@ -36,6 +36,7 @@ FOOT_IMU_AT = (0.06, 0.0, 0.015)  # on the instep, foot frame (origin at the ank
 def _wander(rng: np.random.Generator, n: int, sigma: float, fc_hz: float, rate_hz: float):
     a = np.exp(-2 * np.pi * fc_hz / rate_hz)
     x = lfilter([1 - a], [1, -a], rng.normal(0, 1, n))
+    x = lfilter([1 - a], [1, -a], x)  # two poles: smooth, not jagged
     s = x.std() if n > 1 else 1.0
     return x * (sigma / s if s > 0 else 0.0)
 
