@@ -80,8 +80,8 @@ def simulate(
     duration_s: float, seed: int, *, video: bool = True, start_epoch_ns: int = DEFAULT_EPOCH_NS
 ) -> Session:
     """A deterministic simulated session of ``duration_s`` seconds for ``seed``."""
-    if duration_s <= 0:
-        raise ValueError("duration_s must be positive")
+    if not np.isfinite(duration_s) or duration_s <= 0:
+        raise ValueError(f"duration_s must be a positive number of seconds, got {duration_s}")
     streams_rng = np.random.SeedSequence(seed).spawn(len(DEVICES) + 4)
     rng = {
         name: np.random.default_rng(s)

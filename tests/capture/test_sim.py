@@ -374,3 +374,42 @@ def test_truth_joint_angles_agree_with_markers(session):
         truth_angle = np.interp(tm[ok], tj, joints.columns["position"][:, col])
         r = np.corrcoef(marker_angle[ok], truth_angle)[0, 1]
         assert r > 0.95, (side, r)
+
+
+def test_walks_go_back_and_forth_on_the_line(session):
+    """Truth heading is along +x or -x while walking, the pelvis moves that way, and stays
+    on the 6 m line; between walks the subject turns 180 deg."""
+    truth = session.metadata["motionlog.truth"]
+    gait = _streams(session)["/truth/gait"]
+    t = gait.device_time / 1e9
+    pos, heading = gait.columns["pelvis_position"], gait.columns["heading"]
+    assert -0.5 < pos[:, 0].min() and pos[:, 0].max() < 6.5 and np.abs(pos[:, 1]).max() < 0.2
+    directions = []
+    for walk in truth["walks"]:
+        m = (t > walk["start_ns"] / 1e9) & (t < walk["end_ns"] / 1e9) & gait.columns["walking"]
+        if m.sum() < 100:
+            continue
+        direction = np.sign(np.cos(np.median(heading[m])))
+        assert np.all(np.abs(np.sin(heading[m])) < 0.2)  # pelvic rotation only
+        moved = pos[m][-1, 0] - pos[m][0, 0]
+        assert np.sign(moved) == direction and abs(moved) > 3.0
+        assert 0.5 < np.median(gait.columns["speed"][m]) < 1.9
+        directions.append(direction)
+    assert len(directions) >= 2 and all(np.diff(directions) != 0)
+
+
+def test_host_time_has_latency_and_batched_bursts(session):
+    epoch = session.metadata["motionlog.session"]["start_epoch_ns"]
+    insole = _streams(session)["/insole/left"]
+    gaps = np.diff(insole.host_time)
+    assert np.any(gaps[:-2] + gaps[1:-1] + gaps[2:] < 100_000)  # >= 4 samples within 0.1 ms
+    latency = insole.host_time - epoch - _true_s(session, insole) * 1e9
+    assert 1e6 < np.median(latency) < 30e6
+
+
+def test_short_and_invalid_durations():
+    s = simulate(0.5, 3, video=True)
+    assert all(len(st) > 0 for st in s.streams if st.topic != "/truth/stamps")
+    for bad in (0.0, -1.0, float("nan")):
+        with pytest.raises(ValueError, match="duration_s"):
+            simulate(bad, 1)
