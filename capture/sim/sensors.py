@@ -184,6 +184,11 @@ def insole_columns(
     return {"pressures": np.clip(kpa, 0.0, None).astype(np.float32)}
 
 
+# soft-tissue artefact per marker kind: (std m, bandwidth Hz)
+_SOFT_TISSUE = {"THI": (0.002, 3.0), "KNE": (0.0015, 3.0), "TIB": (0.002, 3.0),
+                "ASI": (0.0008, 1.0), "PSI": (0.0008, 1.0)}  # fmt: skip
+
+
 def marker_columns(
     motion: Motion, t: np.ndarray, rng: np.random.Generator, rate_hz: float
 ) -> dict[str, np.ndarray]:
@@ -213,6 +218,11 @@ def marker_columns(
     n, m = len(t), len(LOWER_BODY_MARKERS)
     xyz = np.stack([pos[name] for name in LOWER_BODY_MARKERS], axis=1)
     xyz += rng.normal(0.0, 0.0003, xyz.shape)
+    # skin markers slide a little over the bones (soft-tissue artefact), most on the thigh/shank
+    for j, name in enumerate(LOWER_BODY_MARKERS):
+        sigma, fc = _SOFT_TISSUE.get(name[1:], (0.0005, 2.0))
+        for k in range(3):
+            xyz[:, j, k] += _wander(rng, n, sigma, fc, rate_hz)
     visible = np.ones((n, m), dtype=bool)
     duration = (t[-1] - t[0]) if n else 0.0
     for j, name in enumerate(LOWER_BODY_MARKERS):
