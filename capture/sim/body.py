@@ -20,7 +20,7 @@ from scipy.signal import lfilter
 from .feet import FootGrid, Footprint, render_foot
 from .protocol import Segment, smoothstep5
 from .rotations import rot_zyx
-from .skeleton import BODY, Body
+from .skeleton import BODY, Body, leg_ik
 
 GRID_DT = 0.002  # s
 GRID_PAD = 1.0  # s of grid before 0 and after the duration
@@ -221,6 +221,7 @@ def build_motion(
     ypr[:, 2] += _lowpass_noise(rng, n, np.radians(0.4), 0.5)
     feet = {side: render_foot(prints[side], t, body) for side in ("left", "right")}
     _cap_pelvis_height(pelvis, ypr, feet, walk_env, knee_margin, body)
+    _swing_ankle(pelvis, ypr, feet, body)
     for ti in jolts:  # the body jolts when a stamp lands
         m = (t > ti) & (t < ti + 0.3)
         x = t[m] - ti
@@ -287,7 +288,7 @@ def _walk(
             target = u_end if last else float(plan.progress(p_hs) + 0.22 * plan.stride_at(p_hs))
             fx, fy = to_world(seg.x0, seg.y0, psi, target, lat)
             th_on = np.radians(5.0 if last else 8 + 12 * v / 1.5)
-            th_off = np.radians((20 if k == 0 else 30) + 25 * v / 1.5)
+            th_off = np.radians((22 if k == 0 else 32) + 25 * v / 1.5)
             v_down = 0.1 + 0.15 * v
             land = np.array([np.cos(psi), np.sin(psi), 0.0]) * 0.1 * v + np.array([0, 0, -v_down])
             step(
@@ -344,6 +345,23 @@ def _cap_pelvis_height(pelvis, ypr, feet, walk_env, knee_margin, body: Body) -> 
     sigma = 0.03 / GRID_DT
     smooth = gaussian_filter1d(minimum_filter1d(target, 2 * int(2 * sigma) + 1), sigma)
     pelvis[:, 2] = np.minimum(smooth, cap + knee_margin - 1e-4)
+
+
+def _swing_ankle(pelvis, ypr, feet, body: Body) -> None:
+    """Mid-swing, the foot hangs off the shank near a neutral ankle (toes down while the knee
+    is flexed) rather than keeping its own angle to the floor; lift-off and landing angles
+    (and rates) are kept."""
+    for side, sign in (("left", 1.0), ("right", -1.0)):
+        foot = feet[side]
+        m = foot.walk_swing >= 0
+        if not m.any():
+            continue
+        rot = rot_zyx(ypr[m, 0], ypr[m, 1], ypr[m, 2])
+        hip = pelvis[m] + rot[:, :, 1] * (sign * body.hip_half_width)
+        leg = leg_ik(hip, foot.ankle[m], ypr[m, 0], ypr[m, 1], foot.pitch[m], sign, body)
+        shank = leg.hip_flex - ypr[m, 1] - leg.knee_flex  # shank angle from vertical
+        w = np.sin(np.pi * foot.walk_swing[m]) ** 2
+        foot.pitch[m] = (1 - w) * foot.pitch[m] + w * (shank + np.radians(3.0))
 
 
 def _ground_forces(t, pelvis, feet, body: Body) -> dict[str, np.ndarray]:

@@ -101,6 +101,7 @@ class FootGrid:
     load_share: np.ndarray  # availability for carrying weight, 0..1
     cop: np.ndarray  # centre of pressure along the foot, 0 heel .. 1 toe tip
     pulses: list[tuple[float, float, float]]  # (t, impulse N s, tau s) landings
+    walk_swing: np.ndarray  # progress 0..1 through a walking swing, -1 elsewhere
 
 
 def _ramp(x: np.ndarray) -> np.ndarray:
@@ -124,6 +125,7 @@ def render_foot(prints: list[Footprint], t: np.ndarray, body: Body = BODY) -> Fo
     contact = np.zeros(n, dtype=bool)
     share = np.zeros(n)
     cop = np.full(n, 0.42)
+    walk_swing = np.full(n, -1.0)
 
     def idx(a: float, b: float) -> slice:
         i0 = int(np.clip(np.ceil((a - t0) / dt - 1e-9), 0, n))
@@ -156,10 +158,12 @@ def render_foot(prints: list[Footprint], t: np.ndarray, body: Body = BODY) -> Fo
         if fp.impulse > 0 and np.isfinite(fp.t_on):
             pulses.append((fp.t_on, fp.impulse, fp.pulse_tau))
         if k + 1 < len(prints):
-            _render_swing(
-                fp, prints[k + 1], t, idx(fp.t_off, prints[k + 1].t_on), ankle, yaw, pitch, body
-            )
-    return FootGrid(ankle, yaw, pitch, contact, share, cop, pulses)
+            nxt = prints[k + 1]
+            sw = idx(fp.t_off, nxt.t_on)
+            _render_swing(fp, nxt, t, sw, ankle, yaw, pitch, body)
+            if nxt.swing == "walk":
+                walk_swing[sw] = (t[sw] - fp.t_off) / (nxt.t_on - fp.t_off)
+    return FootGrid(ankle, yaw, pitch, contact, share, cop, pulses, walk_swing)
 
 
 def _render_swing(a: Footprint, b: Footprint, t, sl, ankle, yaw, pitch, body: Body) -> None:
@@ -203,5 +207,5 @@ def _render_swing(a: Footprint, b: Footprint, t, sl, ankle, yaw, pitch, body: Bo
         w1 * dur,
     )
     if b.swing == "walk":  # toes stay down a while after toe-off
-        pitch[sl] -= 0.25 * s * (1 - s) ** 2 * 27 / 4
+        pitch[sl] -= 0.15 * s * (1 - s) ** 2 * 27 / 4
     yaw[sl] = a.yaw + (b.yaw - a.yaw) * _hermite5(s, 0.0, 0.0, 1.0, 0.0)

@@ -38,6 +38,7 @@ class WalkPlan:
     paces: tuple[str, str]
     scale: float = 1.0  # stride-length factor that makes the pelvis cover distance_m
     phase_step: float = PHASE_STEP
+    stretch: float = 1.0  # the stride-length factor that would end exactly at distance_m
     phase: np.ndarray = field(init=False, repr=False)
     t_rel: np.ndarray = field(init=False, repr=False)
 
@@ -47,7 +48,10 @@ class WalkPlan:
         self.phase = np.arange(PHASE_START, end + step / 2, step)
         period = self.period_at(self.phase)
         self.t_rel = np.concatenate([[0.0], np.cumsum(0.5 * (period[1:] + period[:-1]) * step)])
-        self.scale = self.distance_m / float(self._progress_grid()[-1])
+        # stretch the strides a little to end at the line's end; the rest is a shorter or
+        # longer walk (the next walk heads for the other end again)
+        self.stretch = self.distance_m / float(self._progress_grid()[-1])
+        self.scale = float(np.clip(self.stretch, 0.93, 1.07))
         del self._u  # recomputed with the scale applied
 
     @property
@@ -130,7 +134,8 @@ def _walk_plan(rng: np.random.Generator, distance: float) -> WalkPlan:
         period *= rng.uniform(0.93, 1.07)
         speed *= rng.uniform(0.92, 1.08)
         periods.append(period)
-        strides.append(speed * period * rng.uniform(0.95, 1.05))  # stride length varies too
+        # stride length varies too, up to what a 0.86 m leg manages without crouching
+        strides.append(min(speed * period * rng.uniform(0.95, 1.05), 1.45))
     if j == i:
         periods[1], strides[1] = periods[0], strides[0]
     where = float(rng.random())
@@ -142,7 +147,7 @@ def _walk_plan(rng: np.random.Generator, distance: float) -> WalkPlan:
 
     # the stride count that needs the least stretching of the strides (coarse search)
     guess = int(round(distance / (0.5 * (strides[0] + strides[1])) + 0.3))
-    n = min(range(max(2, guess - 2), guess + 3), key=lambda k: abs(np.log(plan(k, 1 / 50).scale)))
+    n = min(range(max(2, guess - 2), guess + 3), key=lambda k: abs(np.log(plan(k, 1 / 50).stretch)))
     return plan(n, PHASE_STEP)
 
 

@@ -248,7 +248,7 @@ def _truth_record(motion, segments, clocks, imus, dropped, duration_s) -> dict:
             "end_ns": int(s.t1 * 1e9),
             "paces": list(s.walk.paces),
             "n_strides": s.walk.n_strides,
-            "distance_m": s.walk.distance_m,
+            "distance_m": float(s.walk.progress(s.walk.phase[-1])),
             "heading_rad": float(np.angle(np.exp(1j * s.heading))),
         }
         for s in segments

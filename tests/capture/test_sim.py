@@ -180,8 +180,8 @@ def test_every_device_sees_each_stamp_at_its_own_clock(session):
             period = 1e9 / cat.CATALOGUE[topic].rate_hz
             idx = _window(st.device_time.astype(float), expected, 0.4e9)
             after = st.device_time[idx] - expected
-            if not np.any((after >= 0) & (after < period)):
-                continue  # the sample that saw the impact was lost on the link
+            if not np.any(np.abs(after) < 0.5 * period):
+                continue  # the sample whose interval holds the impact was lost on the link
             checked += 1
             if signal == "accel":
                 x = np.linalg.norm(st.columns["linear_acceleration"][idx], axis=1)
@@ -386,9 +386,9 @@ def test_walks_go_back_and_forth_on_the_line(session):
     assert -0.5 < pos[:, 0].min() and pos[:, 0].max() < 6.5 and np.abs(pos[:, 1]).max() < 0.2
     directions = []
     for walk in truth["walks"]:
+        if walk["end_ns"] / 1e9 > t[-1]:
+            continue  # cut off by the end of the session
         m = (t > walk["start_ns"] / 1e9) & (t < walk["end_ns"] / 1e9) & gait.columns["walking"]
-        if m.sum() < 100:
-            continue
         direction = np.sign(np.cos(np.median(heading[m])))
         assert np.all(np.abs(np.sin(heading[m])) < 0.2)  # pelvic rotation only
         moved = pos[m][-1, 0] - pos[m][0, 0]
