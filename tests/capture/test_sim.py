@@ -2,6 +2,8 @@
 
 Device times are mapped back to true time with the clock parameters the simulator states in
 its truth record, so each check compares what two devices saw of the same instant.
+``MOTIONLOG_SIM_TEST_SEED`` picks the seed of the shared 40 s session (default 7), to run
+the physics checks on other seeds.
 """
 
 from __future__ import annotations
@@ -274,8 +276,6 @@ def test_insole_stance_matches_foot_marker_ground_contact(session):
             b0, b1 = min(floor, key=lambda b: abs(b[0] - a0) + abs(b[1] - a1))
             d_on.append(b0 - a0)
             d_off.append(b1 - a1)
-            if os.environ.get("MOTIONLOG_SIM_TEST_DEBUG"):
-                print(side, a0, a1, b0, b1)
         assert len(d_on) >= 8, side
         assert np.max(np.abs(d_on)) < 0.08, (side, d_on)
         assert np.max(np.abs(d_off)) < 0.10, (side, d_off)
@@ -336,8 +336,6 @@ def test_pelvis_imu_integrated_matches_pelvis_marker_velocity(session):
         speed_ratio = (
             np.linalg.norm(v[:, :2], axis=1).mean() / np.linalg.norm(ref[:, :2], axis=1).mean()
         )
-        if os.environ.get("MOTIONLOG_SIM_TEST_DEBUG"):
-            print("walk", rms, speed_ratio)
         assert abs(speed_ratio - 1) < 0.08
         checked += 1
     assert checked >= 2
