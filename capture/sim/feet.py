@@ -109,12 +109,6 @@ def _ramp(x: np.ndarray) -> np.ndarray:
     return x * x * (3 - 2 * x)
 
 
-def _take_up(x: np.ndarray) -> np.ndarray:
-    """Load taken up on contact: fast at first, like a heel strike."""
-    x = np.clip(x, 0.0, 1.0)
-    return 1 - (1 - x) ** 2
-
-
 def render_foot(prints: list[Footprint], t: np.ndarray, body: Body = BODY) -> FootGrid:
     """Fill the grid ``t`` (uniform, seconds) with a foot's footprints and swings."""
     n = len(t)
