@@ -25,8 +25,9 @@ from mcap.writer import CompressionType, Writer
 from rosbags.typesys import get_types_from_msg
 
 from . import catalogue
-from .columns import to_columns
+from .columns import flatten, to_columns
 from .errors import MotionlogError
+from .layout import decode_fixed
 from .types import encode, schema_text, typestore
 
 PROFILE = "ros2"
@@ -34,6 +35,19 @@ LIBRARY = "motionlog"
 MCAP_MAGIC = b"\x89MCAP0\r\n"
 DEFAULT_CHUNK_SIZE = 1024 * 1024
 DEFAULT_CHUNK_DURATION_NS = 1_000_000_000
+
+
+def check_writable(path: str | Path) -> Path:
+    """Fail early, before any work, if ``path`` cannot be created."""
+    path = Path(path)
+    parent = path.parent if str(path.parent) else Path(".")
+    if path.is_dir():
+        raise MotionlogError(f"{path}: is a folder, not a file")
+    if not parent.is_dir():
+        raise MotionlogError(f"{path}: cannot write (no folder {parent})")
+    if not os.access(parent, os.W_OK):
+        raise MotionlogError(f"{path}: cannot write (folder not writable)")
+    return path
 
 
 class LogWriter:
@@ -109,8 +123,9 @@ class LogWriter:
         self._sequence[cid] = 0
         return cid
 
-    def channel_type(self, topic: str) -> str | None:
-        return self._types.get(topic)
+    def channel_id(self, topic: str) -> int:
+        """The id of a registered channel."""
+        return self._channels[topic]
 
     # -- messages -------------------------------------------------------------------
     def write(self, channel_id: int, log_time: int, publish_time: int, data: bytes) -> None:
@@ -145,6 +160,10 @@ class LogWriter:
     def add_metadata(self, name: str, document: Any) -> None:
         """A metadata record holding ``document`` as JSON under the key ``json``."""
         self._writer.add_metadata(name, {"json": json.dumps(document, sort_keys=True)})
+
+    def add_metadata_strings(self, name: str, data: dict[str, str]) -> None:
+        """A plain MCAP metadata record (string to string), e.g. copied from another file."""
+        self._writer.add_metadata(name, data)
 
     def add_attachment(self, name: str, media_type: str, data: bytes, log_time: int = 0) -> None:
         self._writer.add_attachment(
@@ -296,7 +315,7 @@ class LogReader:
         """Messages in ``[start, end)`` of log time, undecoded, in log-time order."""
         wanted = None if topics is None else [self.info(t).topic for t in topics]
         for _schema, channel, m in self._reader.iter_messages(
-            topics=wanted, start_time=start, end_time=end, log_time_order=log_time_order
+            topics=wanted, starting_at=start, ending_before=end, log_time_order=log_time_order
         ):
             yield Message(
                 channel.topic,
@@ -316,17 +335,15 @@ class LogReader:
     def channel(self, topic: str, start: int | None = None, end: int | None = None) -> Channel:
         """A whole channel (or a time range of it) as numpy columns."""
         info = self.info(topic)
-        store = typestore()
-        log_t, pub_t, msgs = [], [], []
+        log_t, pub_t, payloads = [], [], []
         for m in self.raw_messages([topic], start, end, log_time_order=False):
             log_t.append(m.log_time)
             pub_t.append(m.publish_time)
-            msgs.append(store.deserialize_cdr(m.data, info.type))
+            payloads.append(m.data)
         log_time = np.asarray(log_t, dtype=np.int64)
         order = np.argsort(log_time, kind="stable")
-        cols = to_columns((msgs[i] for i in order), info.type)
-        if info.type == catalogue.MARKERS and "positions" in cols and cols["positions"].ndim == 2:
-            cols["positions"] = cols["positions"].reshape(len(order), -1, 3)
+        payloads = [payloads[i] for i in order]
+        cols = payloads_to_columns(payloads, info.type)
         return Channel(
             topic, info.type, log_time[order], np.asarray(pub_t, dtype=np.int64)[order], cols
         )
@@ -351,6 +368,25 @@ class LogReader:
 
     def __exit__(self, *exc) -> None:
         self.close()
+
+
+def payloads_to_columns(payloads: list[bytes], typename: str) -> dict[str, np.ndarray]:
+    """Columns of many CDR payloads of one type: vectorized when the layout is fixed."""
+    if not payloads:
+        return {}
+    store = typestore()
+    cols = decode_fixed(payloads, typename)
+    if cols is None:
+        cols = to_columns((store.deserialize_cdr(p, typename) for p in payloads), typename)
+    else:  # strings of a fixed layout are the same in every message: take them from the first
+        for key, value in flatten(store.deserialize_cdr(payloads[0], typename), typename).items():
+            if key not in cols:
+                col = np.empty(len(payloads), dtype=object)
+                col[:] = [value] * len(payloads)
+                cols[key] = col
+    if typename == catalogue.MARKERS and cols["positions"].ndim == 2:
+        cols["positions"] = cols["positions"].reshape(len(payloads), -1, 3)
+    return cols
 
 
 def _ensure_type(typename: str, schema: bytes) -> None:
