@@ -223,10 +223,7 @@ def sync_file(
             writer.write(cids[rank], t, pub, data)
         for name, doc in meta.items():
             if name != CLOCK_MODELS:
-                if isinstance(doc, dict) and set(doc) != {"json"}:
-                    writer.add_metadata(name, doc)
-                else:
-                    writer.add_metadata(name, doc)
+                writer.add_metadata(name, doc)
         writer.add_metadata(
             CLOCK_MODELS,
             {
@@ -259,7 +256,8 @@ def sync_state(reader: LogReader) -> dict[str, Any] | None:
         "stamps": reader.channels[STAMPS_TOPIC].count if STAMPS_TOPIC in reader.channels else 0,
         "devices": {
             name: {
-                k: d.get(k) for k in ("method", "offset_s", "drift_ppm", "residual_rms_ms", "stamps")
+                k: d.get(k)
+                for k in ("method", "offset_s", "drift_ppm", "residual_rms_ms", "stamps")
             }
             for name, d in (doc.get("devices") or {}).items()
         },

@@ -61,7 +61,7 @@ class SyncOptions:
     match_tolerance_s: float = 0.15
     max_offset_s: float = 60.0
     fit_delta_s: float = 0.002  # Huber threshold of the stamp fit
-    outlier_s: float = 0.005  # pairs further than this from the line are dropped
+    outlier_s: float = 0.005  # pairs further from the line (and > 3.5 robust sigma): dropped
     contradiction_s: float = 0.005  # devices of one group disagreeing by more: reported
     host_window_s: float = 2.0
 
@@ -186,32 +186,24 @@ def _reference_stamps(
     members: list[tuple[str, StampDetections]],
 ) -> tuple[np.ndarray, list[tuple[str, np.ndarray]]]:
     """Cluster the reference group's detections into physical stamps (median time per
-    cluster); returns the stamp times and, per device, the cluster index of each detection."""
-    parts = [(n, d) for n, d in members if len(d)]
-    if not parts:
+    cluster); returns the stamp times and, per member (in order), each detection's cluster."""
+    sizes = [len(d) for _, d in members]
+    if sum(sizes) == 0:
         return np.zeros(0, np.int64), [(n, np.zeros(0, int)) for n, _ in members]
-    t = np.concatenate([d.time_ns for _, d in parts])
-    owner = np.concatenate([np.full(len(d), k) for k, (_, d) in enumerate(parts)])
+    t = np.concatenate([d.time_ns for _, d in members])
     order = np.argsort(t, kind="stable")
     new = np.ones(len(t), bool)
     new[1:] = np.diff(t[order]) > CLUSTER_NS
-    cluster_sorted = np.cumsum(new) - 1
     cluster = np.empty(len(t), int)
-    cluster[order] = cluster_sorted
+    cluster[order] = np.cumsum(new) - 1
     origin = int(t.min())
     rel = (t - origin).astype(np.float64)
     times = np.array(
         [origin + int(np.rint(np.median(rel[cluster == c]))) for c in range(cluster.max() + 1)],
         dtype=np.int64,
     )
-    out, start = [], 0
-    for k, (n, d) in enumerate(parts):
-        out.append((n, cluster[owner == k]))
-        start += len(d)
-    for n, d in members:
-        if not len(d):
-            out.append((n, np.zeros(0, int)))
-    return times, out
+    bounds = np.cumsum([0, *sizes])
+    return times, [(n, cluster[bounds[k] : bounds[k + 1]]) for k, (n, _) in enumerate(members)]
 
 
 def _host_models(
@@ -263,11 +255,7 @@ def synchronize(
     result_devices: dict[str, DeviceSync] = {}
     records: list[StampRecord] = []
 
-    pivot_of = {
-        dev: int(min(int(s.device_time[0]) for s in streams if s.device == dev and len(s)))
-        for dev in seen
-        if any(s.device == dev and len(s.device_time) for s in streams)
-    }
+    pivot_of = {d: lo for d, (lo, _hi) in device_spans(streams).items()}
 
     # the reference group: identity
     ident_notes = [] if len(ref_times) else ["reference group: no stamps detected"]
@@ -280,7 +268,9 @@ def synchronize(
             records.append(StampRecord(dev, int(t), int(t), int(k), float(c)))
     _check_reference_agreement(ref_times, ref_members, ref_clusters, options, warnings)
     if not len(ref_times):
-        warnings.append(f"reference {ref}: no stamps detected; every device falls back to host time")
+        warnings.append(
+            f"reference {ref}: no stamps detected; every device falls back to host time"
+        )
 
     for g, devs in sorted(members.items()):
         if g == ref:
@@ -389,7 +379,8 @@ def _fit_group(
             c1 = coarse.drift
             c0 = float(np.median(y[keep] - c1 * x[keep]))
         resid = y - (c0 + c1 * x)
-        new_keep = np.abs(resid) <= max(options.outlier_s * NS, 0.0)
+        sigma = 1.4826 * float(np.median(np.abs(resid[keep] - np.median(resid[keep]))))
+        new_keep = np.abs(resid) <= max(options.outlier_s * NS, 3.5 * sigma)
         if new_keep.sum() == 0 or (new_keep == keep).all():
             keep = new_keep if new_keep.sum() else keep
             break
@@ -410,8 +401,7 @@ def _fit_group(
     resid = y - (c0 + c1 * x)
     dropped = int((~keep).sum())
     if dropped:
-        warnings.append(f"{group}: {dropped} matched stamps dropped as outliers (> "
-                        f"{options.outlier_s * 1e3:g} ms off the fit)")
+        warnings.append(f"{group}: {dropped} matched stamps dropped as outliers")
     _check_group_agreement(group, devs, owner, resid, keep, options, warnings)
     for dev in devs:
         mine = owner == dev
@@ -474,9 +464,15 @@ def truth_errors(
         }
     if not per_device:
         return None
+    stamped = [v["max_abs_error_ms"] for v in per_device.values() if v["method"] != METHOD_HOST]
+    host = [v["max_abs_error_ms"] for v in per_device.values() if v["method"] == METHOD_HOST]
     return {
         "reference_device": ref_dev,
-        "max_abs_error_ms": max(v["max_abs_error_ms"] for v in per_device.values()),
+        # devices on the shared clock through stamps or a declared hardware sync
+        "max_abs_error_ms": max(stamped) if stamped else None,
+        # devices with no stamp (gloves, video): host receive times only
+        "host_time_max_abs_error_ms": max(host) if host else None,
+        "all_devices_max_abs_error_ms": max(v["max_abs_error_ms"] for v in per_device.values()),
         "per_device": per_device,
     }
 

@@ -58,9 +58,9 @@ class StampDetections:
 
 def _cfd_crossing(
     t_rel: np.ndarray, x: np.ndarray, i_peak: int, base: float, fraction: float
-) -> float | None:
-    """Sub-sample time (same units as ``t_rel``) where the rising edge before ``i_peak``
-    crosses ``base + fraction * (x[i_peak] - base)``; None if it never does."""
+) -> tuple[float, int] | None:
+    """Sub-sample time where the rising edge before ``i_peak`` crosses
+    ``base + fraction * (x[i_peak] - base)``, and the index of the first sample above it."""
     level = base + fraction * (x[i_peak] - base)
     j = i_peak
     while j > 0 and x[j - 1] >= level:
@@ -69,7 +69,60 @@ def _cfd_crossing(
         return None
     x0, x1 = x[j - 1], x[j]
     frac = (level - x0) / (x1 - x0) if x1 != x0 else 0.0
-    return float(t_rel[j - 1] + frac * (t_rel[j] - t_rel[j - 1]))
+    return float(t_rel[j - 1] + frac * (t_rel[j] - t_rel[j - 1])), j
+
+
+def edge_onset(
+    t_rel: np.ndarray, x: np.ndarray, i_peak: int, base: float, lo: float = 0.05, hi: float = 0.95
+) -> float | None:
+    """Where the rising edge before ``i_peak`` leaves the baseline.
+
+    The edge's tangent at half amplitude (the chord of the two samples around it, plus the
+    further edge samples between ``lo`` and ``hi`` of the amplitude) extrapolated down to
+    ``base``. Unlike a fixed-fraction crossing this does not move with the edge's rise time
+    (which differs between modalities) nor with a saturated peak. When the sample before
+    the crossing is still on the baseline the edge is faster than the sampling and holds
+    less information: the onset lies between that sample and the next, no earlier than a
+    straight ramp through the next sample reaching the top one sample later allows; the
+    middle of that interval is returned (unbiased for an onset uniformly placed in time).
+    """
+    amp = x[i_peak] - base
+    cross = _cfd_crossing(t_rel, x, i_peak, base, 0.5)
+    if cross is None or amp <= 0:
+        return None
+    _, j = cross  # x[j - 1] < half <= x[j]
+    if not np.all(np.isfinite(x[j - 1 : j + 2])):
+        return None
+    f_prev, f_j = (x[j - 1] - base) / amp, (x[j] - base) / amp
+    if f_prev < lo:  # the edge jumped from the baseline within one sample interval
+        t_prev, t_j = t_rel[j - 1], t_rel[j]
+        if f_j >= hi:
+            return float(0.5 * (t_prev + t_j))
+        t_next = t_rel[j + 1] if j + 1 < len(t_rel) else t_j + (t_j - t_prev)
+        earliest = max(t_prev, t_j - f_j * (t_next - t_j) / (1 - f_j))
+        return float(0.5 * (earliest + t_j))
+    a = j - 1
+    while a > 0 and (x[a - 1] - base) / amp > lo:
+        a -= 1
+    idx = np.arange(a, j + 1)
+    tt, xx = t_rel[idx], x[idx]
+    slope, icpt = np.polyfit(tt - tt[-1], xx, 1)
+    if slope <= 0:
+        return None
+    return float(tt[-1] + (base - icpt) / slope)
+
+
+def _baseline(x: np.ndarray, i_peak: int, floor: float, n: int = 3) -> float:
+    """Median of the ``n`` samples just before the edge that rises to ``i_peak``: the
+    last samples within 10 % of the amplitude above the pre-edge minimum ``floor``."""
+    level = floor + 0.1 * (x[i_peak] - floor)
+    j = i_peak
+    while j > 0 and x[j - 1] > level:
+        j -= 1
+    lo = max(j - n, 0)
+    seg = x[lo:j]
+    seg = seg[np.isfinite(seg) & (seg <= level)]
+    return float(np.median(seg)) if len(seg) else floor
 
 
 def _window(t_rel: np.ndarray, lo: float, hi: float) -> slice:
@@ -100,7 +153,9 @@ class EdgeStampDetector:
     """Shared machinery: steep rising edges of an activity signal after a quiet stance.
 
     Parameters (seconds unless noted):
-      fraction      constant fraction of the local amplitude that marks the event time
+      timing        "onset": tangent of the edge extrapolated to the baseline (default);
+                    "fraction": where the edge crosses ``fraction`` of the local amplitude
+      fraction      the constant fraction of ``timing="fraction"``
       min_height    smallest edge amplitude, in units of the signal's robust scale
       max_rise_s    longest rise from the pre-edge minimum to the peak
       lift_s        how long before the edge the foot may be lifted (not quiet)
@@ -110,11 +165,12 @@ class EdgeStampDetector:
       delay_s       constant subtracted from every time (sensor filter/transport delay)
     """
 
+    timing: str = "onset"
     fraction: float = 0.5
     min_height: float = 4.0
     max_rise_s: float = 0.08
-    lift_s: float = 0.6
-    quiet_s: float = 1.0
+    lift_s: float = 0.5
+    quiet_s: float = 0.8
     quiet_ratio: float = 0.25
     refractory_s: float = 1.0
     delay_s: float = 0.0
@@ -149,7 +205,7 @@ class EdgeStampDetector:
             pre = xs[_window(tr, tr[i] - self.max_rise_s - 1e-9, tr[i])]
             if len(pre) == 0 or not np.all(np.isfinite(pre)):
                 continue
-            base = float(pre.min())
+            base = _baseline(xs, int(i), float(pre.min()))
             height = xs[i] - base
             if height < self.min_height * scale:
                 continue
@@ -166,7 +222,11 @@ class EdgeStampDetector:
                 if spread > self.quiet_ratio * height:
                     continue
                 quiet = 1.0 - spread / (self.quiet_ratio * height)
-            tc = _cfd_crossing(tr, xs, int(i), base, self.fraction)
+            if self.timing == "onset":
+                tc = edge_onset(tr, xs, int(i), base)
+            else:
+                cross = _cfd_crossing(tr, xs, int(i), base, self.fraction)
+                tc = None if cross is None else cross[0]
             if tc is None:
                 continue
             margin = 1.0 - self.min_height * scale / height
@@ -260,20 +320,23 @@ class MarkerStampDetector:
     min_lift: float = 0.02  # m above the floor during the lift
     floor_tol: float = 0.004  # m; at rest within this of the floor after contact
     hold_s: float = 0.15  # the foot must stay down this long
-    lift_s: float = 0.6
-    quiet_s: float = 1.0
+    lift_s: float = 0.5
+    quiet_s: float = 0.8
     quiet_spread: float = 0.01  # m; still stance before the lift
     refractory_s: float = 1.0
-    fit_samples: int = 3  # fall samples extrapolated to the floor
+    fit_samples: int = 2  # fall samples extrapolated to the floor
     delay_s: float = 0.0
 
     def detect(self, time_ns: np.ndarray, columns: dict[str, Any]) -> StampDetections:
         t = np.asarray(time_ns, dtype=np.int64)
         names = columns.get("names")
         pos = np.asarray(columns.get("positions"), dtype=np.float64)
+        if pos.ndim == 2:  # flat x y z per marker, as a MarkerSet stores them
+            pos = pos.reshape(len(pos), -1, 3)
         if names is None or pos.ndim != 3 or len(t) < 5:
             return StampDetections()
-        labels = list(names[0])
+        first = names[0] if len(names) else []
+        labels = [str(n) for n in (names if isinstance(first, str) else first)]
         vis = columns.get("visible")
         parts = []
         for m in self.markers:
@@ -282,7 +345,12 @@ class MarkerStampDetector:
             k = labels.index(m)
             z = pos[:, k, self.axis].copy()
             if vis is not None:
-                v = np.asarray([row[k] if len(row) > k else False for row in vis], dtype=bool)
+                v = np.asarray(
+                    vis[:, k]
+                    if getattr(vis, "ndim", 1) == 2
+                    else [row[k] if len(row) > k else False for row in vis],
+                    dtype=bool,
+                )
                 z[~v] = np.nan
             parts.append(self.detect_height(t, z))
         return StampDetections.merge(parts, int(0.1 * NS))
@@ -342,7 +410,9 @@ class MarkerStampDetector:
             return StampDetections()
         ta = np.asarray(times)
         keep = _refractory(ta, np.arange(len(ta)), np.asarray(scores), self.refractory_s)
-        return StampDetections(t0 + np.rint(ta[keep] * NS).astype(np.int64), np.asarray(confs)[keep])
+        return StampDetections(
+            t0 + np.rint(ta[keep] * NS).astype(np.int64), np.asarray(confs)[keep]
+        )
 
 
 def detector_for(typename: str) -> Any | None:

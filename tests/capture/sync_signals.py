@@ -169,3 +169,108 @@ def host_times(
         sel = (t_true >= b) & (t_true < b + 0.3)
         lat[sel] += (b + 0.3 - t_true[sel]) + 0.01  # a queue flushed at once
     return np.rint((epoch_s + t_true + lat) * NS).astype(np.int64)
+
+
+@dataclass
+class ClockTruth:
+    offset_s: float
+    drift_ppm: float
+    latency_s: float
+
+
+def stamp_session(
+    duration: float = 60.0,
+    seed: int = 0,
+    clocks: dict[str, ClockTruth] | None = None,
+    jitter_s: float = 0.0002,
+    drop_stamp: str | None = None,
+    spurious: str | None = None,
+    dropout: float = 0.01,
+):
+    """A session of this module's traces: pelvis IMU + markers on one hardware sync group,
+    two insoles and a glove on their own clocks, truth in ``motionlog.truth`` as the
+    simulated rig writes it. ``drop_stamp`` hides one stamp from a device; ``spurious``
+    adds a stamp-like spike (during walking) to a device."""
+    from motionlog.capture.samples import Device, Session, StreamSamples
+    from motionlog.schemas import catalogue as c
+
+    rng = np.random.default_rng(seed)
+    sc = script(duration, rng)
+    if clocks is None:
+        sync = ClockTruth(40 + rng.uniform(-30, 30), rng.uniform(-200, 200), 0.004)
+        clocks = {
+            "pelvis_imu": sync,
+            "mocap": ClockTruth(sync.offset_s, sync.drift_ppm, 0.012),
+            "left_insole": ClockTruth(40 + rng.uniform(-30, 30), rng.uniform(-200, 200), 0.02),
+            "right_insole": ClockTruth(40 + rng.uniform(-30, 30), rng.uniform(-200, 200), 0.03),
+            "left_glove": ClockTruth(40 + rng.uniform(-30, 30), rng.uniform(-200, 200), 0.008),
+        }
+    epoch = 1_767_225_600.0 + seed
+    streams = []
+
+    def grid(rate: float) -> np.ndarray:
+        t = np.arange(0.0, duration, 1 / rate) + rng.uniform(0, 1 / rate)
+        keep = rng.random(len(t)) >= dropout
+        return t[keep]
+
+    def add(topic, typ, dev, t, columns, static):
+        ck = clocks[dev]
+        d = device_times(t, ck.offset_s, ck.drift_ppm, jitter_s, rng)
+        d = np.maximum.accumulate(d)
+        d[1:] += np.cumsum(np.diff(d) <= 0)
+        h = host_times(t, epoch, ck.latency_s, rng)
+        streams.append(StreamSamples(topic, typ, dev, h, d, columns, static))
+
+    def stamps_for(dev: str) -> Script:
+        st = sc.stamps
+        if dev == drop_stamp:
+            st = np.delete(st, len(st) // 2)
+        return Script(sc.duration, st, sc.walks)
+
+    t = grid(100)
+    acc = accel_norm(t, stamps_for("pelvis_imu"), rng=rng)
+    if spurious == "pelvis_imu":
+        w0, w1 = sc.walks[len(sc.walks) // 2]
+        acc += 45 * np.exp(-(((t - (w0 + w1) / 2) / 0.01) ** 2))[:, None] * [0, 0, 1]
+    add("/imu/pelvis", c.IMU, "pelvis_imu", t,
+        {"linear_acceleration": acc, "angular_velocity": rng.normal(0, 0.1, (len(t), 3))},
+        {"frame_id": "pelvis_imu"})  # fmt: skip
+    t = grid(120)
+    names = list(c.LOWER_BODY_MARKERS)
+    pos = np.zeros((len(t), len(names), 3))
+    pos[:, :, 2] = 0.5
+    heel = marker_heights(
+        t, stamps_for("mocap"), occlusion=(duration / 3, duration / 3 + 1), rng=rng
+    )
+    pos[:, names.index("RHEE"), 2] = heel
+    vis = np.isfinite(pos).all(axis=2)
+    add("/mocap/markers", c.MARKERS, "mocap", t,
+        {"positions": pos.reshape(len(t), -1), "visible": vis}, {"names": names})  # fmt: skip
+    for side, phase in (("left", 0.0), ("right", 0.5)):
+        dev = f"{side}_insole"
+        t = grid(100)
+        total = insole_sum(t, stamps_for(dev), phase=phase, rng=rng)
+        if spurious == dev:
+            w0, w1 = sc.walks[len(sc.walks) // 2]
+            total += 900 * np.exp(-(((t - (w0 + w1) / 2) / 0.02) ** 2))
+        cells = np.repeat(total[:, None] / 8, 8, axis=1).astype(np.float32)
+        add(f"/insole/{side}", c.INSOLE, dev, t, {"pressures": cells},
+            {"cell_names": list(c.INSOLE_CELLS)})  # fmt: skip
+    t = grid(100)
+    add("/glove/left", c.JOINT_STATE, "left_glove", t,
+        {"position": np.sin(t)[:, None] * np.ones(22)}, {"name": list(c.GLOVE_JOINTS)})  # fmt: skip
+    kinds = {"pelvis_imu": "imu", "mocap": "mocap", "left_insole": "insole",
+             "right_insole": "insole", "left_glove": "glove"}  # fmt: skip
+    devices = [
+        Device(s.device, kinds[s.device], [s.topic], 100.0,
+               "mocap_sync" if s.device in ("pelvis_imu", "mocap") else None)
+        for s in streams
+    ]  # fmt: skip
+    truth = {
+        "clocks": {
+            d: {"offset_ns": ck.offset_s * NS, "drift_ppm": ck.drift_ppm}
+            for d, ck in clocks.items()
+        },
+        "stamps_true_ns": [int(s * NS) for s in sc.stamps],
+    }
+    return Session(streams, devices, metadata={"motionlog.truth": truth}), sc
