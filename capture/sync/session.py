@@ -144,7 +144,7 @@ def default_reference(rig: Mapping[str, Any] | None, groups: Mapping[str, str]) 
     IMU device; else the first group."""
     devices = (rig or {}).get("devices", {})
     for kind in MERGE_KINDS:
-        for name, dev in devices.items():
+        for dev in devices.values():
             if dev.get("kind") == kind and dev.get("sync_group"):
                 return dev["sync_group"]
     for kind in MERGE_KINDS:
