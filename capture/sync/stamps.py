@@ -93,8 +93,12 @@ def edge_onset(
     _, j = cross  # x[j - 1] < half <= x[j]
     if not np.all(np.isfinite(x[j - 1 : j + 2])):
         return None
-    f_prev, f_j = (x[j - 1] - base) / amp, (x[j] - base) / amp
-    if f_prev < lo:  # the edge jumped from the baseline within one sample interval
+    f_j = (x[j] - base) / amp
+    pre = x[max(j - 9, 0) : j - 1]
+    pre = pre[np.isfinite(pre) & (pre <= base + 0.1 * amp)]
+    sigma = 1.4826 * float(np.median(np.abs(pre - np.median(pre)))) if len(pre) >= 3 else 0.0
+    off_base = max(4.0 * sigma, 0.005 * amp)  # above this a sample is on the edge
+    if x[j - 1] - base <= off_base:  # the edge left the baseline within one sample interval
         t_prev, t_j = t_rel[j - 1], t_rel[j]
         if f_j >= hi:
             return float(0.5 * (t_prev + t_j))
@@ -102,7 +106,7 @@ def edge_onset(
         earliest = max(t_prev, t_j - f_j * (t_next - t_j) / (1 - f_j))
         return float(0.5 * (earliest + t_j))
     a = j - 1
-    while a > 0 and (x[a - 1] - base) / amp > lo:
+    while a > 0 and x[a - 1] - base > max(off_base, lo * amp):
         a -= 1
     idx = np.arange(a, j + 1)
     tt, xx = t_rel[idx], x[idx]
@@ -161,6 +165,7 @@ class EdgeStampDetector:
       lift_s        how long before the edge the foot may be lifted (not quiet)
       quiet_s       length of the stance that must be quiet before the lift (0: no check)
       quiet_ratio   that stance's spread must be below quiet_ratio * edge amplitude
+      quiet_scale   ... and below quiet_scale * the signal's robust scale (walking spread)
       refractory_s  minimum time between two stamps
       delay_s       constant subtracted from every time (sensor filter/transport delay)
     """
@@ -172,6 +177,7 @@ class EdgeStampDetector:
     lift_s: float = 0.5
     quiet_s: float = 0.8
     quiet_ratio: float = 0.25
+    quiet_scale: float = 0.5
     refractory_s: float = 1.0
     delay_s: float = 0.0
 
@@ -219,9 +225,10 @@ class EdgeStampDetector:
                 if len(stance) < 3 or not np.all(np.isfinite(stance)):
                     continue
                 spread = float(np.percentile(stance, 95) - np.percentile(stance, 5))
-                if spread > self.quiet_ratio * height:
+                limit = min(self.quiet_ratio * height, self.quiet_scale * scale)
+                if spread > limit:
                     continue
-                quiet = 1.0 - spread / (self.quiet_ratio * height)
+                quiet = 1.0 - spread / limit
             if self.timing == "onset":
                 tc = edge_onset(tr, xs, int(i), base)
             else:

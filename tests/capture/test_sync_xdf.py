@@ -1,0 +1,49 @@
+"""Host-time regression on real LSL data: clock_resets.xdf against pyxdf's own sync."""
+
+from __future__ import annotations
+
+import importlib.util
+
+import numpy as np
+import pytest
+
+from motionlog.capture.sync.clock import apply_offset_segments, fit_offset_segments
+
+pyxdf = pytest.importorskip("pyxdf", reason="pyxdf not installed (pip install -e '.[test]')")
+
+
+@pytest.fixture
+def clock_resets(shared_data):
+    path = shared_data / "xdf" / "clock_resets.xdf"
+    if not path.is_file():
+        pytest.skip(f"{path} not found")
+    return path
+
+
+def test_offset_segments_agree_with_pyxdf_within_1ms(clock_resets):
+    raw, _ = pyxdf.load_xdf(str(clock_resets), synchronize_clocks=False, dejitter_timestamps=False)
+    synced, _ = pyxdf.load_xdf(str(clock_resets), synchronize_clocks=True, dejitter_timestamps=False)
+    checked = 0
+    for a, b in zip(raw, synced, strict=True):
+        times = np.asarray(a["clock_times"], dtype=np.float64)
+        if len(times) < 2 or len(a["time_stamps"]) == 0:
+            continue
+        segs = fit_offset_segments(times, np.asarray(a["clock_values"], dtype=np.float64))
+        assert len(segs) >= 2  # the file's point: the clock was reset mid-recording
+        mine = apply_offset_segments(a["time_stamps"], times, segs)
+        err = np.abs(mine - b["time_stamps"])
+        assert err.max() < 1e-3, f"{a['info']['name']}: {err.max() * 1e3:.3f} ms"
+        # and the correction is not trivial: it moved stamps by far more than 1 ms
+        assert np.abs(mine - a["time_stamps"]).max() > 1.0
+        checked += 1
+    assert checked >= 1
+
+
+def test_xdf_importer_host_time_agrees_with_pyxdf(clock_resets):
+    try:
+        found = importlib.util.find_spec("motionlog.capture.importers.xdf") is not None
+    except ModuleNotFoundError:
+        found = False
+    if not found:
+        pytest.skip("no XDF importer on this branch (capture/importers/xdf.py not merged yet)")
+    pytest.skip("XDF importer present: importer-level check to be wired to its API")
