@@ -34,6 +34,7 @@ class ClockModel:
     drift: float = 0.0  # a - 1 (dimensionless; 1e-6 = 1 ppm)
     method: str = "identity"
     residuals_ns: tuple[float, ...] = field(default=(), compare=False)
+    drift_sigma: float = field(default=0.0, compare=False)  # 1-sigma uncertainty of drift
 
     @property
     def a(self) -> float:
@@ -62,12 +63,15 @@ class ClockModel:
         off_mid = other.offset_ns + other.drift * (mid - other.pivot_ns)
         offset = self.offset_ns + off_mid
         drift = (1.0 + self.drift) * (1.0 + other.drift) - 1.0
-        return ClockModel(self.pivot_ns, offset, drift, self.method, self.residuals_ns)
+        sigma = float(np.hypot(self.drift_sigma, other.drift_sigma))
+        return ClockModel(self.pivot_ns, offset, drift, self.method, self.residuals_ns, sigma)
 
     def inverse(self) -> ClockModel:
         """The model mapping shared time back to device time."""
         mid = int(self.to_shared(self.pivot_ns))
-        return ClockModel(mid, -self.offset_ns, 1.0 / self.a - 1.0, self.method)
+        return ClockModel(
+            mid, -self.offset_ns, 1.0 / self.a - 1.0, self.method, drift_sigma=self.drift_sigma
+        )
 
     @property
     def residual_rms_ns(self) -> float | None:
@@ -106,11 +110,14 @@ def huber_line(
     weights: np.ndarray | None = None,
     iters: int = 100,
     tol: float = 1e-12,
+    slope_prior: tuple[float, float] | None = None,
 ) -> tuple[float, float]:
     """Intercept and slope minimising ``sum w * huber_delta(y - c0 - c1 x)`` (IRLS).
 
     ``x`` is centred internally, so large abscissae (ns since the epoch) stay well
-    conditioned; the intercept returned is at ``x = 0``.
+    conditioned; the intercept returned is at ``x = 0``. ``slope_prior = (s0, ratio)`` adds
+    ``ratio * (c1 - s0)^2`` to the quadratic part (a Gaussian prior on the slope, ``ratio``
+    = residual variance / prior variance).
     """
     x = np.asarray(x, dtype=np.float64)
     y = np.asarray(y, dtype=np.float64)
@@ -128,7 +135,12 @@ def huber_line(
         mx = (w * xc).sum() / sw
         my = (w * y).sum() / sw
         sxx = (w * (xc - mx) ** 2).sum()
-        n1 = (w * (xc - mx) * (y - my)).sum() / sxx if sxx > 0 else 0.0
+        sxy = (w * (xc - mx) * (y - my)).sum()
+        if slope_prior is not None:
+            s0, ratio = slope_prior
+            n1 = (sxy + ratio * s0) / (sxx + ratio)
+        else:
+            n1 = sxy / sxx if sxx > 0 else 0.0
         n0 = my - n1 * mx
         done = abs(n0 - c0) <= tol * (1 + abs(n0)) and abs(n1 - c1) <= tol * (1 + abs(n1))
         c0, c1 = n0, n1
@@ -190,7 +202,11 @@ def fit_host_time(
         c0, c1 = huber_line(x[keep], le[keep], delta=delta_s * NS)
         x, le, te = x[keep], le[keep], te[keep]
     resid = le - (c0 + c1 * x)
-    return ClockModel(pivot, lag0 + c0, c1, "host-time", tuple(resid.tolist())), resid
+    sigma_r = 1.4826 * float(np.median(np.abs(resid - np.median(resid))))
+    sxx = float(np.sum((x - x.mean()) ** 2))
+    drift_sigma = sigma_r / np.sqrt(sxx) if sxx > 0 else 1.0
+    model = ClockModel(pivot, lag0 + c0, c1, "host-time", tuple(resid.tolist()), drift_sigma)
+    return model, resid
 
 
 @dataclass(frozen=True)

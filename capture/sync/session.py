@@ -57,6 +57,7 @@ class SyncOptions:
     manual_stamps: dict[str, list[int]] = field(default_factory=dict)  # device -> device ns
     detectors: dict[str, Any] = field(default_factory=dict)  # message type -> detector
     min_pairs_for_drift: int = 3
+    host_drift_floor_ppm: float = 1.0  # host-time drift is trusted to no better than this
     min_span_for_drift_s: float = 5.0
     match_tolerance_s: float = 0.15
     max_offset_s: float = 60.0
@@ -372,9 +373,24 @@ def _fit_group(
     keep = np.ones(len(x), bool)
     span = float(np.ptp(x)) / NS if len(x) else 0.0
     drift_ok = len(x) >= options.min_pairs_for_drift and span >= options.min_span_for_drift_s
+    # host time knows the drift too (from every sample, not a handful of stamps): a prior
+    sigma_host = max(coarse.drift_sigma, options.host_drift_floor_ppm * 1e-6)
     for _ in range(3):
         if drift_ok and keep.sum() >= options.min_pairs_for_drift:
-            c0, c1 = huber_line(x[keep], y[keep], options.fit_delta_s * NS, w[keep])
+            r0 = y[keep] - np.median(y[keep])
+            sigma_stamp = max(1.4826 * float(np.median(np.abs(r0 - np.median(r0)))), 3e5)
+            if keep.sum() >= 3:
+                c0_, c1_ = huber_line(x[keep], y[keep], options.fit_delta_s * NS, w[keep])
+                rr = y[keep] - (c0_ + c1_ * x[keep])
+                sigma_stamp = max(1.4826 * float(np.median(np.abs(rr))), 3e5)
+            ratio = float(np.mean(w[keep])) * (sigma_stamp / sigma_host) ** 2
+            c0, c1 = huber_line(
+                x[keep],
+                y[keep],
+                options.fit_delta_s * NS,
+                w[keep],
+                slope_prior=(coarse.drift, ratio),
+            )
         else:
             c1 = coarse.drift
             c0 = float(np.median(y[keep] - c1 * x[keep]))

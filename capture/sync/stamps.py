@@ -394,11 +394,14 @@ class MarkerStampDetector:
                 if spread > self.quiet_spread:
                     continue
                 quiet = 1.0 - spread / self.quiet_spread
-            # the fall: samples before i still above the floor, fitted by a line
-            j0 = i - self.fit_samples
-            if j0 < 0:
+            # the fall: the last samples clearly above the floor (sample i itself may still be
+            # a little above it when contact came just after it), fitted by a line
+            noise = 1.4826 * float(np.median(np.abs(after - floor)))
+            last = i if z[i] - floor > max(3 * noise, 5e-4) else i - 1
+            j0 = last + 1 - self.fit_samples
+            if j0 < 0 or last + 1 >= len(z):
                 continue
-            zs, ts = z[j0:i], tr[j0:i]
+            zs, ts = z[j0 : last + 1], tr[j0 : last + 1]
             if not np.all(np.isfinite(zs)) or np.any(zs <= floor):
                 continue
             if self.fit_samples >= 2:
@@ -408,7 +411,7 @@ class MarkerStampDetector:
             if slope >= 0:
                 continue
             tc = ts[-1] + (floor - icpt) / slope
-            tc = float(np.clip(tc, tr[i - 1], tr[i]))
+            tc = float(np.clip(tc, tr[last], tr[last + 1]))
             speed = -float(vz[i - 1])
             times.append(tc - self.delay_s)
             confs.append(float(np.clip(0.5 * (1 - self.min_speed / speed) + 0.5 * quiet, 0.05, 1)))

@@ -228,7 +228,7 @@ def stamp_session(
         return Script(sc.duration, st, sc.walks)
 
     t = grid(100)
-    acc = accel_norm(t, stamps_for("pelvis_imu"), rng=rng)
+    acc = accel_norm(t, stamps_for("pelvis_imu"), rise_s=0.02, rng=rng)
     if spurious == "pelvis_imu":
         w0, w1 = sc.walks[len(sc.walks) // 2]
         acc += 45 * np.exp(-(((t - (w0 + w1) / 2) / 0.01) ** 2))[:, None] * [0, 0, 1]
@@ -249,7 +249,7 @@ def stamp_session(
     for side, phase in (("left", 0.0), ("right", 0.5)):
         dev = f"{side}_insole"
         t = grid(100)
-        total = insole_sum(t, stamps_for(dev), phase=phase, rng=rng)
+        total = insole_sum(t, stamps_for(dev), phase=phase, rise_s=0.03, rng=rng)
         if spurious == dev:
             w0, w1 = sc.walks[len(sc.walks) // 2]
             total += 900 * np.exp(-(((t - (w0 + w1) / 2) / 0.02) ** 2))

@@ -115,9 +115,7 @@ def test_quiet_stance_rejects_a_spike_during_walking(walk):
     acc[:, 2] += 60 * np.exp(-(((t - (w0 + w1) / 2) / 0.01) ** 2))  # a bump while walking
     det = ImuStampDetector().detect(_ns(t), {"linear_acceleration": acc})
     assert np.abs(det.time_ns / NS - (w0 + w1) / 2).min() > 0.5
-    assert len(ImuStampDetector(quiet_s=0).detect(_ns(t), {"linear_acceleration": acc})) > len(
-        det
-    )
+    assert len(ImuStampDetector(quiet_s=0).detect(_ns(t), {"linear_acceleration": acc})) > len(det)
 
 
 def test_no_stamp_in_a_quiet_or_empty_stream():

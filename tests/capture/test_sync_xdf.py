@@ -22,7 +22,9 @@ def clock_resets(shared_data):
 
 def test_offset_segments_agree_with_pyxdf_within_1ms(clock_resets):
     raw, _ = pyxdf.load_xdf(str(clock_resets), synchronize_clocks=False, dejitter_timestamps=False)
-    synced, _ = pyxdf.load_xdf(str(clock_resets), synchronize_clocks=True, dejitter_timestamps=False)
+    synced, _ = pyxdf.load_xdf(
+        str(clock_resets), synchronize_clocks=True, dejitter_timestamps=False
+    )
     checked = 0
     for a, b in zip(raw, synced, strict=True):
         times = np.asarray(a["clock_times"], dtype=np.float64)
