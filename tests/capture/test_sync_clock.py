@@ -8,9 +8,9 @@ import pytest
 from motionlog.capture.sync.clock import (
     NS,
     ClockModel,
+    find_clock_resets,
     fit_host_time,
     fit_offset_segments,
-    find_clock_resets,
     huber_line,
 )
 
