@@ -65,6 +65,7 @@ def match_stamps(
     tolerance_s: float = 0.15,
     max_offset_s: float = 60.0,
     refine_tolerance_s: float = 0.02,
+    prior_s: float = 0.5,
 ) -> StampMatch:
     """Match stamps already mapped to shared time (coarsely) onto the reference stamps.
 
@@ -95,12 +96,18 @@ def match_stamps(
         counts[k] = int(ok.sum())
         spread[k] = float(np.mean(np.abs(dist[ok]))) if ok.any() else np.inf
     best_count = counts.max()
-    top = np.flatnonzero(counts == best_count)
+    # the coarse model is usually right to well under a second: an offset near it that
+    # explains at least half as many stamps as the best one anywhere wins
+    near = np.flatnonzero(np.abs(cands) <= prior_s * NS)
+    if len(near) and counts[near].max() >= max(2, best_count / 2):
+        pool = near[counts[near] == counts[near].max()]
+    else:
+        pool = np.flatnonzero(counts == best_count)
     # within the winners, prefer the tightest fit, then the smallest correction
-    k = top[np.lexsort((np.abs(cands[top]), np.round(spread[top] / (0.1 * tol))))[0]]
+    k = pool[np.lexsort((np.abs(cands[pool]), np.round(spread[pool] / (0.1 * tol))))[0]]
     off = float(cands[k])
-    far = top[np.abs(cands[top] - off) > 2 * tol]
-    ambiguous = bool(len(far)) and best_count >= 2
+    rivals = np.flatnonzero((counts >= counts[k]) & (np.abs(cands - off) > 2 * tol))
+    ambiguous = bool(len(rivals)) and counts[k] >= 2
     di, ri = _one_to_one(r, d + off, tol)
     # refine: a robust line through the pairs, then a tighter one-to-one match
     for tol_k in (tol, refine_tolerance_s * NS):

@@ -61,7 +61,7 @@ class SyncOptions:
     min_span_for_drift_s: float = 5.0
     match_tolerance_s: float = 0.15
     max_offset_s: float = 60.0
-    fit_delta_s: float = 0.002  # Huber threshold of the stamp fit
+    fit_delta_s: float = 0.0007  # Huber threshold of the stamp fit (~1.3 sigma of a stamp)
     outlier_s: float = 0.005  # pairs further from the line (and > 3.5 robust sigma): dropped
     contradiction_s: float = 0.005  # devices of one group disagreeing by more: reported
     host_window_s: float = 2.0
@@ -183,28 +183,86 @@ def _detect(streams: list[StreamTimes], options: SyncOptions) -> dict[str, Stamp
     return {d: StampDetections.merge(p, CLUSTER_NS) for d, p in per_device.items()}
 
 
+# Which detector of a hardware-sync group times a stamp best, first: markers see the foot
+# stop at the floor directly (sub-millisecond at 120 Hz); insoles and IMUs see it through a
+# compliant sole or an anti-alias filter. Lower rank = trusted more.
+TIMING_RANK = {"manual": 0, "mocap": 1, "insole": 2, "imu": 3}
+
+
 def _reference_stamps(
     members: list[tuple[str, StampDetections]],
+    ranks: Mapping[str, int],
+    options: SyncOptions,
+    warnings: list[str],
 ) -> tuple[np.ndarray, list[tuple[str, np.ndarray]]]:
-    """Cluster the reference group's detections into physical stamps (median time per
-    cluster); returns the stamp times and, per member (in order), each detection's cluster."""
+    """Physical stamps of the reference group (one clock, several detectors).
+
+    Detections closer than 0.1 s are one stamp. The best-ranked detector with stamps is the
+    anchor; every other detector's constant bias against it is measured on the stamps both
+    saw (possible because they share a clock) and removed; a stamp's time is the anchor's
+    where it saw the stamp, else the median of the bias-corrected others. Returns the stamp
+    times and, per member in order, each detection's stamp index.
+    """
     sizes = [len(d) for _, d in members]
     if sum(sizes) == 0:
         return np.zeros(0, np.int64), [(n, np.zeros(0, int)) for n, _ in members]
     t = np.concatenate([d.time_ns for _, d in members])
+    owner = np.concatenate([np.full(n, k) for k, n in enumerate(sizes)])
     order = np.argsort(t, kind="stable")
     new = np.ones(len(t), bool)
     new[1:] = np.diff(t[order]) > CLUSTER_NS
     cluster = np.empty(len(t), int)
     cluster[order] = np.cumsum(new) - 1
+    n_cl = int(cluster.max()) + 1
     origin = int(t.min())
     rel = (t - origin).astype(np.float64)
-    times = np.array(
-        [origin + int(np.rint(np.median(rel[cluster == c]))) for c in range(cluster.max() + 1)],
-        dtype=np.int64,
+    # per member, its detection time in each cluster (NaN: not seen)
+    at = np.full((len(members), n_cl), np.nan)
+    at[owner, cluster] = rel
+    present = [k for k, n in enumerate(sizes) if n]
+    anchor = min(present, key=lambda k: (ranks.get(members[k][0], 9), -sizes[k]))
+    bias = np.zeros(len(members))
+    for k in present:
+        both = np.isfinite(at[k]) & np.isfinite(at[anchor])
+        if k != anchor and both.sum() >= 2:
+            bias[k] = float(np.median(at[k, both] - at[anchor, both]))
+            if abs(bias[k]) > options.contradiction_s * NS:
+                warnings.append(
+                    f"{members[k][0]}: its stamps are {bias[k] / 1e6:+.1f} ms off "
+                    f"{members[anchor][0]} on the same sync group (detector delay, or the "
+                    "hardware sync declaration is wrong); corrected"
+                )
+    corrected = at - bias[:, None]
+    times = np.where(
+        np.isfinite(corrected[anchor]),
+        corrected[anchor],
+        np.nanmedian(np.where(np.isfinite(corrected), corrected, np.nan), axis=0)
+        if len(members) > 1
+        else corrected[anchor],
     )
+    stamp_times = origin + np.rint(times).astype(np.int64)
     bounds = np.cumsum([0, *sizes])
-    return times, [(n, cluster[bounds[k] : bounds[k + 1]]) for k, (n, _) in enumerate(members)]
+    return stamp_times, [
+        (n, cluster[bounds[k] : bounds[k + 1]]) for k, (n, _) in enumerate(members)
+    ]
+
+
+def _timing_ranks(rig, streams: list[StreamTimes], options: SyncOptions) -> dict[str, int]:
+    """Device -> TIMING_RANK from its kind (rig) or the message type of its streams."""
+    from motionlog.schemas import catalogue
+
+    by_type = {catalogue.MARKERS: "mocap", catalogue.INSOLE: "insole", catalogue.IMU: "imu"}
+    kinds = {n: d.get("kind") for n, d in ((rig or {}).get("devices") or {}).items()}
+    ranks: dict[str, int] = {}
+    for s in streams:
+        if s.device is None:
+            continue
+        kind = kinds.get(s.device) or by_type.get(s.type)
+        rank = TIMING_RANK.get(kind or "", 9)
+        if s.device in options.manual_stamps:
+            rank = TIMING_RANK["manual"]
+        ranks[s.device] = min(rank, ranks.get(s.device, 9))
+    return ranks
 
 
 def _host_models(
@@ -250,8 +308,9 @@ def synchronize(
     for dev in sorted(seen):
         members.setdefault(groups[dev], []).append(dev)
 
+    ranks = _timing_ranks(rig, streams, options)
     ref_members = [(d, detections.get(d, StampDetections())) for d in members.get(ref, [])]
-    ref_times, ref_clusters = _reference_stamps(ref_members)
+    ref_times, ref_clusters = _reference_stamps(ref_members, ranks, options, warnings)
     ref_inv = host[ref].inverse()
     result_devices: dict[str, DeviceSync] = {}
     records: list[StampRecord] = []
@@ -267,7 +326,6 @@ def synchronize(
         result_devices[dev].notes.extend(ident_notes)
         for t, c, k in zip(det.time_ns, det.confidence, cl, strict=True):
             records.append(StampRecord(dev, int(t), int(t), int(k), float(c)))
-    _check_reference_agreement(ref_times, ref_members, ref_clusters, options, warnings)
     if not len(ref_times):
         warnings.append(
             f"reference {ref}: no stamps detected; every device falls back to host time"
@@ -300,21 +358,6 @@ def synchronize(
                 records.append(StampRecord(dev, int(t), int(s_t), int(k), float(c)))
     records.sort(key=lambda r: (r.shared_time, r.device))
     return SyncResult(ref, result_devices, records, host, warnings)
-
-
-def _check_reference_agreement(ref_times, ref_members, ref_clusters, options, warnings) -> None:
-    """Devices of the reference group that see stamps consistently off the others."""
-    if len(ref_members) < 2 or not len(ref_times):
-        return
-    for (dev, det), (_, cl) in zip(ref_members, ref_clusters, strict=True):
-        if len(det) < 2:
-            continue
-        dev_off = np.median((det.time_ns - ref_times[cl]).astype(np.float64))
-        if abs(dev_off) > options.contradiction_s * NS:
-            warnings.append(
-                f"{dev}: its stamps are {dev_off / 1e6:+.1f} ms off the rest of its sync group "
-                "(declared hardware sync contradicted?)"
-            )
 
 
 def _fit_group(
@@ -508,8 +551,12 @@ def device_spans(streams: Iterable[StreamTimes]) -> dict[str, tuple[int, int]]:
 
 def streams_from_session(session: Any) -> list[StreamTimes]:
     """Sync inputs straight from a simulated/imported ``Session`` (no file round trip)."""
+    from motionlog.schemas import catalogue
+
     out = []
     for s in session.streams:
+        if catalogue.is_truth(s.topic):
+            continue
         cols = None
         if detector_for(s.type) is not None:
             cols = dict(s.columns)

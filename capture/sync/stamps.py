@@ -116,6 +116,70 @@ def edge_onset(
     return float(tt[-1] + (base - icpt) / slope)
 
 
+def pulse_onset(
+    t_rel: np.ndarray,
+    x: np.ndarray,
+    i_peak: int,
+    base: float,
+    taus: np.ndarray | None = None,
+    step: float = 1e-4,
+) -> float | None:
+    """Onset of the edge before ``i_peak`` from a fitted impact pulse.
+
+    An impact seen through a compliant sensor (foam, tissue, a critically damped mount) rises
+    and decays like ``A * u * exp(1 - u)``, ``u = (t - t0) / tau``, from a sharp start at
+    ``t0``. Fitting ``t0``, ``tau`` (and ``A``, linear) to the few samples around the edge
+    places ``t0`` between samples even when the rise takes a single sample interval, where a
+    tangent has nothing to go on. Grid search: ``tau`` over ``taus``, ``t0`` every ``step``
+    seconds between the last baseline sample and the first high one.
+    """
+    cross = _cfd_crossing(t_rel, x, i_peak, base, 0.5)
+    if cross is None:
+        return None
+    _, j = cross
+    lo, hi = max(j - 2, 0), min(j + 3, len(x))
+    tt, xx = t_rel[lo:hi], x[lo:hi] - base
+    if len(tt) < 4 or not np.all(np.isfinite(xx)):
+        return None
+    if taus is None:
+        period = float(np.median(np.diff(t_rel[max(j - 5, 0) : j + 5])))
+        taus = period * np.geomspace(0.3, 4.0, 24)
+    t0s = np.arange(t_rel[j - 1] - 0.5 * (t_rel[j] - t_rel[j - 1]), t_rel[j], step)
+    u = (tt[None, None, :] - t0s[None, :, None]) / taus[:, None, None]
+    g = np.where(u > 0, u * np.exp(1 - np.clip(u, 0, None)), 0.0)
+    gg = np.sum(g * g, axis=2)
+    amp = np.where(gg > 0, np.sum(g * xx, axis=2) / np.where(gg > 0, gg, 1), 0.0)
+    sse = np.sum((xx - amp[..., None] * g) ** 2, axis=2)
+    sse = np.where(amp > 0, sse, np.inf)
+    k_tau, k_t0 = np.unravel_index(int(np.argmin(sse)), sse.shape)
+    if not np.isfinite(sse[k_tau, k_t0]):
+        return None
+    return float(t0s[k_t0])
+
+
+def impulse_centroid(
+    t_rel: np.ndarray, x: np.ndarray, i_peak: int, base: float, fraction: float = 0.1
+) -> float | None:
+    """Time centroid of the spike around ``i_peak`` (samples above ``fraction`` of its
+    amplitude). An accelerometer that averages over each sample interval (its anti-alias
+    filter) turns an impact into one or two samples whose weights split the impulse: their
+    centroid is the impact time, and stays so when the peak saturates."""
+    amp = x[i_peak] - base
+    if amp <= 0:
+        return None
+    level = base + fraction * amp
+    a = i_peak
+    while a > 0 and x[a - 1] > level:
+        a -= 1
+    b = i_peak
+    while b + 1 < len(x) and x[b + 1] > level:
+        b += 1
+    w = x[a : b + 1] - base
+    if not np.all(np.isfinite(w)) or w.sum() <= 0:
+        return None
+    return float(np.sum(w * t_rel[a : b + 1]) / w.sum())
+
+
 def _baseline(x: np.ndarray, i_peak: int, floor: float, n: int = 3) -> float:
     """Median of the ``n`` samples just before the edge that rises to ``i_peak``: the
     last samples within 10 % of the amplitude above the pre-edge minimum ``floor``."""
@@ -161,11 +225,13 @@ class EdgeStampDetector:
                     "fraction": where the edge crosses ``fraction`` of the local amplitude
       fraction      the constant fraction of ``timing="fraction"``
       min_height    smallest edge amplitude, in units of the signal's robust scale
-      max_rise_s    longest rise from the pre-edge minimum to the peak
+      max_rise_s    longest rise (10 % to 90 % of the amplitude) of a stamp's edge
       lift_s        how long before the edge the foot may be lifted (not quiet)
       quiet_s       length of the stance that must be quiet before the lift (0: no check)
       quiet_ratio   that stance's spread must be below quiet_ratio * edge amplitude
       quiet_scale   ... and below quiet_scale * the signal's robust scale (walking spread)
+      max_base      if set, the edge must start within max_base * scale of the signal's
+                    floor (2nd percentile): an insole reads ~0 while the foot is lifted
       refractory_s  minimum time between two stamps
       delay_s       constant subtracted from every time (sensor filter/transport delay)
     """
@@ -178,6 +244,7 @@ class EdgeStampDetector:
     quiet_s: float = 0.8
     quiet_ratio: float = 0.25
     quiet_scale: float = 0.5
+    max_base: float | None = None  # the edge must start this close (x scale) to the floor
     refractory_s: float = 1.0
     delay_s: float = 0.0
 
@@ -204,6 +271,7 @@ class EdgeStampDetector:
         t0 = int(t[0])
         tr = (t - t0).astype(np.float64) / NS
         scale = self.scale(x)
+        floor_level = _running_floor(tr, x) if self.max_base is not None else None
         xs = np.where(np.isfinite(x), x, -np.inf)
         cand = _local_maxima(xs, -np.inf)
         times, confs, scores, idxs = [], [], [], []
@@ -215,6 +283,12 @@ class EdgeStampDetector:
             height = xs[i] - base
             if height < self.min_height * scale:
                 continue
+            if floor_level is not None and base - floor_level[i] > self.max_base * scale:
+                continue  # the foot was not in the air just before (a weight shift)
+            c10 = _cfd_crossing(tr, xs, int(i), base, 0.1)
+            c90 = _cfd_crossing(tr, xs, int(i), base, 0.9)
+            if c10 is None or c90 is None or c90[0] - c10[0] > self.max_rise_s:
+                continue  # too slow for a stamp (a heel strike loads the foot over ~0.1 s)
             quiet = 1.0
             if self.quiet_s > 0:
                 hi = tr[i] - self.lift_s
@@ -231,6 +305,10 @@ class EdgeStampDetector:
                 quiet = 1.0 - spread / limit
             if self.timing == "onset":
                 tc = edge_onset(tr, xs, int(i), base)
+            elif self.timing == "pulse":
+                tc = pulse_onset(tr, xs, int(i), base)
+            elif self.timing == "centroid":
+                tc = impulse_centroid(tr, xs, int(i), base)
             else:
                 cross = _cfd_crossing(tr, xs, int(i), base, self.fraction)
                 tc = None if cross is None else cross[0]
@@ -257,7 +335,10 @@ class InsoleStampDetector(EdgeStampDetector):
     thresholds follow the subject's weight and the insole's calibration.
     """
 
-    min_height: float = 1.3
+    min_height: float = 0.8
+    max_rise_s: float = 0.05
+    max_base: float | None = 0.1
+    timing: str = "pulse"
     pressure_column: str = "pressures"
 
     def activity(self, columns: dict[str, Any]) -> np.ndarray:
@@ -282,6 +363,7 @@ class ImuStampDetector(EdgeStampDetector):
     """
 
     min_height: float = 6.0
+    timing: str = "centroid"
     max_rise_s: float = 0.05
     quiet_ratio: float = 0.2
     accel_column: str = "linear_acceleration"
@@ -296,6 +378,22 @@ class ImuStampDetector(EdgeStampDetector):
         if len(finite) == 0:
             return 1.0
         return float(max(np.percentile(finite, 90), 1e-3))
+
+
+def _running_floor(t_rel: np.ndarray, x: np.ndarray, window_s: float = 20.0) -> np.ndarray:
+    """The signal's floor (2nd percentile) over a sliding window: an insole's zero-load
+    reading, which drifts with temperature and wear."""
+    edges = np.arange(t_rel[0], t_rel[-1] + window_s / 4, window_s / 4)
+    centres, floors = [], []
+    for c in edges:
+        sel = x[(t_rel >= c - window_s / 2) & (t_rel < c + window_s / 2)]
+        sel = sel[np.isfinite(sel)]
+        if len(sel):
+            centres.append(c)
+            floors.append(np.percentile(sel, 2))
+    if not centres:
+        return np.zeros(len(x))
+    return np.interp(t_rel, centres, floors)
 
 
 def _running_median(x: np.ndarray, width: int) -> np.ndarray:
@@ -331,7 +429,8 @@ class MarkerStampDetector:
     quiet_s: float = 0.8
     quiet_spread: float = 0.01  # m; still stance before the lift
     refractory_s: float = 1.0
-    fit_samples: int = 2  # fall samples extrapolated to the floor
+    fit_samples: int = 4  # fall samples extrapolated to the floor
+    fit_order: int = 2  # 1: straight line; 2: parabola (needs fit_samples >= 3)
     delay_s: float = 0.0
 
     def detect(self, time_ns: np.ndarray, columns: dict[str, Any]) -> StampDetections:
@@ -404,13 +503,25 @@ class MarkerStampDetector:
             zs, ts = z[j0 : last + 1], tr[j0 : last + 1]
             if not np.all(np.isfinite(zs)) or np.any(zs <= floor):
                 continue
-            if self.fit_samples >= 2:
-                slope, icpt = np.polyfit(ts - ts[-1], zs, 1)
+            if self.fit_samples >= 3 and self.fit_order == 2:
+                # a foot driven down accelerates into the floor: follow the curve
+                c2, c1, c0 = np.polyfit(ts - ts[-1], zs - floor, 2)
+                disc = c1 * c1 - 4 * c2 * c0
+                if disc < 0 or c1 >= 0:
+                    continue
+                roots = np.roots([c2, c1, c0]).real
+                fwd = roots[roots >= -1e-9]
+                if not len(fwd):
+                    continue
+                tc = ts[-1] + float(fwd.min())
             else:
-                slope, icpt = vz[i - 1], zs[-1]
-            if slope >= 0:
-                continue
-            tc = ts[-1] + (floor - icpt) / slope
+                if self.fit_samples >= 2:
+                    slope, icpt = np.polyfit(ts - ts[-1], zs, 1)
+                else:
+                    slope, icpt = vz[i - 1], zs[-1]
+                if slope >= 0:
+                    continue
+                tc = ts[-1] + (floor - icpt) / slope
             tc = float(np.clip(tc, tr[last], tr[last + 1]))
             speed = -float(vz[i - 1])
             times.append(tc - self.delay_s)

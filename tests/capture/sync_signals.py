@@ -57,8 +57,11 @@ def insole_sum(
     drift: float = 0.05,
     noise: float = 2.0,
     rng: np.random.Generator | None = None,
+    shape: str = "ramp",
 ) -> np.ndarray:
-    """Summed pressure (kPa-ish) of one insole at true times ``t``."""
+    """Summed pressure (kPa-ish) of one insole at true times ``t``. A stamp's edge is a
+    linear ramp over ``rise_s`` (``shape="ramp"``, a filtering sensor) or a critically damped
+    impact ``u exp(1 - u)``, ``u = (t - tc) / rise_s`` (``shape="pulse"``, a foam sole)."""
     rng = rng or np.random.default_rng(0)
     p = np.full(len(t), 0.5 * weight)  # standing on both feet
     for w0, w1 in sc.walks:
@@ -74,9 +77,14 @@ def insole_sum(
         lift = (t >= tc - 0.35) & (t < tc)
         p[lift] = 0.0
         after = t >= tc
-        edge = _ramp(t, tc, rise_s)
-        decay = np.exp(-np.clip(t - tc - rise_s, 0, None) / 0.08)
-        bump = np.where(after, edge * (2.5 * weight * decay + 0.5 * weight * (1 - decay)), 0)
+        if shape == "pulse":
+            u = np.clip(t - tc, 0, None) / rise_s
+            stand = 0.5 * weight * _ramp(t, tc, 0.1)
+            bump = np.where(after, 2.5 * weight * u * np.exp(1 - u) + stand, 0)
+        else:
+            edge = _ramp(t, tc, rise_s)
+            decay = np.exp(-np.clip(t - tc - rise_s, 0, None) / 0.08)
+            bump = np.where(after, edge * (2.5 * weight * decay + 0.5 * weight * (1 - decay)), 0)
         win = (t >= tc) & (t < tc + 0.6)
         p[win] = bump[win]
     p = p + drift * weight * (t / max(sc.duration, 1.0)) + rng.normal(0, noise, len(t))
@@ -93,8 +101,14 @@ def accel_norm(
     rise_s: float = 0.01,
     noise: float = 0.08,
     rng: np.random.Generator | None = None,
+    boxed: float | None = None,
+    saturation: float | None = None,
 ) -> np.ndarray:
-    """Acceleration (N, 3) whose norm shows walking, heel strikes and stamp impacts."""
+    """Acceleration (N, 3) whose norm shows walking, heel strikes and stamp impacts.
+
+    ``boxed=T``: the sensor averages over each sample interval T (its anti-alias filter),
+    so a stamp's velocity step of ``impact * T`` m/s lands in the sample(s) whose interval
+    holds it instead of a ramp-and-decay; ``saturation`` clips the norm (m/s^2)."""
     rng = rng or np.random.default_rng(1)
     a = np.full(len(t), G)
     for w0, w1 in sc.walks:
@@ -105,9 +119,17 @@ def accel_norm(
     for tc in sc.stamps:
         lift = (t >= tc - 0.35) & (t < tc - 0.05)
         a[lift] += 1.5 * np.sin(np.pi * (t[lift] - tc + 0.35) / 0.3)
-        rise = _ramp(t, tc, rise_s)
-        a += impact * rise * np.exp(-np.clip(t - tc - rise_s, 0, None) / 0.025) * (t >= tc)
+        if boxed:
+            # the velocity stops over 3 ms from tc; each sample averages [t - T/2, t + T/2]
+            lo, hi = t - boxed / 2, t + boxed / 2
+            overlap = np.clip(np.minimum(hi, tc + 0.003) - np.maximum(lo, tc), 0, None) / 0.003
+            a += impact * overlap
+        else:
+            rise = _ramp(t, tc, rise_s)
+            a += impact * rise * np.exp(-np.clip(t - tc - rise_s, 0, None) / 0.025) * (t >= tc)
     a = a + rng.normal(0, noise, len(t))
+    if saturation is not None:
+        a = np.minimum(a, saturation)
     # spread over axes: mostly vertical, some tilt
     return np.stack([0.1 * a, 0.05 * a, np.sqrt(1 - 0.0125) * a], axis=1)
 
@@ -228,7 +250,7 @@ def stamp_session(
         return Script(sc.duration, st, sc.walks)
 
     t = grid(100)
-    acc = accel_norm(t, stamps_for("pelvis_imu"), rise_s=0.02, rng=rng)
+    acc = accel_norm(t, stamps_for("pelvis_imu"), impact=60, boxed=0.01, rng=rng)
     if spurious == "pelvis_imu":
         w0, w1 = sc.walks[len(sc.walks) // 2]
         acc += 45 * np.exp(-(((t - (w0 + w1) / 2) / 0.01) ** 2))[:, None] * [0, 0, 1]
@@ -249,7 +271,7 @@ def stamp_session(
     for side, phase in (("left", 0.0), ("right", 0.5)):
         dev = f"{side}_insole"
         t = grid(100)
-        total = insole_sum(t, stamps_for(dev), phase=phase, rise_s=0.03, rng=rng)
+        total = insole_sum(t, stamps_for(dev), phase=phase, rise_s=0.01, shape="pulse", rng=rng)
         if spurious == dev:
             w0, w1 = sc.walks[len(sc.walks) // 2]
             total += 900 * np.exp(-(((t - (w0 + w1) / 2) / 0.02) ** 2))
