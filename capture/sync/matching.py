@@ -4,8 +4,11 @@ Device stamps arrive in shared time through a coarse model (host-time regression
 may be off by tens of seconds when a host clock misbehaves; either list may miss stamps or
 hold spurious ones. The matcher votes over every candidate offset (reference minus device,
 all pairs within ``max_offset_s``) for the one that lines up the most stamps, breaks ties by
-the smaller spread and then by closeness to the coarse model, and then refines: a robust
+the smaller spread and then by closeness to the coarse model (an offset within ``prior_s``
+of it that explains at least half as many stamps wins outright), and then refines: a robust
 line (offset + drift) through the pairs, re-matched one-to-one under a tighter tolerance.
+Candidates are exact pair differences, so the vote's tolerance only has to cover detection
+jitter and the drift left after the coarse model, not the coarse model's own error.
 """
 
 from __future__ import annotations
@@ -62,7 +65,7 @@ def _one_to_one(ref: np.ndarray, x: np.ndarray, tol: float) -> tuple[np.ndarray,
 def match_stamps(
     reference_ns: np.ndarray,
     device_shared_ns: np.ndarray,
-    tolerance_s: float = 0.15,
+    tolerance_s: float = 0.03,
     max_offset_s: float = 60.0,
     refine_tolerance_s: float = 0.02,
     prior_s: float = 0.5,

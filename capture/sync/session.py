@@ -59,7 +59,8 @@ class SyncOptions:
     min_pairs_for_drift: int = 3
     host_drift_floor_ppm: float = 1.0  # host-time drift is trusted to no better than this
     min_span_for_drift_s: float = 5.0
-    match_tolerance_s: float = 0.15
+    match_tolerance_s: float = 0.03
+    min_confidence: float = 0.25  # detections below this are not used (still reported)
     max_offset_s: float = 60.0
     fit_delta_s: float = 0.0007  # Huber threshold of the stamp fit (~1.3 sigma of a stamp)
     outlier_s: float = 0.005  # pairs further from the line (and > 3.5 robust sigma): dropped
@@ -176,7 +177,11 @@ def _detect(streams: list[StreamTimes], options: SyncOptions) -> dict[str, Stamp
         det = options.detectors.get(s.type) or detector_for(s.type)
         if det is None:
             continue
-        per_device.setdefault(s.device, []).append(det.detect(s.device_time, s.columns))
+        found = det.detect(s.device_time, s.columns)
+        ok = found.confidence >= options.min_confidence
+        per_device.setdefault(s.device, []).append(
+            StampDetections(found.time_ns[ok], found.confidence[ok])
+        )
     for dev, times in options.manual_stamps.items():
         t = np.asarray(sorted(times), dtype=np.int64)
         per_device.setdefault(dev, []).append(StampDetections(t, np.ones(len(t))))
@@ -224,6 +229,12 @@ def _reference_stamps(
     bias = np.zeros(len(members))
     for k in present:
         both = np.isfinite(at[k]) & np.isfinite(at[anchor])
+        if k != anchor and sizes[k] >= 2 and both.sum() < 0.5 * sizes[k]:
+            warnings.append(
+                f"{members[k][0]}: only {int(both.sum())} of its {sizes[k]} stamps line up "
+                f"with {members[anchor][0]} although both are declared on one sync group "
+                "(is the hardware sync declaration right?)"
+            )
         if k != anchor and both.sum() >= 2:
             bias[k] = float(np.median(at[k, both] - at[anchor, both]))
             if abs(bias[k]) > options.contradiction_s * NS:
