@@ -131,8 +131,10 @@ def main() -> None:
     result["goal_max_below_1ms"] = worst_st < 1.0
     result["goal_5x_better"] = result["ratio_max"] >= 5 and result["ratio_median"] >= 5
 
-    print(f"clock error vs truth, {args.seeds} seeds x {args.minutes:g} min, "
-          f"{len(rows)} device clocks reached by stamps (off the reference sync group)")  # fmt: skip
+    print(
+        f"clock error vs truth, {args.seeds} seeds x {args.minutes:g} min, "
+        f"{len(rows)} device clocks reached by stamps (off the reference sync group)"
+    )
     print(f"{'':22}{'stamps':>22}{'host time alone':>22}")
     for when in ("start", "end"):
         for k in ("median_ms", "max_ms"):

@@ -53,7 +53,7 @@ def synced(raw):
 
 def test_report_has_models_and_truth(synced):
     _, report, proc = synced
-    for name, dev in report["devices"].items():
+    for dev in report["devices"].values():
         assert {"offset_s", "drift_ppm", "residual_rms_ms", "stamps", "method"} <= set(dev)
     assert report["devices"]["left_insole"]["method"] in ("stamps", "stamp-offset+host-drift")
     assert report["truth"]["max_abs_error_ms"] < 1.0

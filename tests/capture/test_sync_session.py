@@ -24,10 +24,11 @@ def tamper(session):
     """A missed stamp on one insole and a spurious spike on the other (as real insoles do)."""
     truth = session.metadata["motionlog.truth"]
     by_device = {s.device: s for s in session.streams}
-    for side, other in (("right", "left"), ("left", "right")):
+    side, other = "right", "left"
+    mine = [x for x in truth["stamps"] if x["foot"] == side]
+    if len(mine) < 3:
+        side, other = "left", "right"
         mine = [x for x in truth["stamps"] if x["foot"] == side]
-        if len(mine) >= 3:
-            break
     missed = by_device[f"{side}_insole"]
     t_dev = mine[0]["device_ns"][f"{side}_insole"]
     gone = (missed.device_time >= t_dev - 20_000_000) & (missed.device_time < t_dev + 80_000_000)
