@@ -42,10 +42,36 @@ def test_offset_segments_agree_with_pyxdf_within_1ms(clock_resets):
 
 
 def test_xdf_importer_host_time_agrees_with_pyxdf(clock_resets):
+    """Through the importer: its device time (raw LSL stamps, shifted past resets) and host
+    time go through our host-time regression, one line per clock segment between the resets
+    the importer recorded; the result must match pyxdf's synchronised time stamps."""
     try:
         found = importlib.util.find_spec("motionlog.capture.importers.xdf") is not None
     except ModuleNotFoundError:
         found = False
     if not found:
         pytest.skip("no XDF importer on this branch (capture/importers/xdf.py not merged yet)")
-    pytest.skip("XDF importer present: importer-level check to be wired to its API")
+    from motionlog.capture.importers.xdf import import_xdf
+    from motionlog.capture.sync.clock import fit_host_time
+
+    session = import_xdf(clock_resets)
+    clocks = next(v for k, v in session.metadata.items() if k.startswith("motionlog.xdf_clocks"))
+    synced, _ = pyxdf.load_xdf(
+        str(clock_resets), synchronize_clocks=True, dejitter_timestamps=False
+    )
+    by_name = {s["info"]["name"][0]: np.asarray(s["time_stamps"]) for s in synced}
+    checked = 0
+    for stream in session.streams:
+        info = clocks["streams"].get(stream.device)
+        if info is None or len(stream) < 10 or info["stream"] not in by_name:
+            continue
+        expect = by_name[info["stream"]]
+        cuts = [0, *[r["sample_index"] for r in info["resets"]], len(stream)]
+        got = np.empty(len(stream))
+        for a, b in zip(cuts[:-1], cuts[1:], strict=True):
+            model, _ = fit_host_time(stream.device_time[a:b], stream.host_time[a:b])
+            got[a:b] = model.to_shared(stream.device_time[a:b]) / 1e9
+        err = np.abs(got - expect)
+        assert err.max() < 1e-3, f"{info['stream']}: {err.max() * 1e3:.3f} ms"
+        checked += 1
+    assert checked >= 1
