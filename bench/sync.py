@@ -73,7 +73,7 @@ def one_seed(seed: int, seconds: float) -> dict:
     return out
 
 
-def stamp_rewrite_cost(n: int = 2000) -> dict:
+def stamp_rewrite_cost(n: int = 20000) -> dict:
     """µs per message to rewrite header.stamp: patch 8 bytes vs decode + encode (Imu)."""
     msg = build(catalogue.IMU, {"stamp": 123, "linear_acceleration": (0.0, 0.0, 9.81)})
     data = encode(msg, catalogue.IMU)
@@ -82,9 +82,9 @@ def stamp_rewrite_cost(n: int = 2000) -> dict:
         patch_stamp(data, k)
     patch_us = (time.perf_counter() - t) / n * 1e6
     t = time.perf_counter()
-    for k in range(n):
+    for k in range(n // 10):
         rewrite_stamp_by_codec(data, catalogue.IMU, k)
-    codec_us = (time.perf_counter() - t) / n * 1e6
+    codec_us = (time.perf_counter() - t) / (n // 10) * 1e6
     return {"patch_us": patch_us, "codec_us": codec_us, "speedup": codec_us / patch_us}
 
 

@@ -65,6 +65,7 @@ class SyncOptions:
     fit_delta_s: float = 0.0007  # Huber threshold of the stamp fit (~1.3 sigma of a stamp)
     outlier_s: float = 0.005  # pairs further from the line (and > 3.5 robust sigma): dropped
     contradiction_s: float = 0.005  # devices of one group disagreeing by more: reported
+    host_disagreement_s: float = 1.0  # stamps vs host time further apart: reported
     host_window_s: float = 2.0
 
 
@@ -469,6 +470,12 @@ def _fit_group(
         for dev in devs:
             notes[dev].append(why)
     resid = y - (c0 + c1 * x)
+    host_gap = c0 - coarse.offset_ns
+    if abs(host_gap) > options.host_disagreement_s * NS:
+        warnings.append(
+            f"{group}: stamps put its clock {host_gap / NS:+.3f} s away from what host receive "
+            "times say (a host clock jump or a stalled link?); the stamps were used"
+        )
     dropped = int((~keep).sum())
     if dropped:
         warnings.append(f"{group}: {dropped} matched stamps dropped as outliers")

@@ -149,3 +149,14 @@ def test_too_few_stamps_for_drift_falls_back_and_says_so():
     assert glove.method == "stamp-offset+host-drift"
     assert any("too few for a drift" in n for n in glove.notes)
     assert errors["per_device"]["left_glove"]["max_abs_error_ms"] < 1.0
+
+
+def test_host_clock_off_by_tens_of_seconds_is_overruled_by_stamps():
+    session, _ = stamp_session(90.0, 34)
+    for s in session.streams:
+        if s.device == "left_insole":  # its receiving host's clock is 23.4 s off
+            s.host_time = s.host_time + int(23.4 * NS)
+    result, truth = _sync(session)
+    assert result.devices["left_insole"].method == METHOD_STAMPS
+    assert truth["per_device"]["left_insole"]["max_abs_error_ms"] < 1.0
+    assert any("left_insole" in w and "host receive" in w for w in result.warnings)
