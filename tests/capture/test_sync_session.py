@@ -87,7 +87,12 @@ def test_stamps_beat_host_time_alone():
     host_only = SyncOptions(detectors={t: _NoStamps() for t in _STAMPED})
     result, baseline = _sync(session, host_only)
     assert all(d.method in (METHOD_HOST, METHOD_REFERENCE) for d in result.devices.values())
-    ins = [d for d in with_stamps["per_device"] if "insole" in d]
+    ins = [
+        d
+        for d, e in with_stamps["per_device"].items()
+        if "insole" in d and e["method"] != METHOD_HOST
+    ]
+    assert ins
     stamp_err = max(with_stamps["per_device"][d]["max_abs_error_ms"] for d in ins)
     host_err = max(baseline["per_device"][d]["max_abs_error_ms"] for d in ins)
     assert stamp_err * 5 < host_err
