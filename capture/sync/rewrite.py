@@ -183,7 +183,9 @@ def sync_file(
 
     # new time of every stream's first and last message must be representable (>= 0)
     for s in streams:
-        if len(s.device_time) and int(result.model(s.device).to_shared(s.device_time[0])) < 0:
+        if s.device not in result.devices or not len(s.device_time):
+            continue
+        if int(result.model(s.device).to_shared(s.device_time[0])) < 0:
             raise MotionlogError(
                 f"{s.topic}: shared time would be negative; pick another --reference"
             )
@@ -195,9 +197,10 @@ def sync_file(
         if topic == STAMPS_TOPIC:
             continue
         dev = devices.get(topic)
-        model = result.model(dev) if dev is not None else host_to_shared
+        by_device = dev is not None and dev in result.devices
+        model = result.model(dev) if by_device else host_to_shared
         ranks[topic] = rank
-        gens.append(_topic_messages(src, topic, info.type, model, dev is not None, rank))
+        gens.append(_topic_messages(src, topic, info.type, model, by_device, rank))
     stamp_rank = len(channels)
     gens.append(_stamp_messages(result, stamp_rank))
 

@@ -348,7 +348,10 @@ def synchronize(
             continue
         if g not in host:
             for dev in devs:
-                warnings.append(f"{dev}: fewer than two samples, no clock model; stream dropped")
+                warnings.append(
+                    f"{dev}: fewer than two samples, no clock model; log time mapped through "
+                    "the reference's host time, payload unchanged"
+                )
             continue
         coarse = host[g].then(ref_inv)
         fit = _fit_group(g, devs, coarse, detections, ref_times, options, warnings)
