@@ -143,8 +143,12 @@ def pulse_onset(
         return None
     if taus is None:
         period = float(np.median(np.diff(t_rel[max(j - 5, 0) : j + 5])))
+        if not period > 0:
+            return None
         taus = period * np.geomspace(0.3, 4.0, 24)
     t0s = np.arange(t_rel[j - 1] - 0.5 * (t_rel[j] - t_rel[j - 1]), t_rel[j], step)
+    if len(t0s) == 0:
+        return None
     u = (tt[None, None, :] - t0s[None, :, None]) / taus[:, None, None]
     g = np.where(u > 0, u * np.exp(1 - np.clip(u, 0, None)), 0.0)
     gg = np.sum(g * g, axis=2)

@@ -262,7 +262,7 @@ def stamp_session(
     pos = np.zeros((len(t), len(names), 3))
     pos[:, :, 2] = 0.5
     heel = marker_heights(
-        t, stamps_for("mocap"), occlusion=(duration / 3, duration / 3 + 1), rng=rng
+        t, stamps_for("mocap"), occlusion=(duration / 3, duration / 3 + 1), noise=2e-4, rng=rng
     )
     pos[:, names.index("RHEE"), 2] = heel
     vis = np.isfinite(pos).all(axis=2)

@@ -187,3 +187,27 @@ def test_no_usable_model_exit_2(tmp_path, raw):
         assert proc.returncode == 2, (args, proc.stderr)
         assert words in proc.stderr and "Traceback" not in proc.stderr
         assert not out.exists()
+
+
+def test_manual_stamp_from_the_command_line(tmp_path):
+    from .sync_signals import NS, stamp_session
+
+    session, script = stamp_session(60.0, 51)
+    raw = tmp_path / "raw.mcap"
+    record_session(session, raw, progress=False)
+    c = session.metadata["motionlog.truth"]["clocks"]["left_glove"]
+    marks = [
+        ((1 + c["drift_ppm"] * 1e-6) * t * NS + c["offset_ns"]) / NS for t in script.stamps[:4]
+    ]
+    arg = "left_glove=" + ",".join(f"{m:.6f}" for m in marks)
+    out = tmp_path / "out.mcap"
+    proc = subprocess.run(
+        [*MOTIONLOG, "sync", str(raw), "-o", str(out), "--manual-stamp", arg, "--json"],
+        capture_output=True, text=True,
+    )  # fmt: skip
+    assert proc.returncode == 0, proc.stderr
+    report = json.loads(proc.stdout)
+    assert report["devices"]["left_glove"]["matched"] == 4
+    assert report["devices"]["left_glove"]["method"] == "stamps"
+    err = report["truth"]["per_device"]["left_glove"]["max_abs_error_ms"]
+    assert err < 1.0
