@@ -89,8 +89,9 @@ def device_of_topics(rig: dict[str, Any] | None, topics: list[str]) -> dict[str,
 
 def streams_from_reader(reader: LogReader, devices: dict[str, str | None]) -> list[StreamTimes]:
     """Sync inputs from a log: times of every device stream, columns where a detector needs
-    them (only those channels are decoded)."""
+    them (only those channels are decoded; the others' times come from one pass)."""
     out = []
+    timed: dict[str, tuple[list[int], list[int]]] = {}
     for topic, info in reader.channels.items():
         dev = devices.get(topic)
         if dev is None:
@@ -98,14 +99,18 @@ def streams_from_reader(reader: LogReader, devices: dict[str, str | None]) -> li
         if detector_for(info.type) is not None:
             ch = reader.channel(topic)
             out.append(StreamTimes(topic, info.type, dev, ch.log_time, ch.publish_time, ch.columns))
-            continue
-        lt, pt = [], []
-        for m in reader.raw_messages([topic], log_time_order=False):
+        else:
+            timed[topic] = ([], [])
+    if timed:
+        for m in reader.raw_messages(list(timed), log_time_order=False):
+            lt, pt = timed[m.topic]
             lt.append(m.log_time)
             pt.append(m.publish_time)
+    for topic, (lt, pt) in timed.items():
         lt_a, pt_a = np.asarray(lt, np.int64), np.asarray(pt, np.int64)
         order = np.argsort(lt_a, kind="stable")
-        out.append(StreamTimes(topic, info.type, dev, lt_a[order], pt_a[order], None))
+        info = reader.channels[topic]
+        out.append(StreamTimes(topic, info.type, devices[topic], lt_a[order], pt_a[order], None))
     return out
 
 
@@ -118,21 +123,36 @@ def _mapper(model: ClockModel):
     return to_shared
 
 
-def _topic_messages(
-    path: Path, topic: str, typename: str, model: ClockModel, by_device: bool, rank: int
+def _merged_messages(
+    path: Path,
+    plan: dict[str, tuple[int, ClockModel, bool, bool]],
+    lead_ns: int,
 ) -> Iterator[tuple[int, int, int, int, bytes]]:
-    """(new log time, rank, sequence, publish time, new payload) of one topic, in order."""
-    to_shared = _mapper(model)
-    stamped = by_device and is_stamped(typename)
+    """(new log time, rank, sequence, publish time, payload) of every planned topic, in new
+    log-time order, from one pass over the raw file in its log-time order.
+
+    ``plan[topic] = (rank, model, by_device, stamped)``. No message's new time is earlier
+    than its raw log time plus ``lead_ns`` (measured beforehand on every stream), so
+    everything in the buffer below the current raw time plus ``lead_ns`` is final: the
+    buffer holds only as much as the largest spread of clock offsets (seconds of data).
+    """
+    maps = {t: (rank, _mapper(m), dev, st) for t, (rank, m, dev, st) in plan.items()}
+    heap: list[tuple[int, int, int, int, bytes]] = []
     with LogReader(path) as reader:
-        for m in reader.raw_messages([topic]):
+        for m in reader.raw_messages(list(plan)):
+            rank, to_shared, by_device, stamped = maps[m.topic]
             if by_device:
                 t = to_shared(m.publish_time)
                 data = patch_stamp(m.data, t) if stamped else m.data
             else:
                 t = to_shared(m.log_time)
                 data = m.data
-            yield t, rank, m.sequence, m.publish_time, data
+            heapq.heappush(heap, (t, rank, m.sequence, m.publish_time, data))
+            ready = m.log_time + lead_ns
+            while heap and heap[0][0] < ready:
+                yield heapq.heappop(heap)
+    while heap:
+        yield heapq.heappop(heap)
 
 
 def _stamp_messages(result: SyncResult, rank: int) -> Iterator[tuple[int, int, int, int, bytes]]:
@@ -167,6 +187,7 @@ def sync_file(
         streams = streams_from_reader(reader, devices)
         channels = dict(reader.channels)
         attachments = reader.attachments()
+        start_time, end_time = reader.start_time, reader.end_time
     warnings: list[str] = []
     already = CLOCK_MODELS in meta
     if already:
@@ -191,18 +212,25 @@ def sync_file(
             )
 
     host_to_shared = result.host_to_shared()
-    gens = []
-    ranks = {}
+    plan: dict[str, tuple[int, ClockModel, bool, bool]] = {}
+    lead = []
     for rank, (topic, info) in enumerate(channels.items()):
         if topic == STAMPS_TOPIC:
             continue
         dev = devices.get(topic)
         by_device = dev is not None and dev in result.devices
         model = result.model(dev) if by_device else host_to_shared
-        ranks[topic] = rank
-        gens.append(_topic_messages(src, topic, info.type, model, by_device, rank))
+        plan[topic] = (rank, model, by_device, by_device and is_stamped(info.type))
+    for s in streams:
+        if s.topic in plan and plan[s.topic][2] and len(s.host_time):
+            lead.append(int(np.min(result.model(s.device).to_shared(s.device_time) - s.host_time)))
+    ends = np.array([start_time, end_time], dtype=np.int64)
+    lead.append(int(np.min(host_to_shared.to_shared(ends) - ends)))
+    ranks = {topic: p[0] for topic, p in plan.items()}
     stamp_rank = len(channels)
-    gens.append(_stamp_messages(result, stamp_rank))
+    merged = heapq.merge(
+        _merged_messages(src, plan, min(lead) - 1), _stamp_messages(result, stamp_rank)
+    )
 
     report: dict[str, Any] = {
         "input": str(src),
@@ -222,7 +250,7 @@ def sync_file(
             if topic in ranks:
                 cids[ranks[topic]] = writer.add_channel(topic, info.type, info.metadata)
         cids[stamp_rank] = writer.add_channel(STAMPS_TOPIC, catalogue.STAMP_EVENT)
-        for t, rank, _seq, pub, data in heapq.merge(*gens):
+        for t, rank, _seq, pub, data in merged:
             writer.write(cids[rank], t, pub, data)
         for name, doc in meta.items():
             if name != CLOCK_MODELS:
