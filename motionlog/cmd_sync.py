@@ -57,6 +57,8 @@ def sync(args: argparse.Namespace) -> int:
         reference=args.reference, manual_stamps=parse_manual_stamps(args.manual_stamp)
     )
     check_writable(args.output)
+    if args.report:
+        check_writable(args.report)
     report = sync_file(args.file, args.output, options, args.report)
     if args.json:
         print(json.dumps(report, indent=2, sort_keys=True))

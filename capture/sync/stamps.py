@@ -362,7 +362,8 @@ class ImuStampDetector(EdgeStampDetector):
     """Acceleration norm: an impact spike after a quiet stance.
 
     The norm is taken about its running median (gravity plus bias, so a drifting bias or a
-    badly calibrated accelerometer does not matter); the scale is the robust spread of
+    badly calibrated accelerometer does not matter), as an absolute deviation (seed 003 saw
+    its stamps as a sharp *decrease* on one axis); the scale is the robust spread of
     walking, so the threshold adapts to where the IMU sits (pelvis vs foot).
     """
 
@@ -375,7 +376,7 @@ class ImuStampDetector(EdgeStampDetector):
     def activity(self, columns: dict[str, Any]) -> np.ndarray:
         a = np.asarray(columns[self.accel_column], dtype=np.float64)
         norm = np.linalg.norm(a, axis=1)
-        return norm - _running_median(norm, 101)
+        return np.abs(norm - _running_median(norm, 101))  # an impact may read as a dip, too
 
     def scale(self, x: np.ndarray) -> float:
         finite = np.abs(x[np.isfinite(x)])
