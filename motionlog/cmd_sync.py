@@ -76,6 +76,7 @@ def format_report(report: dict) -> str:
             f"  {name:<16} {d['method']:<24} offset {d['offset_s']:+.6f} s  "
             f"drift {d['drift_ppm']:+8.2f} ppm  stamps {d['matched']}/{d['stamps']}"
             + ("" if rms is None else f"  rms {rms:.3f} ms")
+            + ("" if not d.get("uncertainty_ms") else f"  ±{d['uncertainty_ms']:.2f} ms")
         )
     truth = report.get("truth")
     if truth:

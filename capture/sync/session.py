@@ -58,6 +58,7 @@ class SyncOptions:
     detectors: dict[str, Any] = field(default_factory=dict)  # message type -> detector
     min_pairs_for_drift: int = 3
     host_drift_floor_ppm: float = 1.0  # host-time drift is trusted to no better than this
+    stamp_sigma_floor_s: float = 0.0008  # per-stamp timing error assumed at least this
     min_span_for_drift_s: float = 5.0
     match_tolerance_s: float = 0.03
     min_confidence: float = 0.25  # detections below this are not used (still reported)
@@ -80,6 +81,8 @@ class DeviceSync:
     stamps: int = 0  # detected (incl. manual)
     matched: int = 0
     notes: list[str] = field(default_factory=list)
+    # rough 1-sigma of the offset from the stamps' scatter (None: host time, unknown bias)
+    uncertainty_ns: float | None = None
 
     def to_json(self) -> dict[str, Any]:
         rms = self.model.residual_rms_ns
@@ -90,6 +93,7 @@ class DeviceSync:
             "residual_rms_ms": None if rms is None else rms / 1e6,
             "stamps": self.stamps,
             "matched": self.matched,
+            "uncertainty_ms": None if self.uncertainty_ns is None else self.uncertainty_ns / 1e6,
             "method": self.method,
             "notes": list(self.notes),
         }
@@ -326,6 +330,7 @@ def synchronize(
     ref_inv = host[ref].inverse()
     result_devices: dict[str, DeviceSync] = {}
     records: list[StampRecord] = []
+    uncertainty: dict[str, float] = {}
 
     pivot_of = {d: lo for d, (lo, _hi) in device_spans(streams).items()}
 
@@ -334,7 +339,9 @@ def synchronize(
     for dev, cl in ref_clusters:
         det = detections.get(dev, StampDetections())
         model = ClockModel(pivot_of.get(dev, 0), 0.0, 0.0, METHOD_REFERENCE)
-        result_devices[dev] = DeviceSync(dev, ref, model, METHOD_REFERENCE, len(det), len(det))
+        result_devices[dev] = DeviceSync(
+            dev, ref, model, METHOD_REFERENCE, len(det), len(det), uncertainty_ns=0.0
+        )
         result_devices[dev].notes.extend(ident_notes)
         for t, c, k in zip(det.time_ns, det.confidence, cl, strict=True):
             records.append(StampRecord(dev, int(t), int(t), int(k), float(c)))
@@ -354,7 +361,7 @@ def synchronize(
                 )
             continue
         coarse = host[g].then(ref_inv)
-        fit = _fit_group(g, devs, coarse, detections, ref_times, options, warnings)
+        fit = _fit_group(g, devs, coarse, detections, ref_times, options, warnings, uncertainty)
         for dev in devs:
             model, method, notes, matched, idx = fit[dev]
             det = detections.get(dev, StampDetections())
@@ -366,7 +373,7 @@ def synchronize(
                 method,
                 model.residuals_ns,
             )
-            ds = DeviceSync(dev, g, model, method, len(det), matched, notes)
+            ds = DeviceSync(dev, g, model, method, len(det), matched, notes, uncertainty.get(g))
             result_devices[dev] = ds
             shared = model.to_shared(det.time_ns) if len(det) else np.zeros(0, np.int64)
             for t, s_t, c, k in zip(det.time_ns, shared, det.confidence, idx, strict=True):
@@ -383,6 +390,7 @@ def _fit_group(
     ref_times: np.ndarray,
     options: SyncOptions,
     warnings: list[str],
+    uncertainty: dict[str, float],
 ) -> dict[str, tuple[ClockModel, str, list[str], int, np.ndarray]]:
     """One model for all devices of a clock group from their pooled matched stamps."""
     pairs_dev, pairs_ref, pairs_w, pairs_owner, pairs_k = [], [], [], [], []
@@ -489,6 +497,11 @@ def _fit_group(
         idx[det_k[mine & ~keep]] = UNMATCHED  # outliers lose their match
         dev_model = ClockModel(pivot, c0, c1, method, tuple(resid[mine & keep].tolist()))
         out[dev] = (dev_model, method, notes[dev], int((mine & keep).sum()), idx)
+    # scatter of the kept stamps (never trusted below the floor: a handful of stamps
+    # under-estimates it), over the square root of their number
+    n = int(keep.sum())
+    scatter = 1.4826 * float(np.median(np.abs(resid[keep]))) if n >= 3 else 0.0
+    uncertainty[group] = max(scatter, options.stamp_sigma_floor_s * NS) / np.sqrt(max(n, 1))
     return out
 
 

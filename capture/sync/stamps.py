@@ -146,7 +146,14 @@ def pulse_onset(
         if not period > 0:
             return None
         taus = period * np.geomspace(0.3, 4.0, 24)
-    t0s = np.arange(t_rel[j - 1] - 0.5 * (t_rel[j] - t_rel[j - 1]), t_rel[j], step)
+    # the onset lies after the last sample still on the baseline (within its noise)
+    pre = x[max(j - 9, 0) : j - 1]
+    pre = pre[np.isfinite(pre) & (pre <= base + 0.1 * (x[i_peak] - base))]
+    sigma = 1.4826 * float(np.median(np.abs(pre - np.median(pre)))) if len(pre) >= 3 else 0.0
+    k = j - 1
+    while k > lo and x[k] - base > max(4.0 * sigma, 0.005 * (x[i_peak] - base)):
+        k -= 1
+    t0s = np.arange(t_rel[k], t_rel[k + 1], step)
     if len(t0s) == 0:
         return None
     u = (tt[None, None, :] - t0s[None, :, None]) / taus[:, None, None]
