@@ -58,6 +58,11 @@ def test_report_has_models_and_truth(synced):
     assert report["devices"]["left_insole"]["method"] in ("stamps", "stamp-offset+host-drift")
     assert report["truth"]["max_abs_error_ms"] < 1.0
     assert "left_glove" in report["truth"]["per_device"]
+    assert report["devices"]["left_glove"]["uncertainty_ms"] is None  # host time: unknown
+    for dev in ("left_insole", "right_insole"):
+        d = report["devices"][dev]
+        if d["method"] != "host-time":  # at least the per-stamp floor over sqrt(n)
+            assert 0.8 / d["matched"] ** 0.5 - 1e-9 <= d["uncertainty_ms"] < 2.0
     assert "left_glove" in proc.stderr  # host-time fallbacks are said on stderr too
 
 
