@@ -10,6 +10,7 @@ import json
 from dataclasses import asdict
 
 import numpy as np
+
 from motionlog.capture.samples import Device, Session, StreamSamples
 from motionlog.schemas import catalogue as cat
 
@@ -79,8 +80,8 @@ def simulate(
     duration_s: float, seed: int, *, video: bool = True, start_epoch_ns: int = DEFAULT_EPOCH_NS
 ) -> Session:
     """A deterministic simulated session of ``duration_s`` seconds for ``seed``."""
-    if duration_s <= 0:
-        raise ValueError("duration_s must be positive")
+    if not np.isfinite(duration_s) or duration_s <= 0:
+        raise ValueError(f"duration_s must be a positive number of seconds, got {duration_s}")
     streams_rng = np.random.SeedSequence(seed).spawn(len(DEVICES) + 4)
     rng = {
         name: np.random.default_rng(s)
@@ -247,7 +248,7 @@ def _truth_record(motion, segments, clocks, imus, dropped, duration_s) -> dict:
             "end_ns": int(s.t1 * 1e9),
             "paces": list(s.walk.paces),
             "n_strides": s.walk.n_strides,
-            "distance_m": s.walk.distance_m,
+            "distance_m": float(s.walk.progress(s.walk.phase[-1])),
             "heading_rad": float(np.angle(np.exp(1j * s.heading))),
         }
         for s in segments

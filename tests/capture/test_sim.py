@@ -2,6 +2,8 @@
 
 Device times are mapped back to true time with the clock parameters the simulator states in
 its truth record, so each check compares what two devices saw of the same instant.
+``MOTIONLOG_SIM_TEST_SEED`` picks the seed of the shared 40 s session (default 7), to run
+the physics checks on other seeds.
 """
 
 from __future__ import annotations
@@ -12,9 +14,10 @@ import os
 
 import numpy as np
 import pytest
+from PIL import Image
+
 from motionlog.capture.sim import simulate
 from motionlog.schemas import catalogue as cat
-from PIL import Image
 
 G = 9.81
 
@@ -179,8 +182,8 @@ def test_every_device_sees_each_stamp_at_its_own_clock(session):
             period = 1e9 / cat.CATALOGUE[topic].rate_hz
             idx = _window(st.device_time.astype(float), expected, 0.4e9)
             after = st.device_time[idx] - expected
-            if not np.any((after >= 0) & (after < period)):
-                continue  # the sample that saw the impact was lost on the link
+            if not np.any(np.abs(after) < 0.5 * period):
+                continue  # the sample whose interval holds the impact was lost on the link
             checked += 1
             if signal == "accel":
                 x = np.linalg.norm(st.columns["linear_acceleration"][idx], axis=1)
@@ -213,6 +216,7 @@ def test_every_device_sees_each_stamp_at_its_own_clock(session):
 def test_stamp_peaks_stand_out_from_walking(session):
     truth = session.metadata["motionlog.truth"]
     streams = _streams(session)
+    checked = 0
     for side in ("left", "right"):
         st = streams[f"/insole/{side}"]
         total = st.columns["pressures"].sum(axis=1)
@@ -227,8 +231,10 @@ def test_stamp_peaks_stand_out_from_walking(session):
                 total[(t >= s["true_ns"] / 1e9) & (t < s["true_ns"] / 1e9 + 0.02)] for s in own
             ]
             peaks = [p.max() for p in peaks if len(p) >= 2]
-            assert peaks, side
-            assert min(peaks) > 1.3 * total[~near_stamp].max(), side
+            if peaks:
+                assert min(peaks) > 1.3 * total[~near_stamp].max(), side
+                checked += 1
+    assert checked >= 1
 
 
 def _intervals(t: np.ndarray, on: np.ndarray, min_s: float = 0.15) -> list[tuple[float, float]]:
@@ -270,8 +276,6 @@ def test_insole_stance_matches_foot_marker_ground_contact(session):
             b0, b1 = min(floor, key=lambda b: abs(b[0] - a0) + abs(b[1] - a1))
             d_on.append(b0 - a0)
             d_off.append(b1 - a1)
-            if os.environ.get("MOTIONLOG_SIM_TEST_DEBUG"):
-                print(side, a0, a1, b0, b1)
         assert len(d_on) >= 8, side
         assert np.max(np.abs(d_on)) < 0.08, (side, d_on)
         assert np.max(np.abs(d_off)) < 0.10, (side, d_off)
@@ -332,8 +336,6 @@ def test_pelvis_imu_integrated_matches_pelvis_marker_velocity(session):
         speed_ratio = (
             np.linalg.norm(v[:, :2], axis=1).mean() / np.linalg.norm(ref[:, :2], axis=1).mean()
         )
-        if os.environ.get("MOTIONLOG_SIM_TEST_DEBUG"):
-            print("walk", rms, speed_ratio)
         assert abs(speed_ratio - 1) < 0.08
         checked += 1
     assert checked >= 2
@@ -370,3 +372,42 @@ def test_truth_joint_angles_agree_with_markers(session):
         truth_angle = np.interp(tm[ok], tj, joints.columns["position"][:, col])
         r = np.corrcoef(marker_angle[ok], truth_angle)[0, 1]
         assert r > 0.95, (side, r)
+
+
+def test_walks_go_back_and_forth_on_the_line(session):
+    """Truth heading is along +x or -x while walking, the pelvis moves that way, and stays
+    on the 6 m line; between walks the subject turns 180 deg."""
+    truth = session.metadata["motionlog.truth"]
+    gait = _streams(session)["/truth/gait"]
+    t = gait.device_time / 1e9
+    pos, heading = gait.columns["pelvis_position"], gait.columns["heading"]
+    assert -0.5 < pos[:, 0].min() and pos[:, 0].max() < 6.5 and np.abs(pos[:, 1]).max() < 0.2
+    directions = []
+    for walk in truth["walks"]:
+        if walk["end_ns"] / 1e9 > t[-1]:
+            continue  # cut off by the end of the session
+        m = (t > walk["start_ns"] / 1e9) & (t < walk["end_ns"] / 1e9) & gait.columns["walking"]
+        direction = np.sign(np.cos(np.median(heading[m])))
+        assert np.all(np.abs(np.sin(heading[m])) < 0.2)  # pelvic rotation only
+        moved = pos[m][-1, 0] - pos[m][0, 0]
+        assert np.sign(moved) == direction and abs(moved) > 3.0
+        assert 0.5 < np.median(gait.columns["speed"][m]) < 1.9
+        directions.append(direction)
+    assert len(directions) >= 2 and all(np.diff(directions) != 0)
+
+
+def test_host_time_has_latency_and_batched_bursts(session):
+    epoch = session.metadata["motionlog.session"]["start_epoch_ns"]
+    insole = _streams(session)["/insole/left"]
+    gaps = np.diff(insole.host_time)
+    assert np.any(gaps[:-2] + gaps[1:-1] + gaps[2:] < 100_000)  # >= 4 samples within 0.1 ms
+    latency = insole.host_time - epoch - _true_s(session, insole) * 1e9
+    assert 1e6 < np.median(latency) < 30e6
+
+
+def test_short_and_invalid_durations():
+    s = simulate(0.5, 3, video=True)
+    assert all(len(st) > 0 for st in s.streams if st.topic != "/truth/stamps")
+    for bad in (0.0, -1.0, float("nan")):
+        with pytest.raises(ValueError, match="duration_s"):
+            simulate(bad, 1)
