@@ -141,10 +141,10 @@ def pulse_onset(
     tt, xx = t_rel[lo:hi], x[lo:hi] - base
     if len(tt) < 4 or not np.all(np.isfinite(xx)):
         return None
+    period = float(np.median(np.diff(t_rel[max(j - 8, 0) : j + 8])))
+    if not period > 0 or np.diff(tt).max() > 1.5 * period:
+        return None  # a dropout at the edge: its shape is not there to fit
     if taus is None:
-        period = float(np.median(np.diff(t_rel[max(j - 5, 0) : j + 5])))
-        if not period > 0:
-            return None
         taus = period * np.geomspace(0.3, 4.0, 24)
     # the onset lies after the last sample still on the baseline (within its noise)
     pre = x[max(j - 9, 0) : j - 1]
