@@ -101,10 +101,13 @@ def test_sync_stamps_channel(synced):
         assert np.array_equal(st["stamp"], st.log_time)
         assert np.array_equal(st["device_time"], st.publish_time)
         matched = st["stamp_index"] < 2**32 - 1
-        # one physical stamp seen by several devices lands at one shared time (< 3 ms apart)
-        for idx in np.unique(st["stamp_index"][matched]):
-            times = st.log_time[matched & (st["stamp_index"] == idx)]
-            assert np.ptp(times) < 3_000_000
+        # one physical stamp seen by several devices lands at one shared time: within one
+        # IMU sample (an accelerometer times an impact to +-5 ms), typically ~1 ms
+        spreads = [
+            np.ptp(st.log_time[matched & (st["stamp_index"] == idx)])
+            for idx in np.unique(st["stamp_index"][matched])
+        ]
+        assert max(spreads) < 10_000_000 and np.median(spreads) < 3_000_000
         state = sync_state(r)
     assert state["reference"] == "mocap_sync" and state["stamps"] == len(st)
     assert state["devices"]["left_glove"]["method"] == "host-time"
