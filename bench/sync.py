@@ -100,7 +100,7 @@ def main() -> None:
     ]
     every = [d for r in runs for d in r["devices"].values()]
     rows = [d for d in every if d["method"] != METHOD_HOST]  # clocks the stamps reached
-    no_stamp = [d for d in every if d["method"] == METHOD_HOST]  # gloves, camera
+    no_stamp = [d for d in every if d["method"] == METHOD_HOST]  # gloves (no video here)
 
     def stat(key: str, rows_=rows) -> dict:
         v = np.array([d[key] for d in rows_])
@@ -148,7 +148,7 @@ def main() -> None:
     if no_stamp:
         w = result["without_stamps_host_time"]
         print(
-            f"  {len(no_stamp)} clocks without stamps (gloves, camera; host time only): "
+            f"  {len(no_stamp)} clocks without stamps (the gloves; host time only): "
             f"max {max(w['start']['max_ms'], w['end']['max_ms']):.3f} ms"
         )
     rw = result["stamp_rewrite"]
