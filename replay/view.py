@@ -193,7 +193,7 @@ def convert(
         try:
             rec.send_recording_name(path.stem)
             ctx = ViewContext(rec, attachments=reader.attachments())
-            ctx.set_origin(reader.start_time if start is None else max(start, reader.start_time))
+            ctx.set_clock(reader.start_time)
             types = {t: reader.channels[t].type for t in chosen}
             buffers = ChannelBuffers(ctx, types)
             total = sum(reader.channels[t].count for t in chosen)

@@ -51,28 +51,26 @@ class ViewContext:
     """Where converters write: the recording, the timeline encoding, what was shown."""
 
     rec: rr.RecordingStream
-    origin_ns: int | None = None  # session start; None until the first batch
-    log_timestamps: bool = True  # log_time as wall-clock timestamps (else duration since start)
+    log_timestamps: bool | None = None  # log_time as wall-clock timestamps, else durations
     attachments: dict[str, tuple[str, bytes]] = field(default_factory=dict)
     shown: dict[str, Shown] = field(default_factory=dict)
     _static: set[str] = field(default_factory=set)
 
-    def set_origin(self, start_ns: int) -> None:
-        """Fix the session start (and so the timeline kind) from the first time seen."""
-        if self.origin_ns is None:
-            self.origin_ns = int(start_ns)
-            self.log_timestamps = self.origin_ns >= EPOCH_2000_NS
+    def set_clock(self, first_ns: int) -> None:
+        """Fix the timeline kind from the first time seen: a wall clock (raw log, host time)
+        shows as timestamps; a session clock (synced log, starting near 0) as durations."""
+        if self.log_timestamps is None:
+            self.log_timestamps = int(first_ns) >= EPOCH_2000_NS
 
     def times(self, batch: Channel) -> list[rr.TimeColumn]:
-        """The two timelines of a batch: ``log_time`` and ``device_time``."""
-        if self.origin_ns is None:
-            self.set_origin(int(batch.log_time[0]))
+        """The two timelines of a batch, both the MCAP's own values: ``log_time`` and
+        ``device_time`` (``publish_time``)."""
+        self.set_clock(int(batch.log_time[0]))
         log_t = batch.log_time
         if self.log_timestamps:
             shared = rr.TimeColumn("log_time", timestamp=log_t.astype("datetime64[ns]"))
         else:
-            rel = (log_t - self.origin_ns).astype("timedelta64[ns]")
-            shared = rr.TimeColumn("log_time", duration=rel)
+            shared = rr.TimeColumn("log_time", duration=log_t.astype("timedelta64[ns]"))
         # Device clocks differ in origin (boot time, epoch, zero): shown as their raw reading.
         device = rr.TimeColumn("device_time", duration=batch.publish_time.astype("timedelta64[ns]"))
         return [shared, device]

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import importlib.util
 import os
 import subprocess
 import sys
@@ -29,6 +30,7 @@ class EntityRows:
     rows: int = 0
     times: list[np.ndarray] = field(default_factory=list)
     device: list[np.ndarray] = field(default_factory=list)
+    log_time_types: set[str] = field(default_factory=set)  # timestamp / duration
     components: set[str] = field(default_factory=set)
     static_components: set[str] = field(default_factory=set)
 
@@ -53,6 +55,8 @@ def read_rrd(path: Path) -> dict[str, EntityRows]:
         ent.rows += chunk.num_rows
         ent.components |= names
         ent.times.append(_ns(batch.column("log_time")))
+        kind = batch.column("log_time").type
+        ent.log_time_types.add("timestamp" if pa.types.is_timestamp(kind) else "duration")
         if "device_time" in batch.schema.names:
             ent.device.append(_ns(batch.column("device_time")))
     return dict(out)
@@ -91,6 +95,7 @@ def test_every_channel_has_its_rows_and_time_range(session, converted):
         for ent in full:
             t = ent.log_time
             assert t.min() == ch.log_time.min() and t.max() == ch.log_time.max(), topic
+            assert ent.log_time_types == {"timestamp"}  # a raw log's host clock is a wall clock
 
 
 def test_sensor_streams_are_drawn_as_their_kind(session, converted):
@@ -193,7 +198,7 @@ def test_topics_and_time_window(session, tmp_path):
     assert not any(p.startswith(("/insole", "/mocap", "/camera")) for p in entities)
 
 
-def test_duration_timeline_for_logs_without_wall_clock(tmp_path):
+def test_duration_timeline_for_logs_on_a_session_clock(tmp_path):
     from motionlog.schemas.columns import build
     from motionlog.schemas.log import LogWriter
 
@@ -206,7 +211,9 @@ def test_duration_timeline_for_logs_without_wall_clock(tmp_path):
     report = convert(path, tmp_path / "zero.rrd", progress=False)
     ent = read_rrd(report.rrd)["/imu/pelvis/linear_acceleration"]
     assert ent.rows == 50
-    assert ent.log_time.min() == 0 and ent.log_time.max() == 49 * 10_000_000  # since log start
+    # a session clock, not a wall clock: durations, the log's own values
+    assert ent.log_time_types == {"duration"}
+    assert ent.log_time.min() == 2_000_000_000 and ent.log_time.max() == 2_490_000_000
 
 
 def test_bad_topic_pattern_is_a_user_error_and_writes_nothing(session, tmp_path):
@@ -369,23 +376,35 @@ def test_cli_damaged_file_and_unwritable_output(session, tmp_path):
     assert proc.returncode == 2 and "cannot write" in proc.stderr
 
 
-def test_simulated_session_every_sensor_stream_has_its_rows(tmp_path):
+def test_simulated_session_raw_and_synced_every_stream_has_its_rows(tmp_path):
     pytest.importorskip("motionlog.capture.sim", reason="simulator (capture/sim) not here yet")
     from motionlog.cmd_record import record_sim
 
     raw = tmp_path / "sim.mcap"
-    record_sim(raw, 5.0, 3, video=True)
-    report = convert(raw, tmp_path / "sim.rrd", progress=False)
-    entities = read_rrd(report.rrd)
-    with LogReader(raw) as log:
-        counts = {t: c.count for t, c in log.channels.items()}
-    assert set(report.messages) == set(counts)
-    for topic in cat.SENSOR_TOPICS:
-        if topic in counts:
-            rows = [e.rows for p, e in entities.items() if p.startswith(topic + "/")]
-            assert counts[topic] in rows, f"{topic}: {counts[topic]} messages, rows {rows}"
-    for topic in counts:
-        assert any(p.startswith(topic + "/") and e.rows for p, e in entities.items()), topic
+    record_sim(raw, 12.0, 3, video=True)
+    logs = [raw]
+    if importlib.util.find_spec("motionlog.capture.sync") is not None:
+        synced = tmp_path / "synced.mcap"
+        proc = subprocess.run([*MOTIONLOG, "sync", str(raw), "-o", str(synced)],
+                              capture_output=True, text=True, timeout=300)  # fmt: skip
+        assert proc.returncode == 0, proc.stderr
+        logs.append(synced)
+    for path in logs:
+        report = convert(path, path.with_suffix(".rrd"), progress=False)
+        entities = read_rrd(report.rrd)
+        with LogReader(path) as log:
+            channels = {t: log.channel(t) for t in log.topics}
+        assert set(report.messages) == set(channels)
+        assert set(cat.SENSOR_TOPICS) <= set(channels)
+        for topic, ch in channels.items():
+            full = [
+                e for p, e in entities.items() if p.startswith(topic + "/") and e.rows == len(ch)
+            ]
+            assert full, f"{path.name} {topic}: no entity with all {len(ch)} rows"
+            assert full[0].log_time.min() == ch.log_time.min(), topic
+            assert full[0].log_time.max() == ch.log_time.max(), topic
+    if len(logs) == 2:
+        assert entities["/sync/stamps/log"].rows == len(channels["/sync/stamps"]) > 0
 
 
 def test_recorder_output_converts(tmp_path):
