@@ -1,0 +1,110 @@
+"""``motionlog replay``: a log through processors over Zenoh, outputs into a new log."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    from motionlog.schemas.bus import add_bus_args
+
+    p = sub.add_parser("replay", help="replay a log through processors, write their outputs")
+    p.add_argument("input", help="log to replay (.mcap)")
+    p.add_argument("-o", "--output", help="log to write: inputs + derived channels")
+    p.add_argument("--processors", default="", help="comma-separated processor names")
+    p.add_argument(
+        "--param",
+        action="append",
+        default=[],
+        metavar="NAME.K=V",
+        help="processor parameter, e.g. window_mean.window=20 (repeatable)",
+    )
+    speed = p.add_mutually_exclusive_group()
+    speed.add_argument("--rate", type=float, default=1.0, help="replay speed (default 1.0)")
+    speed.add_argument("--max", action="store_true", help="as fast as possible")
+    p.add_argument("--start", type=float, help="seconds after the log's first message")
+    p.add_argument("--end", type=float, help="seconds after the log's first message")
+    p.add_argument(
+        "--include",
+        action="append",
+        default=[],
+        metavar="TOPIC",
+        help="replay only these topics (shell patterns, repeatable)",
+    )
+    p.add_argument(
+        "--exclude",
+        action="append",
+        default=[],
+        metavar="TOPIC",
+        help="leave these topics out (shell patterns, repeatable)",
+    )
+    p.add_argument("--derived-only", action="store_true", help="write only derived channels")
+    p.add_argument(
+        "--attach",
+        action="store_true",
+        help="use processors already running (`motionlog process`), start none",
+    )
+    p.add_argument("--loop", action="store_true", help="replay again and again (no -o)")
+    p.add_argument("--fail-fast", action="store_true", help="stop a processor at its first error")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    add_bus_args(p)
+    p.set_defaults(func=run)
+
+
+def parse_processor_params(items: list[str]) -> dict[str, dict[str, str]]:
+    from motionlog.schemas.errors import MotionlogError
+
+    out: dict[str, dict[str, str]] = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        name, dot, k = key.rpartition(".")
+        if not sep or not dot or not name or not k:
+            raise MotionlogError(f"replay: --param {item!r} is not NAME.KEY=VALUE")
+        out.setdefault(name, {})[k] = value
+    return out
+
+
+def run(args: argparse.Namespace) -> int:
+    from motionlog.replay.orchestrator import Replay, ReplayRequest, plan
+    from motionlog.replay.player import PlayOptions
+    from motionlog.schemas.bus import bus_from_args
+    from motionlog.schemas.errors import MotionlogError
+    from motionlog.schemas.log import LogReader
+
+    names = [n.strip() for n in args.processors.split(",") if n.strip()]
+    with LogReader(args.input) as reader:
+        t0 = reader.start_time
+    start = None if args.start is None else t0 + int(args.start * 1e9)
+    end = None if args.end is None else t0 + int(args.end * 1e9)
+    if args.rate is not None and not args.rate > 0:
+        raise MotionlogError(f"replay: --rate must be positive, got {args.rate}")
+    req = ReplayRequest(
+        source=args.input,
+        out=args.output,
+        processors=names,
+        params=parse_processor_params(args.param),
+        play=PlayOptions(
+            rate=None if args.max else args.rate, start=start, end=end, loop=args.loop
+        ),
+        include=args.include,
+        exclude=args.exclude,
+        derived_only=args.derived_only,
+        attach=args.attach,
+        fail_fast=args.fail_fast,
+        bus=bus_from_args(args),
+        progress=False if args.no_progress else None,
+    )
+    p = plan(req)
+    result = Replay(req, p).run()
+    speed = result.log_span_s / result.wall_s if result.wall_s > 0 else float("inf")
+    where = args.output or "the bus"
+    flag = " (partial)" if result.partial else ""
+    print(
+        f"{where}: {result.written} messages written{flag}; {result.messages_played} played "
+        f"in {result.wall_s:.1f} s ({speed:.1f}x real time)",
+        file=sys.stderr,
+    )
+    for text in result.died:
+        print(f"motionlog: replay: {text}", file=sys.stderr)
+    return 1 if result.died or result.partial else 0

@@ -1,0 +1,207 @@
+"""The collector: bus topics -> one new log, in a deterministic order.
+
+It subscribes to every channel it is told to expect (the replayed inputs and the derived
+outputs), merges them in ``(log_time, topic, arrival)`` order with
+:class:`~motionlog.schemas.bus.OrderedMerge` and writes them, so the output does not
+depend on replay speed. It closes only after end of stream on every channel; if any
+channel ended incomplete (interrupt, a processor that died or failed) the
+``motionlog.replay`` record says ``partial: true`` and why.
+
+Runs as its own process: ``python -m motionlog.replay.collector JOB.json``.
+"""
+
+from __future__ import annotations
+
+import json
+import queue
+import signal
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from motionlog.schemas import bus as busmod
+from motionlog.schemas.bus import END, WATERMARK, BusConfig, Inbox, OrderedMerge, StreamEnd
+from motionlog.schemas.errors import MotionlogError
+from motionlog.schemas.log import LogReader, LogWriter
+
+REPLAY_RECORD = "motionlog.replay"
+
+
+@dataclass
+class CollectorJob:
+    """What the collector writes: channels in registration order, records, provenance."""
+
+    out: str
+    bus: BusConfig
+    channels: list[tuple[str, str, dict[str, str]]]  # topic, type, channel metadata
+    source: str | None = None  # copy its metadata records and attachments
+    records: dict[str, Any] = field(default_factory=dict)  # name -> JSON document
+    replay: dict[str, Any] = field(default_factory=dict)  # the motionlog.replay record
+    parent_pid: int | None = None
+
+    def to_json(self) -> dict[str, Any]:
+        b = self.bus
+        return {
+            "out": self.out,
+            "bus": {
+                "connect": b.connect,
+                "listen": b.listen,
+                "config_file": b.config_file,
+                "prefix": b.prefix,
+            },
+            "channels": [list(c) for c in self.channels],
+            "source": self.source,
+            "records": self.records,
+            "replay": self.replay,
+            "parent_pid": self.parent_pid,
+        }
+
+    @staticmethod
+    def from_json(doc: dict[str, Any]) -> CollectorJob:
+        b = doc["bus"]
+        return CollectorJob(
+            doc["out"],
+            BusConfig(b["connect"], [], b["config_file"], b["prefix"]),
+            [(t, ty, dict(m)) for t, ty, m in doc["channels"]],
+            doc.get("source"),
+            doc.get("records", {}),
+            doc.get("replay", {}),
+        )
+
+
+class _Stop(Exception):
+    pass
+
+
+class Collector:
+    def __init__(self, job: CollectorJob) -> None:
+        self.job = job
+        self.written = 0
+        self._stop = False
+
+    def request_stop(self, *_args: Any) -> None:
+        self._stop = True
+
+    def run(self, session: Any) -> dict[str, Any]:
+        """Collect until every channel ended (or a stop request); returns the replay record."""
+        job = self.job
+        keys = job.bus.keys
+        topics = [c[0] for c in job.channels]
+        writer = LogWriter(job.out, atomic=True, flush_interval_s=float("inf"))
+        try:
+            cids = {t: writer.add_channel(t, ty, meta) for t, ty, meta in job.channels}
+            inbox = Inbox(session, keys, topics)
+            token = session.liveliness().declare_token(keys.node_key("collector", "collector"))
+            merge = OrderedMerge(topics)
+            write = writer.write
+            counts = dict.fromkeys(topics, 0)
+            try:
+                while not merge.done:
+                    try:
+                        topic, (log_time, publish_time, _s, kind), data = inbox.get(timeout=0.2)
+                    except queue.Empty:
+                        if self._stop:
+                            break
+                        continue
+                    if kind == END:
+                        merge.end(topic, StreamEnd.parse(data))
+                    elif kind == WATERMARK:
+                        merge.advance(topic, log_time)
+                    else:
+                        merge.push(topic, log_time, (publish_time, data))
+                    for t, tp, (pt, d) in merge.ready():
+                        write(cids[tp], t, pt, d)
+                        counts[tp] += 1
+                    if self._stop:
+                        break
+                for t, tp, (pt, d) in merge.drain():
+                    write(cids[tp], t, pt, d)
+                    counts[tp] += 1
+            finally:
+                token.undeclare()
+                inbox.close()
+            record = self._replay_record(merge, counts)
+            self._copy_source(writer)
+            for name, doc in job.records.items():
+                writer.add_metadata(name, doc)
+            writer.add_metadata(REPLAY_RECORD, record)
+            writer.close()
+            self.written = sum(counts.values())
+            return record
+        except BaseException:
+            writer.abort()
+            raise
+
+    def _replay_record(self, merge: OrderedMerge, counts: dict[str, int]) -> dict[str, Any]:
+        reasons = []
+        errors = {}
+        for topic in merge.bound:
+            info = merge.ends.get(topic)
+            if info is None:
+                reasons.append(f"{topic}: no end of stream")
+            elif not info.complete:
+                reasons.append(info.reason or f"{topic}: ended early")
+            if info is not None and info.errors:
+                errors[topic] = info.errors
+        doc = dict(self.job.replay)
+        doc.update(
+            partial=bool(reasons),
+            reasons=list(dict.fromkeys(reasons)),
+            message_errors=errors,
+            counts=counts,
+        )
+        return doc
+
+    def _copy_source(self, writer: LogWriter) -> None:
+        if not self.job.source:
+            return
+        with LogReader(self.job.source) as reader:
+            for name, doc in reader.metadata().items():
+                if name != REPLAY_RECORD and name not in self.job.records:
+                    writer.add_metadata(name, doc)
+            for name, (media_type, data) in reader.attachments().items():
+                writer.add_attachment(name, media_type, data)
+
+
+def _watch_parent(pid: int, collector: Collector) -> None:
+    """If the replay that started us dies, stop and leave a closed, partial file."""
+    import os
+    import threading
+    import time
+
+    def watch() -> None:
+        while os.getppid() == pid:
+            time.sleep(0.5)
+        collector.request_stop()
+
+    threading.Thread(target=watch, daemon=True, name="parent-watch").start()
+
+
+def main(argv: list[str] | None = None) -> None:
+    argv = sys.argv[1:] if argv is None else argv
+    if len(argv) != 1:
+        print("usage: python -m motionlog.replay.collector JOB.json", file=sys.stderr)
+        raise SystemExit(2)
+    job = CollectorJob.from_json(json.loads(Path(argv[0]).read_text()))
+    doc = json.loads(Path(argv[0]).read_text())
+    collector = Collector(job)
+    if doc.get("parent_pid"):
+        _watch_parent(int(doc["parent_pid"]), collector)
+    signal.signal(signal.SIGTERM, collector.request_stop)
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the replay decides when to stop
+    try:
+        session = busmod.open_session(job.bus, hub=False)
+        try:
+            record = collector.run(session)
+        finally:
+            session.close()
+    except MotionlogError as exc:
+        print(f"motionlog: collector: {exc}", file=sys.stderr)
+        raise SystemExit(2) from None
+    del record
+    raise SystemExit(0)
+
+
+if __name__ == "__main__":
+    main()

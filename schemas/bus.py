@@ -1,0 +1,391 @@
+"""The bus: log channels carried over Zenoh, and the ordering rule every bus node follows.
+
+* Key: ``<prefix>/<topic without the leading slash>`` (prefix ``motionlog`` by default; give
+  each replay its own prefix to share a network).
+* Payload: the CDR bytes exactly as stored in the log.
+* Attachment: ``log_time, publish_time, sequence, kind`` packed little-endian (``<qqQB``).
+  ``kind`` is DATA, WATERMARK ("every later message on this key has log_time >= this one",
+  empty payload) or END (end of stream on this key; payload = JSON ``{"complete", "reason",
+  "errors"}``). Markers travel on the data key itself, so per-key ordering puts them after
+  the data they close.
+* Control: ``<prefix>/@ctl/stream`` announces a stream (JSON: topics -> types, ordered);
+  liveliness tokens ``<prefix>/@node/<role>/<name>`` say a node has declared everything.
+
+Topology: one *hub* session (the replay or the recorder) is a Zenoh peer listening on a
+loopback endpoint; every other node is a client connected to it (or to a router elsewhere),
+so all traffic is routed by Zenoh itself. Publishers are reliable with blocking congestion
+control and subscribers use bounded queues: a slow node slows its sources, nothing is lost.
+
+Determinism: :class:`OrderedMerge` releases messages of several input keys in
+``(log_time, topic, arrival index)`` order, and only once every other live input has
+advanced past them (by data, watermark or end), whatever the arrival interleaving.
+"""
+
+from __future__ import annotations
+
+import heapq
+import json
+import queue
+import struct
+from collections.abc import Iterable, Iterator, Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from .errors import MotionlogError
+
+DEFAULT_PREFIX = "motionlog"
+DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"
+DATA, WATERMARK, END = 0, 1, 2
+STAMP = struct.Struct("<qqQB")  # log_time, publish_time, sequence, kind
+WATERMARK_INTERVAL_NS = 50_000_000  # lagging keys get a watermark every 50 ms of log time
+QUEUE_CAPACITY = 4096
+_BAD_KEY_CHARS = set("*$?#")
+
+
+def pack_stamp(log_time: int, publish_time: int, sequence: int, kind: int = DATA) -> bytes:
+    return STAMP.pack(log_time, publish_time, sequence, kind)
+
+
+def unpack_stamp(data: bytes) -> tuple[int, int, int, int]:
+    return STAMP.unpack(data)
+
+
+def cdr_encoding(typename: str) -> Any:
+    import zenoh
+
+    return zenoh.Encoding("application/cdr").with_schema(typename)
+
+
+@dataclass(frozen=True)
+class KeyMap:
+    """Topic <-> Zenoh key expression under one prefix."""
+
+    prefix: str = DEFAULT_PREFIX
+
+    def __post_init__(self) -> None:
+        p = self.prefix
+        if not p or p.startswith("/") or p.endswith("/") or _BAD_KEY_CHARS & set(p) or "//" in p:
+            raise MotionlogError(f"bus prefix {p!r}: not a plain key (like 'motionlog/lab1')")
+
+    def key(self, topic: str) -> str:
+        if not topic.startswith("/") or topic.endswith("/") or "//" in topic:
+            raise MotionlogError(f"{topic}: a topic must look like /a/b")
+        if _BAD_KEY_CHARS & set(topic) or "/@" in topic:
+            raise MotionlogError(f"{topic}: characters * $ ? # @ cannot go on the bus")
+        return self.prefix + topic
+
+    def topic(self, key: str) -> str:
+        key = str(key)
+        if not key.startswith(self.prefix + "/"):
+            raise MotionlogError(f"{key}: not under bus prefix {self.prefix}")
+        return key[len(self.prefix) :]
+
+    @property
+    def stream_key(self) -> str:
+        return f"{self.prefix}/@ctl/stream"
+
+    def node_key(self, role: str, name: str) -> str:
+        return f"{self.prefix}/@node/{role}/{name}"
+
+    @property
+    def nodes_pattern(self) -> str:
+        return f"{self.prefix}/@node/**"
+
+
+@dataclass
+class BusConfig:
+    """Where a session goes: endpoints or a Zenoh config file, plus the key prefix."""
+
+    connect: list[str] = field(default_factory=list)
+    listen: list[str] = field(default_factory=list)
+    config_file: str | None = None
+    prefix: str = DEFAULT_PREFIX
+
+    @property
+    def keys(self) -> KeyMap:
+        return KeyMap(self.prefix)
+
+    def zenoh_config(self, hub: bool) -> Any:
+        """A hub listens (peer on loopback unless told otherwise); a node is a client of the
+        hub, or of a router given with ``connect``. A config file wins over both defaults."""
+        import zenoh
+
+        if self.config_file:
+            try:
+                cfg = zenoh.Config.from_file(self.config_file)
+            except Exception as exc:  # zenoh raises ZError for bad files
+                raise MotionlogError(f"{self.config_file}: bad Zenoh config ({exc})") from None
+        else:
+            cfg = zenoh.Config()
+            cfg.insert_json5("scouting/multicast/enabled", "false")
+            if hub and not self.connect:
+                cfg.insert_json5("mode", '"peer"')
+                listen = self.listen or [DEFAULT_ENDPOINT]
+                cfg.insert_json5("listen/endpoints", json.dumps(listen))
+            elif self.listen:  # a node others connect to
+                cfg.insert_json5("mode", '"peer"')
+                cfg.insert_json5("listen/endpoints", json.dumps(self.listen))
+                cfg.insert_json5("connect/endpoints", json.dumps(self.connect))
+            else:
+                cfg.insert_json5("mode", '"client"')
+                cfg.insert_json5(
+                    "connect/endpoints", json.dumps(self.connect or [DEFAULT_ENDPOINT])
+                )
+            return cfg
+        if self.connect:
+            cfg.insert_json5("connect/endpoints", json.dumps(self.connect))
+        if self.listen:
+            cfg.insert_json5("listen/endpoints", json.dumps(self.listen))
+        return cfg
+
+    def args(self) -> list[str]:
+        """The same configuration as command-line flags for a child process (as a client)."""
+        out = ["--prefix", self.prefix]
+        if self.config_file:
+            out += ["--zenoh-config", self.config_file]
+        for ep in self.connect:
+            out += ["--connect", ep]
+        return out
+
+
+def open_session(bus: BusConfig, *, hub: bool) -> Any:
+    """Open a Zenoh session, turning failures into one line naming the endpoints."""
+    import zenoh
+
+    cfg = bus.zenoh_config(hub)
+    try:
+        return zenoh.open(cfg)
+    except Exception as exc:  # ZError: endpoint in use, unreachable router, bad config
+        where = ", ".join(bus.listen or bus.connect or [DEFAULT_ENDPOINT])
+        raise MotionlogError(f"bus: cannot open a Zenoh session on {where} ({exc})") from None
+
+
+class TopicPublisher:
+    """One topic on the bus: data, watermarks and end of stream on the same key."""
+
+    __slots__ = ("topic", "type", "_put", "_pub", "last_time", "ended")
+
+    def __init__(self, session: Any, keys: KeyMap, topic: str, typename: str) -> None:
+        import zenoh
+
+        self.topic = topic
+        self.type = typename
+        self._pub = session.declare_publisher(
+            keys.key(topic),
+            encoding=cdr_encoding(typename),
+            congestion_control=zenoh.CongestionControl.BLOCK,
+            reliability=zenoh.Reliability.RELIABLE,
+        )
+        self._put = self._pub.put
+        self.last_time = -(2**63)
+        self.ended = False
+
+    def put(self, data: bytes, log_time: int, publish_time: int, sequence: int) -> None:
+        self._put(data, attachment=STAMP.pack(log_time, publish_time, sequence, DATA))
+        self.last_time = log_time
+
+    def watermark(self, log_time: int) -> None:
+        if log_time > self.last_time:
+            self._put(b"", attachment=STAMP.pack(log_time, 0, 0, WATERMARK))
+            self.last_time = log_time
+
+    def end(self, complete: bool = True, reason: str = "", errors: int = 0) -> None:
+        if self.ended:
+            return
+        doc = json.dumps({"complete": complete, "reason": reason, "errors": errors})
+        self._put(doc.encode(), attachment=STAMP.pack(self.last_time, 0, 0, END))
+        self.ended = True
+
+    def undeclare(self) -> None:
+        self._pub.undeclare()
+
+
+def advance_lagging(pubs: Iterable[TopicPublisher], log_time: int) -> None:
+    """Watermark every publisher that has sent nothing for ``WATERMARK_INTERVAL_NS``."""
+    limit = log_time - WATERMARK_INTERVAL_NS
+    for p in pubs:
+        if p.last_time < limit:
+            p.watermark(log_time)
+
+
+@dataclass(frozen=True)
+class BusMessage:
+    """What a node receives: one data message or marker of one topic."""
+
+    topic: str
+    kind: int
+    log_time: int
+    publish_time: int
+    sequence: int
+    data: bytes
+
+
+class Inbox:
+    """Subscribers on some topics feeding one bounded queue (in arrival order).
+
+    A full queue blocks Zenoh's receiving thread, which back-pressures the sources
+    (reliable + BLOCK) instead of dropping samples.
+    """
+
+    def __init__(
+        self, session: Any, keys: KeyMap, topics: Iterable[str], capacity: int = QUEUE_CAPACITY
+    ) -> None:
+        self.queue: queue.Queue = queue.Queue(capacity)
+        self._subs = []
+        put = self.queue.put
+        prefix_len = len(keys.prefix)
+
+        def on_sample(sample: Any) -> None:
+            att = sample.attachment
+            stamp = STAMP.unpack(att.to_bytes()) if att is not None else (0, 0, 0, DATA)
+            put((str(sample.key_expr)[prefix_len:], stamp, sample.payload.to_bytes()))
+
+        for topic in topics:
+            self._subs.append(session.declare_subscriber(keys.key(topic), on_sample))
+
+    def get(self, timeout: float | None = None) -> tuple[str, tuple[int, int, int, int], bytes]:
+        """``(topic, (log_time, publish_time, sequence, kind), payload)``; raises queue.Empty."""
+        return self.queue.get(timeout=timeout)
+
+    def close(self) -> None:
+        for s in self._subs:
+            s.undeclare()
+        self._subs = []
+
+
+@dataclass(frozen=True)
+class StreamEnd:
+    """End-of-stream details of one topic."""
+
+    complete: bool
+    reason: str
+    errors: int
+
+    @staticmethod
+    def parse(payload: bytes) -> StreamEnd:
+        try:
+            doc = json.loads(payload or b"{}")
+        except ValueError:
+            doc = {}
+        return StreamEnd(
+            bool(doc.get("complete", True)), str(doc.get("reason", "")), int(doc.get("errors", 0))
+        )
+
+
+class OrderedMerge:
+    """Release messages of several topics in ``(log_time, topic, arrival)`` order.
+
+    Each topic arrives in log-time order (one publisher per key, reliable), so a topic's
+    latest time is a lower bound on its future messages. A buffered message ``(t, a)`` is
+    released once every other live topic ``u`` has ``(t, a) < (bound(u), u)``: nothing that
+    could still arrive on ``u`` sorts before it. The released sequence depends only on
+    the messages, never on how they interleaved on the way in.
+    """
+
+    def __init__(self, topics: Iterable[str]) -> None:
+        self.bound: dict[str, int] = {t: -(2**63) for t in topics}
+        self.ends: dict[str, StreamEnd] = {}
+        self._heap: list[tuple[int, str, int, Any]] = []
+        self._n = 0
+
+    @property
+    def live(self) -> list[str]:
+        return [t for t in self.bound if t not in self.ends]
+
+    @property
+    def done(self) -> bool:
+        return len(self.ends) == len(self.bound) and not self._heap
+
+    def push(self, topic: str, log_time: int, item: Any) -> None:
+        if log_time > self.bound[topic]:
+            self.bound[topic] = log_time
+        self._n += 1
+        heapq.heappush(self._heap, (log_time, topic, self._n, item))
+
+    def advance(self, topic: str, log_time: int) -> None:
+        if log_time > self.bound[topic]:
+            self.bound[topic] = log_time
+
+    def end(self, topic: str, info: StreamEnd) -> None:
+        self.ends[topic] = info
+
+    def low(self) -> int:
+        """Every message still to be released has log_time >= this."""
+        live = [self.bound[t] for t in self.bound if t not in self.ends]
+        head = self._heap[0][0] if self._heap else None
+        cands = live + ([head] if head is not None else [])
+        return min(cands) if cands else 2**63 - 1
+
+    def ready(self) -> Iterator[tuple[int, str, Any]]:
+        """Pop every releasable message as ``(log_time, topic, item)``."""
+        heap = self._heap
+        if not heap:
+            return
+        bounds = sorted((b, t) for t, b in self.bound.items() if t not in self.ends)
+        while heap:
+            t, topic, _, item = heap[0]
+            # the smallest bound among the *other* live topics
+            other = next((bt for bt in bounds if bt[1] != topic), None)
+            if other is not None and not (t, topic) < other:
+                return
+            heapq.heappop(heap)
+            yield t, topic, item
+
+    def drain(self) -> Iterator[tuple[int, str, Any]]:
+        """Everything still buffered, in order (used when a run is cut short)."""
+        while self._heap:
+            t, topic, _, item = heapq.heappop(self._heap)
+            yield t, topic, item
+
+
+def announce_stream(session: Any, keys: KeyMap, topics: Mapping[str, str], ordered: bool) -> None:
+    """Tell standalone nodes which topics a stream carries (so they wait on no others)."""
+    import zenoh
+
+    doc = json.dumps({"topics": dict(topics), "ordered": ordered}, sort_keys=True)
+    session.put(
+        keys.stream_key,
+        doc.encode(),
+        congestion_control=zenoh.CongestionControl.BLOCK,
+    )
+
+
+def write_json(path: str | Path, doc: Any) -> None:
+    Path(path).write_text(json.dumps(doc, indent=1, sort_keys=True))
+
+
+def add_bus_args(p: Any) -> None:
+    """``--connect``, ``--listen``, ``--zenoh-config`` and ``--prefix`` on an argparse parser."""
+    p.add_argument(
+        "--connect",
+        action="append",
+        default=[],
+        metavar="ENDPOINT",
+        help="Zenoh endpoint to connect to, e.g. tcp/10.0.0.5:7447 (repeatable)",
+    )
+    p.add_argument(
+        "--listen",
+        action="append",
+        default=[],
+        metavar="ENDPOINT",
+        help="Zenoh endpoint to listen on (repeatable)",
+    )
+    p.add_argument("--zenoh-config", metavar="FILE", help="Zenoh JSON5 config file")
+    p.add_argument("--prefix", default=DEFAULT_PREFIX, help="bus key prefix (default motionlog)")
+
+
+def bus_from_args(args: Any) -> BusConfig:
+    KeyMap(args.prefix)  # validates
+    return BusConfig(list(args.connect), list(args.listen), args.zenoh_config, args.prefix)
+
+
+def parse_params(items: Iterable[str], owner: str) -> dict[str, str]:
+    """``k=v`` strings -> dict, naming the bad one."""
+    out: dict[str, str] = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        if not sep or not key.strip():
+            raise MotionlogError(f"{owner}: --param {item!r} is not key=value")
+        out[key.strip()] = value
+    return out
