@@ -14,6 +14,16 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--seed", type=int, default=1, help="simulator seed (default 1)")
     p.add_argument("--realtime", action="store_true", help="pace to the wall clock")
     p.add_argument("--no-video", action="store_true", help="leave the camera out")
+    p.add_argument("--publish", action="store_true", help="put every sample on the Zenoh bus")
+    p.add_argument(
+        "--wait-for",
+        default="",
+        metavar="NAMES",
+        help="with --publish: wait for these processors to be on the bus first",
+    )
+    from motionlog.schemas.bus import add_bus_args
+
+    add_bus_args(p)
     p.set_defaults(func=record)
 
 
@@ -26,7 +36,21 @@ def record(args: argparse.Namespace) -> int:
     if args.duration <= 0:
         raise MotionlogError(f"record: --duration must be positive, got {args.duration}")
     check_writable(args.output)
-    stats = record_sim(args.output, args.duration, args.seed, args.realtime, not args.no_video)
+    publish = None
+    if args.publish:
+        from motionlog.schemas.bus import bus_from_args
+
+        publish = bus_from_args(args)
+    wait_for = [n for n in args.wait_for.split(",") if n]
+    stats = record_sim(
+        args.output,
+        args.duration,
+        args.seed,
+        args.realtime,
+        not args.no_video,
+        publish=publish,
+        wait_for=wait_for,
+    )
     print(
         f"{args.output}: {stats.messages} messages, {stats.bytes / 1e6:.1f} MB of payload, "
         f"{stats.duration_s:.1f} s recorded in {stats.wall_s:.1f} s ({stats.speed:.0f}x real time)",
@@ -36,11 +60,24 @@ def record(args: argparse.Namespace) -> int:
 
 
 def record_sim(
-    path, duration: float, seed: int, realtime: bool = False, video: bool = True, sinks=()
+    path,
+    duration: float,
+    seed: int,
+    realtime: bool = False,
+    video: bool = True,
+    sinks=(),
+    publish=None,
+    wait_for=(),
 ):
-    """Simulate and record one session; returns the recorder's stats."""
+    """Simulate and record one session; returns the recorder's stats. ``publish`` (a
+    BusConfig) also puts every sample on the bus."""
     from motionlog.capture.recorder import record_session
     from motionlog.capture.sim import simulate
 
     session = simulate(duration, seed, video=video)
+    if publish is not None:
+        from motionlog.schemas.bus import BusSink
+
+        topics = {s.topic: s.type for s in session.streams if len(s)}
+        sinks = (*sinks, BusSink(publish, topics, wait_for=wait_for))
     return record_session(session, path, realtime=realtime, sinks=sinks)

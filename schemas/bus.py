@@ -29,7 +29,6 @@ import queue
 import struct
 from collections.abc import Iterable, Iterator, Mapping
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any
 
 from .errors import MotionlogError
@@ -132,6 +131,8 @@ class BusConfig:
                 cfg.insert_json5(
                     "connect/endpoints", json.dumps(self.connect or [DEFAULT_ENDPOINT])
                 )
+                cfg.insert_json5("connect/timeout_ms", "-1")  # wait for the hub to come up
+                cfg.insert_json5("connect/exit_on_failure", "false")
             return cfg
         if self.connect:
             cfg.insert_json5("connect/endpoints", json.dumps(self.connect))
@@ -351,8 +352,69 @@ def announce_stream(session: Any, keys: KeyMap, topics: Mapping[str, str], order
     )
 
 
-def write_json(path: str | Path, doc: Any) -> None:
-    Path(path).write_text(json.dumps(doc, indent=1, sort_keys=True))
+def wait_for_nodes(session: Any, keys: KeyMap, names: Iterable[str], timeout_s: float) -> None:
+    """Block until processors ``names`` have declared their liveliness tokens."""
+    import time
+
+    wanted = {f"processor/{n}" for n in names}
+    if not wanted:
+        return
+    seen: set[str] = set()
+    sub = session.liveliness().declare_subscriber(
+        keys.nodes_pattern,
+        lambda s: seen.add(str(s.key_expr).rsplit("/@node/", 1)[-1]),
+        history=True,
+    )
+    deadline = time.monotonic() + timeout_s
+    try:
+        while not wanted <= seen:
+            if time.monotonic() > deadline:
+                missing = ", ".join(sorted(w.split("/", 1)[1] for w in wanted - seen))
+                raise MotionlogError(
+                    f"bus: processors not on the bus after {timeout_s:g} s: {missing}"
+                )
+            time.sleep(0.01)
+    finally:
+        sub.undeclare()
+
+
+class BusSink:
+    """Puts every recorded message on the bus as it is written (``record --publish``).
+
+    The recorder calls :meth:`publish` in host-time order. The stream is announced as
+    unordered: live nodes process in arrival order (the lowest latency); determinism is a
+    replay property. :meth:`close` ends every topic.
+    """
+
+    def __init__(
+        self,
+        bus: BusConfig,
+        topics: Mapping[str, str],
+        wait_for: Iterable[str] = (),
+        timeout_s: float = 60.0,
+    ) -> None:
+        self.keys = bus.keys
+        self.session = open_session(bus, hub=True)
+        self.pubs = {t: TopicPublisher(self.session, self.keys, t, ty) for t, ty in topics.items()}
+        wait_for_nodes(self.session, self.keys, wait_for, timeout_s)
+        announce_stream(self.session, self.keys, dict(topics), ordered=False)
+        self.complete = False
+
+    def publish(
+        self, topic: str, typename: str, log_time: int, publish_time: int, seq: int, data: bytes
+    ) -> None:
+        pub = self.pubs.get(topic)
+        if pub is None:
+            return  # not announced: nobody waits for it
+        pub.put(data, log_time, publish_time, seq)
+
+    def close(self) -> None:
+        for pub in self.pubs.values():
+            pub.end(True, "")
+        import time
+
+        time.sleep(0.05)  # let the last batches leave before the session goes
+        self.session.close()
 
 
 def add_bus_args(p: Any) -> None:
