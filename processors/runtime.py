@@ -27,7 +27,7 @@ from typing import Any, ClassVar
 import numpy as np
 
 from motionlog.schemas import bus as busmod
-from motionlog.schemas.bus import END, WATERMARK, BusConfig, Inbox, OrderedMerge, StreamEnd
+from motionlog.schemas.bus import DATA, WATERMARK, BusConfig, Inbox, OrderedMerge, StreamEnd
 from motionlog.schemas.errors import MotionlogError
 from motionlog.schemas.types import decode, encode, msg_class
 
@@ -235,6 +235,7 @@ class ProcessorNode:
         self.declared = probe.input_ports()
         self.errors = 0
         self.processed = 0
+        self._pending: list = []
 
     def _log(self, text: str) -> None:
         print(f"processor {self.opts.name}: {text}", file=sys.stderr, flush=True)
@@ -329,24 +330,30 @@ class ProcessorNode:
 
         ok = True
         while ok and not merge.done:
-            topic, (log_time, publish_time, _seq, kind), data = inbox.get()
-            if topic not in types:
-                continue
-            if kind == END:
-                info = StreamEnd.parse(data)
-                if not info.complete:
-                    complete = False
-                    reasons.append(info.reason or f"{topic} ended early")
-                merge.end(topic, info)
-            elif kind == WATERMARK:
-                merge.advance(topic, log_time)
-            elif not ordered:
-                ok = handle(log_time, topic, (publish_time, data))
-                continue
-            else:
-                merge.push(topic, log_time, (publish_time, data))
+            batch = self._pending or inbox.get_batch()
+            self._pending = []
+            for i, (topic, (log_time, publish_time, _seq, kind), data) in enumerate(batch):
+                if topic not in types:
+                    continue
+                if kind == DATA:
+                    if ordered:
+                        merge.push(topic, log_time, (publish_time, data))
+                    elif not handle(log_time, topic, (publish_time, data)):
+                        ok = False
+                        break
+                elif kind == WATERMARK:
+                    merge.advance(topic, log_time)
+                else:
+                    info = StreamEnd.parse(data)
+                    if not info.complete:
+                        complete = False
+                        reasons.append(info.reason or f"{topic} ended early")
+                    merge.end(topic, info)
+                    if len(merge.ends) == len(types):  # the stream is over; keep the rest
+                        self._pending = batch[i + 1 :]
+                        break
             for t, tp, item in merge.ready():
-                if not handle(t, tp, item):
+                if not ok or not handle(t, tp, item):
                     ok = False
                     break
             if ok and self.processed:

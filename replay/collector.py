@@ -13,7 +13,6 @@ Runs as its own process: ``python -m motionlog.replay.collector JOB.json``.
 from __future__ import annotations
 
 import json
-import queue
 import signal
 import sys
 from dataclasses import dataclass, field
@@ -21,7 +20,7 @@ from pathlib import Path
 from typing import Any
 
 from motionlog.schemas import bus as busmod
-from motionlog.schemas.bus import END, WATERMARK, BusConfig, Inbox, OrderedMerge, StreamEnd
+from motionlog.schemas.bus import DATA, WATERMARK, BusConfig, Inbox, OrderedMerge, StreamEnd
 from motionlog.schemas.errors import MotionlogError
 from motionlog.schemas.log import LogReader, LogWriter
 
@@ -98,18 +97,16 @@ class Collector:
             counts = dict.fromkeys(topics, 0)
             try:
                 while not merge.done:
-                    try:
-                        topic, (log_time, publish_time, _s, kind), data = inbox.get(timeout=0.2)
-                    except queue.Empty:
-                        if self._stop:
-                            break
-                        continue
-                    if kind == END:
-                        merge.end(topic, StreamEnd.parse(data))
-                    elif kind == WATERMARK:
-                        merge.advance(topic, log_time)
-                    else:
-                        merge.push(topic, log_time, (publish_time, data))
+                    batch = inbox.get_batch(timeout=0.2)
+                    if not batch and self._stop:
+                        break
+                    for topic, (log_time, publish_time, _s, kind), data in batch:
+                        if kind == DATA:
+                            merge.push(topic, log_time, (publish_time, data))
+                        elif kind == WATERMARK:
+                            merge.advance(topic, log_time)
+                        else:
+                            merge.end(topic, StreamEnd.parse(data))
                     for t, tp, (pt, d) in merge.ready():
                         write(cids[tp], t, pt, d)
                         counts[tp] += 1

@@ -27,6 +27,9 @@ import heapq
 import json
 import queue
 import struct
+import threading
+import time
+from collections import deque
 from collections.abc import Iterable, Iterator, Mapping
 from dataclasses import dataclass, field
 from typing import Any
@@ -225,29 +228,64 @@ class BusMessage:
 class Inbox:
     """Subscribers on some topics feeding one bounded queue (in arrival order).
 
-    A full queue blocks Zenoh's receiving thread, which back-pressures the sources
-    (reliable + BLOCK) instead of dropping samples.
+    Items are ``(topic, (log_time, publish_time, sequence, kind), payload)``. A full queue
+    blocks Zenoh's receiving thread, which back-pressures the sources (reliable + BLOCK)
+    instead of dropping samples. The queue is a deque (appends are atomic under the GIL)
+    read in batches, which costs far less per message than ``queue.Queue``.
     """
 
     def __init__(
         self, session: Any, keys: KeyMap, topics: Iterable[str], capacity: int = QUEUE_CAPACITY
     ) -> None:
-        self.queue: queue.Queue = queue.Queue(capacity)
+        self._items: deque = deque()
+        self._ready = threading.Event()
+        self._waiting = False
         self._subs = []
-        put = self.queue.put
-        prefix_len = len(keys.prefix)
+        self.capacity = capacity
+        for topic in topics:
+            self._subs.append(session.declare_subscriber(keys.key(topic), self._callback(topic)))
+
+    def _callback(self, topic: str) -> Any:
+        items, unpack, ready, cap = self._items, STAMP.unpack, self._ready, self.capacity
+        sleep = time.sleep
 
         def on_sample(sample: Any) -> None:
+            while len(items) >= cap:  # bounded: hold Zenoh's receive thread
+                sleep(0.0002)
             att = sample.attachment
-            stamp = STAMP.unpack(att.to_bytes()) if att is not None else (0, 0, 0, DATA)
-            put((str(sample.key_expr)[prefix_len:], stamp, sample.payload.to_bytes()))
+            stamp = unpack(att.to_bytes()) if att is not None else (0, 0, 0, DATA)
+            items.append((topic, stamp, sample.payload.to_bytes()))
+            if self._waiting:
+                ready.set()
 
-        for topic in topics:
-            self._subs.append(session.declare_subscriber(keys.key(topic), on_sample))
+        return on_sample
+
+    def get_batch(self, timeout: float | None = None, limit: int = 1024) -> list:
+        """What has arrived (at least one item, waiting up to ``timeout``; [] on timeout)."""
+        items = self._items
+        if not items:
+            deadline = None if timeout is None else time.monotonic() + timeout
+            while not items:
+                self._ready.clear()
+                self._waiting = True
+                if items:
+                    break
+                left = None if deadline is None else deadline - time.monotonic()
+                if left is not None and left <= 0:
+                    self._waiting = False
+                    return []
+                self._ready.wait(left if left is not None else 0.5)
+            self._waiting = False
+        n = min(len(items), limit)
+        pop = items.popleft
+        return [pop() for _ in range(n)]
 
     def get(self, timeout: float | None = None) -> tuple[str, tuple[int, int, int, int], bytes]:
-        """``(topic, (log_time, publish_time, sequence, kind), payload)``; raises queue.Empty."""
-        return self.queue.get(timeout=timeout)
+        """One item; raises ``queue.Empty`` on timeout."""
+        batch = self.get_batch(timeout, limit=1)
+        if not batch:
+            raise queue.Empty
+        return batch[0]
 
     def close(self) -> None:
         for s in self._subs:
