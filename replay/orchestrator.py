@@ -277,7 +277,7 @@ class Replay:
                     "-m",
                     "motionlog.processors.node",
                     pp.spec,
-                    "--once",
+                    *([] if self.req.play.loop else ["--once"]),
                     "--node-name",
                     pp.name,
                     "--parent-pid",
