@@ -361,15 +361,27 @@ class OrderedMerge:
         heap = self._heap
         if not heap:
             return
-        bounds = sorted((b, t) for t, b in self.bound.items() if t not in self.ends)
+        # the two smallest (bound, topic) of the live topics: a message's constraint is the
+        # smallest one of a topic other than its own
+        ends = self.ends
+        first = second = (2**63, "\uffff")
+        for t, b in self.bound.items():
+            if t in ends:
+                continue
+            bt = (b, t)
+            if bt < first:
+                first, second = bt, first
+            elif bt < second:
+                second = bt
+        pop = heapq.heappop
         while heap:
-            t, topic, _, item = heap[0]
-            # the smallest bound among the *other* live topics
-            other = next((bt for bt in bounds if bt[1] != topic), None)
-            if other is not None and not (t, topic) < other:
+            head = heap[0]
+            t, topic = head[0], head[1]
+            other = second if first[1] == topic else first
+            if not (t, topic) < other:
                 return
-            heapq.heappop(heap)
-            yield t, topic, item
+            pop(heap)
+            yield t, topic, head[3]
 
     def drain(self) -> Iterator[tuple[int, str, Any]]:
         """Everything still buffered, in order (used when a run is cut short)."""

@@ -38,8 +38,20 @@ def namespaces():
                 pytest.skip(f"cannot create a network namespace: {r.stderr.strip()}")
             made.append(ns)
         steps = [
-            ["link", "add", veth_a, "netns", player, "type", "veth", "peer", "name", veth_b,
-             "netns", proc],
+            [
+                "link",
+                "add",
+                veth_a,
+                "netns",
+                player,
+                "type",
+                "veth",
+                "peer",
+                "name",
+                veth_b,
+                "netns",
+                proc,
+            ],
             ["-n", player, "addr", "add", f"{PLAYER_IP}/24", "dev", veth_a],
             ["-n", proc, "addr", "add", f"{PROC_IP}/24", "dev", veth_b],
             ["-n", player, "link", "set", veth_a, "up"],
@@ -65,22 +77,53 @@ def test_processor_in_another_namespace_gives_identical_output(namespaces, tmp_p
     player, proc = namespaces
     src = write_log(tmp_path / "in.mcap", seconds=2.0, seed=5)
     local = tmp_path / "local.mcap"
-    res = motionlog("replay", str(src), "-o", str(local), "--max", "--processors",
-                    "echo,window_mean", "--prefix", "test/nslocal")
+    res = motionlog(
+        "replay",
+        str(src),
+        "-o",
+        str(local),
+        "--max",
+        "--processors",
+        "echo,window_mean",
+        "--prefix",
+        "test/nslocal",
+    )
     assert res.returncode == 0, res.stderr
     ep = f"tcp/{PLAYER_IP}:7447"
     env = dict(os.environ, PYTHONPATH=str(ROOT))
     nodes = [
-        subprocess.Popen(in_ns(proc, "process", name, "--connect", ep, "--prefix", "test/ns"),
-                         cwd=ROOT, env=env, stderr=subprocess.PIPE, text=True)
+        subprocess.Popen(
+            in_ns(proc, "process", name, "--connect", ep, "--prefix", "test/ns"),
+            cwd=ROOT,
+            env=env,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
         for name in ("echo", "window_mean")
     ]
     try:
         out = tmp_path / "remote.mcap"
         res = subprocess.run(
-            in_ns(player, "replay", str(src), "-o", str(out), "--max", "--attach", "--listen",
-                  ep, "--processors", "echo,window_mean", "--prefix", "test/ns"),
-            cwd=ROOT, env=env, capture_output=True, text=True, timeout=90,
+            in_ns(
+                player,
+                "replay",
+                str(src),
+                "-o",
+                str(out),
+                "--max",
+                "--attach",
+                "--listen",
+                ep,
+                "--processors",
+                "echo,window_mean",
+                "--prefix",
+                "test/ns",
+            ),
+            cwd=ROOT,
+            env=env,
+            capture_output=True,
+            text=True,
+            timeout=90,
         )
         assert res.returncode == 0, res.stderr
         assert channels(out) == channels(local)
