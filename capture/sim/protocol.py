@@ -37,17 +37,21 @@ class WalkPlan:
     distance_m: float
     paces: tuple[str, str]
     scale: float = 1.0  # stride-length factor that makes the pelvis cover distance_m
+    phase_step: float = PHASE_STEP
+    stretch: float = 1.0  # the stride-length factor that would end exactly at distance_m
     phase: np.ndarray = field(init=False, repr=False)
     t_rel: np.ndarray = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
         end = self.n_strides + 0.5
-        self.phase = np.arange(PHASE_START, end + PHASE_STEP / 2, PHASE_STEP)
+        step = self.phase_step
+        self.phase = np.arange(PHASE_START, end + step / 2, step)
         period = self.period_at(self.phase)
-        self.t_rel = np.concatenate(
-            [[0.0], np.cumsum(0.5 * (period[1:] + period[:-1]) * PHASE_STEP)]
-        )
-        self.scale = self.distance_m / float(self._progress_grid()[-1])
+        self.t_rel = np.concatenate([[0.0], np.cumsum(0.5 * (period[1:] + period[:-1]) * step)])
+        # stretch the strides a little to end at the line's end; the rest is a shorter or
+        # longer walk (the next walk heads for the other end again)
+        self.stretch = self.distance_m / float(self._progress_grid()[-1])
+        self.scale = float(np.clip(self.stretch, 0.93, 1.07))
         del self._u  # recomputed with the scale applied
 
     @property
@@ -92,7 +96,7 @@ class WalkPlan:
                 * self.stride_at(self.phase)
                 * (1 + self.surge(self.phase))
             )
-            self._u = np.concatenate([[0.0], np.cumsum(0.5 * (f[1:] + f[:-1]) * PHASE_STEP)])
+            self._u = np.concatenate([[0.0], np.cumsum(0.5 * (f[1:] + f[:-1]) * self.phase_step)])
         return self._u
 
     def time_of(self, phi) -> np.ndarray:
@@ -128,13 +132,23 @@ def _walk_plan(rng: np.random.Generator, distance: float) -> WalkPlan:
     for k in (i, j):
         _, speed, period = PACES[k]
         period *= rng.uniform(0.93, 1.07)
-        speed *= rng.uniform(0.9, 1.1)
+        speed *= rng.uniform(0.92, 1.08)
         periods.append(period)
-        strides.append(speed * period * rng.uniform(0.92, 1.08))  # stride length varies too
-    mean_stride = 0.5 * (strides[0] + strides[1])
-    n = max(2, int(round(distance / mean_stride + 0.325)))
-    change = float(rng.uniform(1.0, max(1.2, n - 2.0))) if j != i else 1e9
-    return WalkPlan(n, (periods[0], periods[1]), (strides[0], strides[1]), change, distance, names)
+        # stride length varies too, up to what a 0.86 m leg manages without crouching
+        strides.append(min(speed * period * rng.uniform(0.95, 1.05), 1.45))
+    if j == i:
+        periods[1], strides[1] = periods[0], strides[0]
+    where = float(rng.random())
+
+    def plan(n: int, step: float) -> WalkPlan:
+        change = 1.0 + where * (max(1.2, n - 2.0) - 1.0) if j != i else 1e9
+        return WalkPlan(n, (periods[0], periods[1]), (strides[0], strides[1]), change, distance,
+                        names, phase_step=step)  # fmt: skip
+
+    # the stride count that needs the least stretching of the strides (coarse search)
+    guess = int(round(distance / (0.5 * (strides[0] + strides[1])) + 0.3))
+    n = min(range(max(2, guess - 2), guess + 3), key=lambda k: abs(np.log(plan(k, 1 / 50).stretch)))
+    return plan(n, PHASE_STEP)
 
 
 def plan_protocol(duration_s: float, rng: np.random.Generator) -> list[Segment]:
@@ -150,8 +164,13 @@ def plan_protocol(duration_s: float, rng: np.random.Generator) -> list[Segment]:
         t += dur
         return seg
 
+    last_foot = ["left" if rng.random() < 0.5 else "right"]
+
     def stamp() -> None:
-        foot = "right" if rng.random() < 0.6 else "left"
+        # the feet take turns (now and then the same foot twice), so each insole sees stamps
+        other = "left" if last_foot[0] == "right" else "right"
+        foot = last_foot[0] if rng.random() < 0.15 else other
+        last_foot[0] = foot
         lift_start = 0.3
         rise, fall = rng.uniform(0.26, 0.34), rng.uniform(0.10, 0.13)
         dur = lift_start + rise + fall + rng.uniform(0.35, 0.5)
@@ -166,7 +185,7 @@ def plan_protocol(duration_s: float, rng: np.random.Generator) -> list[Segment]:
     add("stand", rng.uniform(2.0, 3.0))
     stamp()
     while t < duration_s + 1.0:
-        add("stand", rng.uniform(0.8, 1.5))
+        add("stand", rng.uniform(1.0, 1.5))
         end_x = LINE_LENGTH_M if np.cos(heading) > 0 else 0.0
         dist = abs(end_x - x) + rng.uniform(-0.1, 0.1)
         plan = _walk_plan(rng, dist)

@@ -9,8 +9,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from motionlog.schemas.catalogue import GLOVE_JOINTS, INSOLE_CELLS, LOWER_BODY_MARKERS
 from scipy.signal import lfilter
+
+from motionlog.schemas.catalogue import GLOVE_JOINTS, INSOLE_CELLS, LOWER_BODY_MARKERS
 
 from .body import GRID_DT, G, Motion
 from .kinematics import pose_at
@@ -35,6 +36,7 @@ FOOT_IMU_AT = (0.06, 0.0, 0.015)  # on the instep, foot frame (origin at the ank
 def _wander(rng: np.random.Generator, n: int, sigma: float, fc_hz: float, rate_hz: float):
     a = np.exp(-2 * np.pi * fc_hz / rate_hz)
     x = lfilter([1 - a], [1, -a], rng.normal(0, 1, n))
+    x = lfilter([1 - a], [1, -a], x)  # two poles: smooth, not jagged
     s = x.std() if n > 1 else 1.0
     return x * (sigma / s if s > 0 else 0.0)
 
@@ -114,9 +116,9 @@ def imu_columns(
     w_body += model.gyro_bias + rng.normal(0.0, 0.004, (n, 3))
     # orientation estimate: small tilt error, slow heading wander
     err = rot_zyx(
-        _wander(rng, n, np.radians(0.8), 0.02, rate_hz),
-        _wander(rng, n, np.radians(0.2), 0.05, rate_hz) + rng.normal(0, np.radians(0.05), n),
-        _wander(rng, n, np.radians(0.2), 0.05, rate_hz) + rng.normal(0, np.radians(0.05), n),
+        _wander(rng, n, np.radians(0.5), 0.01, rate_hz),
+        _wander(rng, n, np.radians(0.1), 0.01, rate_hz) + rng.normal(0, np.radians(0.05), n),
+        _wander(rng, n, np.radians(0.1), 0.01, rate_hz) + rng.normal(0, np.radians(0.05), n),
     )
     c, s = np.cos(model.world_yaw), np.sin(model.world_yaw)
     r_ew = np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]])  # IMU world <- mocap world
@@ -128,38 +130,63 @@ def imu_columns(
     }
 
 
-# Insole cells: position along the foot (0 heel .. 1 toe tip), medial(+)/lateral(-), area m^2, gain
+# Insole cells: position along the foot (0 heel .. 1 toe tip), medial (+) / lateral (-), area m^2
 _CELLS = {
-    "heel_l": (0.10, 0.35, 0.0016, 1.0),
-    "heel_r": (0.10, -0.35, 0.0016, 1.0),
-    "arch": (0.40, -0.55, 0.0020, 0.35),
-    "met1": (0.68, 0.60, 0.0012, 1.0),
-    "met3": (0.70, 0.00, 0.0012, 1.0),
-    "met5": (0.66, -0.65, 0.0012, 0.9),
-    "hallux": (0.90, 0.50, 0.0010, 0.9),
-    "toes": (0.94, -0.30, 0.0010, 0.6),
+    "heel_l": (0.10, 0.35, 0.0016),
+    "heel_r": (0.10, -0.35, 0.0016),
+    "arch": (0.40, -0.55, 0.0020),
+    "met1": (0.68, 0.60, 0.0012),
+    "met3": (0.70, 0.00, 0.0012),
+    "met5": (0.66, -0.65, 0.0012),
+    "hallux": (0.90, 0.50, 0.0010),
+    "toes": (0.94, -0.30, 0.0010),
 }
+_FRONT = ("met1", "met3", "met5", "hallux", "toes")
 
 
 def insole_columns(
     motion: Motion, side: str, t: np.ndarray, rng: np.random.Generator
 ) -> dict[str, np.ndarray]:
-    """Plantar pressure (kPa) of 8 cells: the foot's vertical load spread around the centre
-    of pressure, which rolls heel -> lateral midfoot -> medial forefoot -> hallux in stance."""
+    """Plantar pressure (kPa) of 8 cells from the foot's vertical load and centre of pressure.
+
+    The load splits between the heel and the forefoot as the centre of pressure moves
+    (heel strike -> flat foot -> push-off); on the forefoot it rolls from the lateral
+    metatarsals to met1 and the hallux. Standing loads heel and forefoot about evenly.
+    """
     i, f = motion.index(t)
     force = np.maximum(Motion.lerp(motion.force[side], i, f), 0.0)
     cop = Motion.lerp(motion.feet[side].cop, i, f)
-    ml = np.interp(cop, [0.0, 0.3, 0.6, 0.95], [0.0, -0.35, 0.1, 0.5])
-    spec = np.array([_CELLS[c] for c in INSOLE_CELLS])
-    gain = spec[:, 3] * rng.uniform(0.9, 1.1, len(spec))  # cell-to-cell sensitivity
-    w = np.exp(
-        -(((cop[:, None] - spec[:, 0]) / 0.16) ** 2) - ((ml[:, None] - spec[:, 1]) / 0.8) ** 2
+    names = list(INSOLE_CELLS)
+    spec = {c: _CELLS[c] for c in names}
+    front = np.clip((cop - 0.12) / (0.75 - 0.12), 0.0, 1.0)
+    arch = 0.08 * 4 * front * (1 - front)
+    load = np.zeros((len(t), len(names)))
+    ml_heel = 0.1 * np.sin(np.pi * front)  # a little lateral as the foot flattens
+    for c, share in (("heel_l", 0.5 + ml_heel), ("heel_r", 0.5 - ml_heel)):
+        load[:, names.index(c)] = (1 - front) * (1 - arch) * share
+    load[:, names.index("arch")] = arch
+    c_front = np.maximum(cop, 0.64)
+    ml = np.interp(cop, [0.3, 0.6, 0.95], [-0.45, 0.05, 0.5])
+    w = np.stack(
+        [
+            np.exp(-(((c_front - spec[c][0]) / 0.12) ** 2) - ((ml - spec[c][1]) / 0.7) ** 2)
+            for c in _FRONT
+        ],
+        axis=1,
     )
-    w *= spec[:, 3]
     w /= w.sum(axis=1, keepdims=True)
-    kpa = force[:, None] * w / spec[:, 2] / 1000.0 * gain / spec[:, 3]
+    for k, c in enumerate(_FRONT):
+        load[:, names.index(c)] = front * (1 - arch) * w[:, k]
+    area = np.array([spec[c][2] for c in names])
+    gain = rng.uniform(0.9, 1.1, len(names))  # cell-to-cell sensitivity
+    kpa = force[:, None] * load / area / 1000.0 * gain
     kpa += rng.normal(0.0, 1.2, kpa.shape)
     return {"pressures": np.clip(kpa, 0.0, None).astype(np.float32)}
+
+
+# soft-tissue artefact per marker kind: (std m, bandwidth Hz)
+_SOFT_TISSUE = {"THI": (0.002, 3.0), "KNE": (0.0015, 3.0), "TIB": (0.002, 3.0),
+                "ASI": (0.0008, 1.0), "PSI": (0.0008, 1.0)}  # fmt: skip
 
 
 def marker_columns(
@@ -191,6 +218,11 @@ def marker_columns(
     n, m = len(t), len(LOWER_BODY_MARKERS)
     xyz = np.stack([pos[name] for name in LOWER_BODY_MARKERS], axis=1)
     xyz += rng.normal(0.0, 0.0003, xyz.shape)
+    # skin markers slide a little over the bones (soft-tissue artefact), most on the thigh/shank
+    for j, name in enumerate(LOWER_BODY_MARKERS):
+        sigma, fc = _SOFT_TISSUE.get(name[1:], (0.0005, 2.0))
+        for k in range(3):
+            xyz[:, j, k] += _wander(rng, n, sigma, fc, rate_hz)
     visible = np.ones((n, m), dtype=bool)
     duration = (t[-1] - t[0]) if n else 0.0
     for j, name in enumerate(LOWER_BODY_MARKERS):
