@@ -78,8 +78,15 @@ class Collector:
         self.job = job
         self.written = 0
         self._stop = False
+        self._abort = False
 
     def request_stop(self, *_args: Any) -> None:
+        """Stop now and close the file, flagged partial (SIGTERM)."""
+        self._stop = True
+
+    def request_abort(self, *_args: Any) -> None:
+        """Stop and leave no file: the replay failed before it started (SIGUSR1)."""
+        self._abort = True
         self._stop = True
 
     def run(self, session: Any) -> dict[str, Any]:
@@ -112,6 +119,8 @@ class Collector:
                         counts[tp] += 1
                     if self._stop:
                         break
+                if self._abort:
+                    raise _Stop
                 for t, tp, (pt, d) in merge.drain():
                     write(cids[tp], t, pt, d)
                     counts[tp] += 1
@@ -186,6 +195,7 @@ def main(argv: list[str] | None = None) -> None:
     if doc.get("parent_pid"):
         _watch_parent(int(doc["parent_pid"]), collector)
     signal.signal(signal.SIGTERM, collector.request_stop)
+    signal.signal(signal.SIGUSR1, collector.request_abort)
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the replay decides when to stop
     try:
         session = busmod.open_session(job.bus, hub=False)
@@ -196,6 +206,8 @@ def main(argv: list[str] | None = None) -> None:
     except MotionlogError as exc:
         print(f"motionlog: collector: {exc}", file=sys.stderr)
         raise SystemExit(2) from None
+    except _Stop:
+        raise SystemExit(3) from None
     del record
     raise SystemExit(0)
 

@@ -189,6 +189,7 @@ class Replay:
         self.died: dict[str, str] = {}
         self._cond = threading.Condition()
         self._tmp = tempfile.TemporaryDirectory(prefix="motionlog-replay-")
+        self.playing = False
 
     # -- bus -------------------------------------------------------------------------
     def _hub_bus(self) -> tuple[BusConfig, BusConfig]:
@@ -302,6 +303,7 @@ class Replay:
                 player = Player(
                     session, keys, reader, self.plan.played, self.req.play, announce=self.plan.types
                 )
+                self.playing = True
                 stop = threading.Event()
                 monitor = threading.Thread(
                     target=self._monitor, args=(session, keys, stop), daemon=True
@@ -309,7 +311,7 @@ class Replay:
                 monitor.start()
                 bar = _bar(player.total(), self.req.progress)
                 try:
-                    result = player.play(progress=bar.update if bar else None)
+                    player.play(progress=bar.update if bar else None)
                 except KeyboardInterrupt:
                     interrupted = True
                 finally:
@@ -320,12 +322,11 @@ class Replay:
             stop.set()
             played = player.sent
         finally:
-            self._terminate_all()
+            self._terminate_all(abort=not self.playing)
             session.close()
             self._tmp.cleanup()
         if interrupted:
             raise KeyboardInterrupt
-        del result
         return ReplayResult(
             played, written, partial, list(self.died.values()), time.monotonic() - t0, span
         )
@@ -381,10 +382,13 @@ class Replay:
             rec = reader.metadata().get("motionlog.replay", {})
             return reader.message_count, bool(rec.get("partial"))
 
-    def _terminate_all(self) -> None:
-        for proc in self.children.values():
+    def _terminate_all(self, abort: bool) -> None:
+        """Stop every child; ``abort`` (nothing was played) makes the collector leave no file."""
+        for name, proc in self.children.items():
             if proc.poll() is None:
-                proc.terminate()
+                proc.send_signal(
+                    signal.SIGUSR1 if abort and name == "collector" else signal.SIGTERM
+                )
         for proc in self.children.values():
             try:
                 proc.wait(timeout=5)

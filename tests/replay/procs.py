@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import sys
 import time
 from typing import Any
 
@@ -100,3 +101,19 @@ class LagPair(Processor):
                 ),
             ),
         )
+
+
+class DieOnStart(Processor):
+    """Fine when checked by `replay`, dies as soon as its own node process sets it up."""
+
+    name = "die_on_start"
+    raw = True
+    inputs = (Port("/imu/pelvis", c.IMU),)
+    outputs = (Port("/die/imu/pelvis", c.IMU),)
+
+    def setup(self) -> None:
+        if "motionlog.processors.node" in sys.orig_argv:
+            os._exit(4)
+
+    def on_message(self, topic: str, msg: bytes, log_time: int) -> Outputs:
+        return (("/die/imu/pelvis", msg),)

@@ -248,3 +248,24 @@ def test_sigint_leaves_a_valid_partial_file(tmp_path):
     assert 0 < n < 2000
     assert len(got["/echo/imu/pelvis"]) == n  # everything played before the stop was processed
     assert len(got["/window_mean/imu/pelvis"]) == n
+
+
+def test_processor_dying_at_start_leaves_no_output(log2, tmp_path):
+    out = tmp_path / "die.mcap"
+    res = motionlog(
+        "replay",
+        str(log2),
+        "-o",
+        str(out),
+        "--max",
+        "--prefix",
+        "test/die",
+        "--processors",
+        "echo,tests.replay.procs:DieOnStart",
+    )
+    assert res.returncode == 2
+    assert "motionlog: replay: processor die_on_start exited before it was ready (status 4)" in (
+        res.stderr
+    )
+    time.sleep(0.5)  # the collector removes its .partial file as it exits
+    assert list(tmp_path.iterdir()) == []
