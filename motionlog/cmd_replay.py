@@ -99,12 +99,11 @@ def run(args: argparse.Namespace) -> int:
     result = Replay(req, p).run()
     speed = result.log_span_s / result.wall_s if result.wall_s > 0 else float("inf")
     where = args.output or "the bus"
-    flag = " (partial)" if result.partial else ""
+    flag = f" (partial: {'; '.join(result.died)})" if result.died else ""
+    flag = flag or (" (partial)" if result.partial else "")
     print(
         f"{where}: {result.written} messages written{flag}; {result.messages_played} played "
         f"in {result.wall_s:.1f} s ({speed:.1f}x real time)",
         file=sys.stderr,
     )
-    for text in result.died:
-        print(f"motionlog: replay: {text}", file=sys.stderr)
     return 1 if result.died or result.partial else 0

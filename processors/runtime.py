@@ -32,6 +32,7 @@ from motionlog.schemas.errors import MotionlogError
 from motionlog.schemas.types import decode, encode, msg_class
 
 Outputs = Iterable[tuple[str, Any]] | None
+FAIL_FAST_EXIT = 3  # a node stopped by --fail-fast (its outputs ended as incomplete)
 
 
 @dataclass(frozen=True)
@@ -373,7 +374,7 @@ class ProcessorNode:
         reason = "; ".join(dict.fromkeys(reasons))
         for pub in out_pubs:
             pub.end(complete, reason, self.errors)
-        return 0 if ok else 1
+        return 0 if ok else FAIL_FAST_EXIT
 
 
 def _watch_parent(pid: int) -> None:

@@ -26,7 +26,7 @@ from pathlib import Path
 from typing import Any
 
 from motionlog.processors.registry import lookup, node_name
-from motionlog.processors.runtime import Binding, Processor, bind
+from motionlog.processors.runtime import FAIL_FAST_EXIT, Binding, Processor, bind
 from motionlog.schemas import bus as busmod
 from motionlog.schemas import catalogue
 from motionlog.schemas.bus import BusConfig, TopicPublisher
@@ -251,7 +251,11 @@ class Replay:
                     f"replay: processor {name} exited before it was ready (status {code})"
                 )
             if code != 0:
-                self.died[name] = f"processor {name} died (exit status {code})"
+                self.died[name] = (
+                    f"processor {name} stopped at its first error (--fail-fast)"
+                    if code == FAIL_FAST_EXIT and self.req.fail_fast
+                    else f"processor {name} died (exit status {code})"
+                )
 
     # -- run -------------------------------------------------------------------------------
     def run(self) -> ReplayResult:
@@ -317,7 +321,9 @@ class Replay:
                 finally:
                     if bar is not None:
                         bar.close()
-                span = (reader.end_time - reader.start_time) * 1e-9
+                first = max(reader.start_time, self.req.play.start or reader.start_time)
+                last = min(reader.end_time, self.req.play.end or reader.end_time)
+                span = max(0, last - first) * 1e-9
             written, partial = self._finish(interrupted)
             stop.set()
             played = player.sent

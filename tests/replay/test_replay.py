@@ -269,3 +269,25 @@ def test_processor_dying_at_start_leaves_no_output(log2, tmp_path):
     )
     time.sleep(0.5)  # the collector removes its .partial file as it exits
     assert list(tmp_path.iterdir()) == []
+
+
+def test_fail_fast_stops_the_processor_and_flags_the_file(log2, tmp_path):
+    out = tmp_path / "ff.mcap"
+    res = motionlog(
+        "replay",
+        str(log2),
+        "-o",
+        str(out),
+        "--max",
+        "--fail-fast",
+        "--prefix",
+        "test/ff",
+        "--processors",
+        "echo,tests.replay.procs:RaiseEvery",
+    )
+    assert res.returncode == 1
+    assert "processor raise_every stopped at its first error (--fail-fast)" in res.stderr
+    got, src = channels(out), channels(log2)
+    assert got["/raise/imu/right_foot"] == src["/imu/right_foot"][:9]
+    assert got["/echo/imu/right_foot"] == src["/imu/right_foot"]  # the others finish
+    assert replay_record(out)["partial"] is True
