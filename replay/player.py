@@ -91,6 +91,8 @@ class Player:
         try:
             while True:
                 complete = self._one_pass(stop, progress)
+                if complete and self.opts.loop and stop is not None and stop.is_set():
+                    complete = False  # stopped between two passes
                 if not complete:
                     reason = "replay stopped early"
                 if not complete or not self.opts.loop:
