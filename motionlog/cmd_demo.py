@@ -1,6 +1,6 @@
 """``motionlog demo``: the main job, end to end on the simulated rig.
 
-Each capability adds its stage here: record -> info (more stages follow as they land).
+Each capability adds its stage here: record -> info -> sync (more follow as they land).
 """
 
 from __future__ import annotations
@@ -22,9 +22,11 @@ def stage(title: str) -> None:
 
 
 def demo(args: argparse.Namespace) -> int:
+    from motionlog.capture.sync.rewrite import sync_file
+    from motionlog.cmd_info import describe
     from motionlog.cmd_record import record_sim
+    from motionlog.cmd_sync import format_report
     from motionlog.schemas.errors import MotionlogError
-    from motionlog.schemas.summary import format_summary, summarize
 
     out = Path(args.dir)
     try:
@@ -38,5 +40,9 @@ def demo(args: argparse.Namespace) -> int:
     print(f"{stats.messages} messages in {stats.wall_s:.1f} s ({stats.speed:.0f}x real time)")
 
     stage(f"info: {raw}")
-    print(format_summary(summarize(raw)))
+    print(describe(raw))
+
+    synced = out / "synced.mcap"
+    stage(f"sync: every device on one clock from the foot stamps -> {synced}")
+    print(format_report(sync_file(raw, synced, report_path=out / "sync_report.json")))
     return 0

@@ -18,11 +18,32 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def info(args: argparse.Namespace) -> int:
+    print(describe(args.file, as_json=args.json))
+    return 0
+
+
+def describe(path, as_json: bool = False) -> str:
+    """The summary of a log, with its clock models when it has been synced."""
+    from motionlog.capture.sync.rewrite import sync_state
+    from motionlog.schemas.log import LogReader
     from motionlog.schemas.summary import format_summary, summarize
 
-    s = summarize(args.file)
-    print(json.dumps(s, indent=2) if args.json else format_summary(s))
-    return 0
+    s = summarize(path)
+    with LogReader(path) as reader:
+        s["sync"] = sync_state(reader)
+    if as_json:
+        return json.dumps(s, indent=2)
+    text = format_summary(s)
+    if s["sync"]:
+        lines = [f"\nclock models (shared clock = {s['sync']['reference']}):"]
+        for name, d in sorted(s["sync"]["devices"].items()):
+            rms = d.get("residual_rms_ms")
+            lines.append(
+                f"  {name:16} {d['method']:24} offset {d['offset_s']:+.6f} s  "
+                f"drift {d['drift_ppm']:+8.2f} ppm" + ("" if rms is None else f"  rms {rms:.3f} ms")
+            )
+        text += "\n".join(lines)
+    return text
 
 
 def recover(args: argparse.Namespace) -> int:
