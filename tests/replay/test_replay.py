@@ -291,3 +291,25 @@ def test_fail_fast_stops_the_processor_and_flags_the_file(log2, tmp_path):
     assert got["/raise/imu/right_foot"] == src["/imu/right_foot"][:9]
     assert got["/echo/imu/right_foot"] == src["/imu/right_foot"]  # the others finish
     assert replay_record(out)["partial"] is True
+
+
+def test_synced_sim_session_identical_at_rate_20_and_max(tmp_path):
+    """The issue's acceptance run, shortened: simulate, sync, replay echo,window_mean."""
+    raw, synced = tmp_path / "raw.mcap", tmp_path / "synced.mcap"
+    for args in (
+        ["record", "-o", str(raw), "--sim", "--duration", "8", "--no-video"],
+        ["sync", str(raw), "-o", str(synced)],
+    ):
+        res = motionlog(*args, timeout=120)
+        assert res.returncode == 0, res.stderr
+    outs = []
+    for k, extra in enumerate((["--rate", "20"], ["--max"])):
+        out = tmp_path / f"sim{k}.mcap"
+        run_replay(synced, out, *extra)
+        outs.append(channels(out))
+    assert derived(outs[0]) == derived(outs[1])
+    src = channels(synced)
+    echoed = [t for t in outs[1] if t.startswith("/echo/")]
+    assert len(echoed) == 8  # every sensor stream but video
+    for t in echoed:
+        assert outs[1][t] == src[t.removeprefix("/echo")]
