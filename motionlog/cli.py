@@ -18,6 +18,8 @@ COMMAND_MODULES = (
     "motionlog.cmd_info",
     "motionlog.cmd_demo",
     "motionlog.cmd_sync",
+    "motionlog.cmd_replay",
+    "motionlog.cmd_process",
     "motionlog.cmd_view",
 )
 
