@@ -41,15 +41,6 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--start", type=float, metavar="S", help="from S seconds after log start")
     p.add_argument("--end", type=float, metavar="S", help="until S seconds after log start")
     p.add_argument(
-        "--connect",
-        action="append",
-        metavar="ENDPOINT",
-        help="live: Zenoh endpoint to connect to, e.g. tcp/127.0.0.1:7447",
-    )
-    p.add_argument(
-        "--listen", action="append", metavar="ENDPOINT", help="live: Zenoh endpoint to listen on"
-    )
-    p.add_argument(
         "--from",
         dest="types_from",
         type=Path,
@@ -64,7 +55,15 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument("--web-port", type=int, default=DEFAULT_WEB_PORT, help="--serve: HTTP port")
     p.add_argument("--grpc-port", type=int, default=DEFAULT_GRPC_PORT, help="--serve: data port")
+    p.add_argument(
+        "--until-end",
+        action="store_true",
+        help="live: stop when every announced topic has ended (the replay is over)",
+    )
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    from motionlog.schemas.bus import add_bus_args
+
+    add_bus_args(p)  # live: --connect, --listen, --zenoh-config, --prefix
 
 
 def has_display() -> bool:

@@ -1,14 +1,12 @@
 """``motionlog view --live``: the bus streamed into Rerun while a recording or replay runs.
 
-Subscribes with Zenoh to ``motionlog/**``: the key is ``motionlog/<topic without the
-leading slash>`` and the payload the message's CDR bytes (as in the log). The type of a
-topic comes from ``--from FILE`` (a log with the same channels), else the catalogue, else a
-sample attachment naming the type; a topic with none is reported once and skipped.
-Messages are batched per topic and drawn by the same converters as ``motionlog view FILE``
-(``log_time`` = receive time here, ``device_time`` = the message's header stamp).
-
-Written against Zenoh directly because ``schemas/bus.py`` had not landed yet; when it does,
-the key mapping and session config should come from there.
+A bus node (:mod:`motionlog.schemas.bus`): subscribes to ``<prefix>/**``, takes each data
+message's ``log_time``/``publish_time`` from its attachment and its type from the sample
+encoding (``application/cdr;<type>``), the stream announcement, ``--from FILE`` or the
+catalogue. Messages are batched per topic and drawn by the same converters as
+``motionlog view FILE``. Once subscribed it declares the liveliness token
+``<prefix>/@node/viewer/<name>``; with ``--until-end`` it stops when every announced topic
+has sent its end of stream.
 """
 
 from __future__ import annotations
@@ -16,6 +14,8 @@ from __future__ import annotations
 import argparse
 import collections
 import fnmatch
+import json
+import os
 import re
 import signal
 import threading
@@ -25,6 +25,7 @@ from pathlib import Path
 
 import rerun as rr
 
+from motionlog.schemas import bus as busmod
 from motionlog.schemas import catalogue
 from motionlog.schemas.errors import MotionlogError
 from motionlog.schemas.log import Channel, LogReader
@@ -34,39 +35,13 @@ from .view import APPLICATION_ID, ChannelBuffers
 from .view_blueprint import default_blueprint
 from .view_convert import ViewContext
 
-KEY_PREFIX = "motionlog/"
 FLUSH_INTERVAL_S = 0.1  # how often buffered messages go to the viewer
 BLUEPRINT_INTERVAL_S = 1.0  # how often the layout is refreshed while new entities appear
-
-
-def topic_of(key: str) -> str:
-    """``motionlog/imu/pelvis`` -> ``/imu/pelvis``."""
-    return "/" + key[len(KEY_PREFIX) :] if key.startswith(KEY_PREFIX) else "/" + key
-
-
-def zenoh_config(connect: list[str] | None, listen: list[str] | None):
-    import json
-
-    import zenoh
-
-    for flag, endpoints in (("--connect", connect), ("--listen", listen)):
-        for endpoint in endpoints or []:
-            if not re.fullmatch(r"[a-z0-9]+/\S+", endpoint):
-                raise MotionlogError(f"view --live: {flag} {endpoint!r} is not an endpoint "
-                                     f"like tcp/127.0.0.1:7447")  # fmt: skip
-    cfg = zenoh.Config()
-    cfg.insert_json5("mode", '"peer"')
-    if connect:
-        cfg.insert_json5("connect/endpoints", json.dumps(connect))
-    if listen:
-        cfg.insert_json5("listen/endpoints", json.dumps(listen))
-    if connect or listen:
-        cfg.insert_json5("scouting/multicast/enabled", "false")
-    return cfg
+NO_STAMP = -1  # publish_time of a sample without the bus attachment: use the header stamp
 
 
 class TypeResolver:
-    """Topic -> message type, from a reference log, the catalogue or the sample."""
+    """Topic -> message type: reference log, stream announcement, sample encoding, catalogue."""
 
     def __init__(self, reference: Path | None) -> None:
         self.types: dict[str, str] = {}
@@ -75,16 +50,19 @@ class TypeResolver:
                 self.types = {t: c.type for t, c in log.channels.items()}
         self.unknown: set[str] = set()
 
-    def __call__(self, topic: str, attachment: bytes | None) -> str | None:
+    def announce(self, topics: dict[str, str]) -> None:
+        for topic, typename in topics.items():
+            self.types.setdefault(topic, typename)
+
+    def __call__(self, topic: str, encoding: str) -> str | None:
         typename = self.types.get(topic)
         if typename is None:
+            _, _, schema = encoding.partition(";")
             spec = catalogue.lookup(topic)
-            if spec is not None:
+            if schema and schema in typestore().types:
+                typename = schema
+            elif spec is not None:
                 typename = spec.type
-            elif attachment:
-                name = attachment.decode(errors="replace").strip()
-                if name in typestore().types:
-                    typename = name
             if typename is not None:
                 self.types[topic] = typename
         if typename is None and topic not in self.unknown:
@@ -94,13 +72,15 @@ class TypeResolver:
 
 
 class LiveBuffers(ChannelBuffers):
-    """Channel buffers whose device time is the message's own header stamp."""
+    """Channel buffers; a message without bus attachment gets its header stamp as device time."""
 
     def decode(self, topic: str, typename: str, log_t, pub_t, data) -> Channel:
         batch = super().decode(topic, typename, log_t, pub_t, data)
+        missing = batch.publish_time == NO_STAMP
         stamp = batch.columns.get("stamp")
-        if stamp is not None and stamp.dtype.kind == "i":
-            batch.publish_time = stamp.astype("int64")
+        if missing.any() and stamp is not None and stamp.dtype.kind == "i":
+            batch.publish_time = batch.publish_time.copy()
+            batch.publish_time[missing] = stamp[missing]
         return batch
 
 
@@ -123,76 +103,112 @@ def _sinks(args: argparse.Namespace, out: Path | None) -> tuple[list, str]:
     return sinks, "; ".join(notes)
 
 
-def run_live(args: argparse.Namespace) -> int:
-    """Stream the bus into Rerun until Ctrl-C / SIGTERM or ``--duration`` seconds."""
-    import zenoh
+class BusListener:
+    """The Zenoh side: one subscriber on ``<prefix>/**`` feeding a deque (thread-safe)."""
 
+    def __init__(self, session, keys: busmod.KeyMap) -> None:
+        self.keys = keys
+        self.inbox: collections.deque = collections.deque()
+        self.announced: dict[str, str] = {}
+        self.ended: set[str] = set()
+        # `**` does not reach verbatim (`@`) chunks: the announcement needs its own subscriber
+        self._subs = [
+            session.declare_subscriber(f"{keys.prefix}/**", self._on_sample),
+            session.declare_subscriber(keys.stream_key, self._on_sample),
+        ]
+
+    def _on_sample(self, sample) -> None:
+        key = str(sample.key_expr)
+        if "/@" in key:
+            if key == self.keys.stream_key:
+                try:
+                    doc = json.loads(sample.payload.to_bytes())
+                    self.announced.update({str(k): str(v) for k, v in doc["topics"].items()})
+                except (ValueError, KeyError, TypeError, AttributeError):
+                    pass
+            return
+        att = sample.attachment
+        now = time.time_ns()
+        stamp = busmod.unpack_stamp(att.to_bytes()) if att is not None else None
+        if stamp is None:
+            stamp = (now, NO_STAMP, 0, busmod.DATA)
+        self.inbox.append((key, stamp, str(sample.encoding), sample.payload.to_bytes()))
+
+    def close(self) -> None:
+        for sub in self._subs:
+            sub.undeclare()
+
+
+def run_live(args: argparse.Namespace) -> int:
+    """Stream the bus into Rerun until Ctrl-C / SIGTERM, ``--duration`` or ``--until-end``."""
     from motionlog.cmd_view import has_display
 
+    bus = busmod.bus_from_args(args)
+    for flag, endpoints in (("--connect", bus.connect), ("--listen", bus.listen)):
+        for endpoint in endpoints:
+            if not re.fullmatch(r"[a-z0-9]+/\S+", endpoint):
+                raise MotionlogError(
+                    f"view --live: {flag} {endpoint!r} is not an endpoint like tcp/127.0.0.1:7447"
+                )
     if args.spawn and not has_display():
         print("no display here: not opening a viewer", flush=True)
         args.spawn = False
     out = args.output
     if out is None and not args.serve and not args.spawn:
         out = Path(f"live-{time.strftime('%Y%m%d-%H%M%S')}.rrd")
-    cfg = zenoh_config(args.connect, args.listen)  # bad endpoints fail before any output
     resolve = TypeResolver(args.types_from)
     patterns = args.topics or ["*"]
 
     def wanted(topic: str) -> bool:
         return any(topic == p or fnmatch.fnmatchcase(topic, p) for p in patterns)
 
+    session = busmod.open_session(bus, hub=False)  # fails (one line) before any output
     rec = rr.RecordingStream(APPLICATION_ID, recording_id=f"live-{time.time_ns()}")
-    sinks, note = _sinks(args, out)
+    try:
+        sinks, note = _sinks(args, out)
+    except MotionlogError:
+        session.close()
+        raise
     rec.set_sinks(*sinks)
     if args.serve:
         from .view_serve import web_viewer_url
 
         grpc_url = f"rerun+http://127.0.0.1:{args.grpc_port}/proxy"
         rr.serve_web_viewer(web_port=args.web_port, open_browser=False, connect_to=grpc_url)
-        note = "; ".join(
-            filter(None, [note, f"web viewer at {web_viewer_url(args.web_port, grpc_url)}"])
-        )
+        url = web_viewer_url(args.web_port, grpc_url)
+        note = "; ".join(filter(None, [note, f"web viewer at {url}"]))
     rec.send_recording_name("live")
     ctx = ViewContext(rec)
     buffers = LiveBuffers(ctx, {})
-    inbox: collections.deque = collections.deque()
-
-    def on_sample(sample) -> None:
-        att = sample.attachment
-        extra = att.to_bytes() if att is not None else None
-        inbox.append((str(sample.key_expr), time.time_ns(), sample.payload.to_bytes(), extra))
-
+    listener = BusListener(session, bus.keys)
+    token = session.liveliness().declare_token(bus.keys.node_key("viewer", f"view-{os.getpid()}"))
     stop = threading.Event()
-
-    def on_signal(_sig, _frame) -> None:
-        stop.set()
-
-    try:
-        session = zenoh.open(cfg)
-    except zenoh.ZError as exc:
-        rec.disconnect()
-        raise MotionlogError(f"view --live: cannot open the bus ({exc})") from None
-    sub = session.declare_subscriber(KEY_PREFIX + "**", on_sample)
-    old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
-    print(f"view --live: subscribed to {KEY_PREFIX}**; {note}", flush=True)
+    old = {s: signal.signal(s, lambda *_: stop.set()) for s in (signal.SIGINT, signal.SIGTERM)}
+    print(f"view --live: subscribed to {bus.keys.prefix}/**; {note}", flush=True)
     deadline = None if args.duration is None else time.monotonic() + args.duration
-    shown_before, last_blueprint = 0, 0.0
-    received = 0
+    shown_before, last_blueprint, received = 0, 0.0, 0
+
+    def drain() -> None:
+        nonlocal received
+        resolve.announce(listener.announced)
+        received += _drain(listener, buffers, resolve, wanted, bus.keys)
+        buffers.flush_all()
+
     try:
         while not stop.is_set() and (deadline is None or time.monotonic() < deadline):
             time.sleep(FLUSH_INTERVAL_S)
-            received += _drain(inbox, buffers, resolve, wanted)
-            buffers.flush_all()
+            drain()
             now = time.monotonic()
             if len(ctx.shown) != shown_before and now - last_blueprint >= BLUEPRINT_INTERVAL_S:
                 rec.send_blueprint(default_blueprint(ctx.shown.values()))
                 shown_before, last_blueprint = len(ctx.shown), now
+            if args.until_end and _stream_ended(listener, wanted):
+                break
     finally:
-        sub.undeclare()
+        token.undeclare()
+        listener.close()
         session.close()
-        received += _drain(inbox, buffers, resolve, wanted)
-        buffers.flush_all()
+        drain()
         if ctx.shown:
             rec.send_blueprint(default_blueprint(ctx.shown.values()))
         rec.flush()
@@ -207,24 +223,35 @@ def run_live(args: argparse.Namespace) -> int:
     return 0
 
 
+def _stream_ended(listener: BusListener, wanted: Callable[[str], bool]) -> bool:
+    """Every announced topic we show has sent END (and nothing is left to draw)."""
+    topics = [t for t in listener.announced if wanted(t)]
+    return bool(topics) and set(topics) <= listener.ended and not listener.inbox
+
+
 def _drain(
-    inbox: collections.deque,
+    listener: BusListener,
     buffers: LiveBuffers,
     resolve: TypeResolver,
     wanted: Callable[[str], bool],
+    keys: busmod.KeyMap,
 ) -> int:
     n = 0
+    inbox = listener.inbox
     while inbox:
-        key, t, data, att = inbox.popleft()
-        topic = topic_of(key)
-        if not wanted(topic):
+        key, (log_time, publish_time, _seq, kind), encoding, data = inbox.popleft()
+        topic = keys.topic(key)
+        if kind == busmod.END:
+            listener.ended.add(topic)
             continue
-        typename = resolve(topic, att)
+        if kind != busmod.DATA or not wanted(topic):
+            continue
+        typename = resolve(topic, encoding)
         if typename is None:
             continue
         if topic not in buffers.types:
             buffers.types[topic] = typename
             buffers.counts[topic] = 0
-        buffers.add(topic, t, t, data)
+        buffers.add(topic, log_time, publish_time, data)
         n += 1
     return n

@@ -6,6 +6,7 @@ import importlib.util
 import os
 import subprocess
 import sys
+import time
 from collections import defaultdict
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -297,67 +298,65 @@ def _free_port() -> int:
 
 
 def test_live_view_streams_the_bus_into_an_rrd(session, tmp_path):
-    """A real Zenoh publisher on loopback; the live viewer in its own process."""
-    import signal
-    import time
+    """A real bus hub (schemas/bus.py) on loopback; the live viewer in its own process."""
 
-    import zenoh
+    from motionlog.schemas import bus as busmod
 
-    port = _free_port()
-    endpoint = f"tcp/127.0.0.1:{port}"
-    cfg = zenoh.Config()
-    cfg.insert_json5("mode", '"peer"')
-    cfg.insert_json5("listen/endpoints", f'["{endpoint}"]')
-    cfg.insert_json5("scouting/multicast/enabled", "false")
+    endpoint = f"tcp/127.0.0.1:{_free_port()}"
     topics = ["/imu/pelvis", "/insole/left", "/camera/side/image/compressed", UNKNOWN_ARRAY_TOPIC]
     published = [*topics, "/glove/left"]  # on the bus, but not in the viewer's --topics
     with LogReader(session) as log:
+        types = {t: log.channels[t].type for t in published}
         two_s = log.start_time + 2_000_000_000
         msgs = [m for m in log.raw_messages(published) if m.log_time < two_s]
-    sent = defaultdict(int)
+    sent: dict[str, list] = defaultdict(list)
     out = tmp_path / "live.rrd"
-    with zenoh.open(cfg) as bus:
-        pubs = {
-            t: bus.declare_publisher(
-                "motionlog" + t,
-                congestion_control=zenoh.CongestionControl.BLOCK,
-                reliability=zenoh.Reliability.RELIABLE,
-            )
-            for t in published
-        }
+    bus = busmod.BusConfig(listen=[endpoint])
+    hub = busmod.open_session(bus, hub=True)
+    try:
+        pubs = {t: busmod.TopicPublisher(hub, bus.keys, t, ty) for t, ty in types.items()}
         viewer = subprocess.Popen(
-            [*MOTIONLOG, "view", "--live", "--connect", endpoint,
-             "--from", str(session), "-o", str(out), "--duration", "60",
+            [*MOTIONLOG, "view", "--live", "--connect", endpoint, "--until-end",
+             "-o", str(out), "--duration", "120",
              "--topics", "/imu/*", "/insole/left", "/camera/*", "/lab/*"],
             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
         )  # fmt: skip
-        try:
-            deadline = time.monotonic() + 30
-            while not all(p.matching_status.matching for p in pubs.values()):
-                assert time.monotonic() < deadline, "live viewer never subscribed"
-                assert viewer.poll() is None, viewer.communicate()
-                time.sleep(0.05)
-            for m in msgs:
-                pubs[m.topic].put(m.data)
-                sent[m.topic] += 1
-            time.sleep(1.5)
-        finally:
-            viewer.send_signal(signal.SIGINT)
-            stdout, stderr = viewer.communicate(timeout=60)
+        seen: set[str] = set()
+        token = hub.liveliness().declare_subscriber(
+            bus.keys.nodes_pattern, lambda s: seen.add(str(s.key_expr)), history=True
+        )
+        deadline = time.monotonic() + 60
+        while not any("/@node/viewer/" in k for k in seen):
+            assert time.monotonic() < deadline, "live viewer never came on the bus"
+            assert viewer.poll() is None, viewer.communicate()
+            time.sleep(0.05)
+        token.undeclare()
+        busmod.announce_stream(hub, bus.keys, types, ordered=True)
+        for m in msgs:
+            pubs[m.topic].put(m.data, m.log_time, m.publish_time, m.sequence)
+            sent[m.topic].append((m.log_time, m.publish_time))
+        for p in pubs.values():
+            p.end(True, "")
+        stdout, stderr = viewer.communicate(timeout=120)  # --until-end: exits by itself
+    finally:
+        hub.close()
     assert viewer.returncode == 0, stderr
-    viewed = sum(n for t, n in sent.items() if t in topics)
+    viewed = sum(len(v) for t, v in sent.items() if t in topics)
     assert f"{viewed} messages on {len(topics)} topics" in stdout
-    assert sent["/glove/left"] > 0 and not any(p.startswith("/glove") for p in read_rrd(out))
     entities = read_rrd(out)
-    assert entities["/imu/pelvis/linear_acceleration"].rows == sent["/imu/pelvis"] > 0
-    with LogReader(session) as log:  # device time = the messages' own header stamps
-        stamps = log.channel("/imu/pelvis")["stamp"][: sent["/imu/pelvis"]]
-    got = np.sort(entities["/imu/pelvis/linear_acceleration"].device_time)
-    np.testing.assert_array_equal(got, np.sort(stamps))
-    assert entities["/insole/left/heatmap"].rows == sent["/insole/left"] > 0
-    image = "/camera/side/image/compressed/image"
-    assert entities[image].rows == sent["/camera/side/image/compressed"] > 0
-    assert entities[f"{UNKNOWN_ARRAY_TOPIC}/data"].rows == sent[UNKNOWN_ARRAY_TOPIC] > 0
+    assert sent["/glove/left"] and not any(p.startswith("/glove") for p in entities)
+    for topic, entity in (
+        ("/imu/pelvis", "/imu/pelvis/linear_acceleration"),
+        ("/insole/left", "/insole/left/heatmap"),
+        ("/camera/side/image/compressed", "/camera/side/image/compressed/image"),
+        (UNKNOWN_ARRAY_TOPIC, f"{UNKNOWN_ARRAY_TOPIC}/data"),  # type from the sample encoding
+    ):
+        ent = entities[entity]
+        want = np.array(sent[topic])
+        assert ent.rows == len(want) > 0, topic
+        # the bus carries the log's own times: the .rrd has them, not arrival times
+        np.testing.assert_array_equal(np.sort(ent.log_time), np.sort(want[:, 0]))
+        np.testing.assert_array_equal(np.sort(ent.device_time), np.sort(want[:, 1]))
     assert rr.chunk.RrdReader(out).blueprints()
 
 
