@@ -17,6 +17,7 @@ COMMAND_MODULES = (
     "motionlog.cmd_record",
     "motionlog.cmd_info",
     "motionlog.cmd_demo",
+    "motionlog.cmd_import",
 )
 
 

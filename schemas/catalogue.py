@@ -16,6 +16,7 @@ MARKERS = "motionlog_msgs/msg/MarkerSet"
 STAMP_EVENT = "motionlog_msgs/msg/StampEvent"
 GAIT_STATE = "motionlog_msgs/msg/GaitState"
 SCALARS = "motionlog_msgs/msg/Scalars"
+TEXT_EVENT = "motionlog_msgs/msg/TextEvent"
 
 INSOLE_CELLS = ("heel_l", "heel_r", "arch", "met1", "met3", "met5", "hallux", "toes")
 
@@ -80,6 +81,15 @@ _FIXED = _SENSORS + [
 ]  # fmt: skip
 
 CATALOGUE: dict[str, ChannelSpec] = {c.topic: c for c in _FIXED}
+
+# Imported skeletons (capture/importers/bvh.py, capture/sources/bvh_tcp.py): rate = the file's.
+_IMPORTED = [
+    ChannelSpec("/mocap/skeleton", JOINT_STATE, None, "rad, m", "bvh",
+                "BVH skeleton: every channel as <joint>.<channel>; rotations rad, positions m"),
+    ChannelSpec("/mocap/joints", MARKERS, None, "m", "bvh_world",
+                "joint centres from BVH forward kinematics, the BVH's own axes (y up)"),
+]  # fmt: skip
+CATALOGUE.update({c.topic: c for c in _IMPORTED})
 
 SENSOR_TOPICS: tuple[str, ...] = tuple(c.topic for c in _SENSORS)
 

@@ -1,0 +1,168 @@
+"""C3D motion-capture files (ezc3d): markers with gaps, analog channels, parameters.
+
+Markers go to ``/mocap/markers`` (MarkerSet, m, the file's lab axes); a marker whose residual
+is negative or whose coordinates are NaN is not visible in that frame (position NaN).
+Analog channels go to ``/analog/<group>`` at the analog rate, one Scalars message per analog
+sample with every channel of the group; the group is the device part of the channel
+description (``Delsys Trigno EMG 2.0::Sensor 1`` -> ``delsys_trigno_emg_2_0``) or ``c3d``.
+Every C3D parameter is kept in the ``motionlog.import.<device>`` metadata record.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from motionlog.schemas import catalogue
+from motionlog.schemas.errors import MotionlogError
+
+from ..samples import Device, Session, StreamSamples
+from .common import device_name, frame_times, topic_name
+
+POINT_UNITS = {"mm": 0.001, "cm": 0.01, "m": 1.0}
+C3D_PARAMETER_BYTE = 0x50  # second byte of every C3D file
+
+
+def _jsonable(value: Any) -> Any:
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, dict):
+        return {str(k): _jsonable(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_jsonable(v) for v in value]
+    if isinstance(value, (np.floating, np.integer)):
+        return value.item()
+    return value
+
+
+def parameters_json(params: Any) -> dict[str, dict[str, Any]]:
+    """C3D parameters as ``{group: {name: value}}`` (JSON-ready)."""
+    out: dict[str, dict[str, Any]] = {}
+    for group in params:
+        out[group] = {
+            name: _jsonable(params[group][name]["value"])
+            for name in params[group]
+            if name != "__METADATA__"
+        }
+    return out
+
+
+def _param(params: Any, group: str, name: str, default: Any = None) -> Any:
+    try:
+        return params[group][name]["value"]
+    except KeyError:
+        return default
+
+
+def load_c3d(path: Path) -> Any:
+    """The ezc3d object of ``path``, or an error naming the file."""
+    try:
+        with open(path, "rb") as f:
+            head = f.read(2)
+    except OSError as exc:
+        raise MotionlogError(f"{path}: cannot read ({exc.strerror})") from None
+    if len(head) < 2 or head[1] != C3D_PARAMETER_BYTE:
+        raise MotionlogError(f"{path}: not a C3D file (byte 2 is not 0x50)")
+    import ezc3d
+
+    try:
+        return ezc3d.c3d(str(path))
+    except (OSError, RuntimeError, ValueError) as exc:
+        raise MotionlogError(f"{path}: unreadable C3D ({exc})") from None
+
+
+def analog_groups(labels: list[str], descriptions: list[str]) -> dict[str, list[int]]:
+    """Channel indices per topic group, in file order."""
+    groups: dict[str, list[int]] = {}
+    for i, _label in enumerate(labels):
+        desc = descriptions[i] if i < len(descriptions) else ""
+        group = topic_name(desc.split("::")[0]) if "::" in desc else "c3d"
+        groups.setdefault(group, []).append(i)
+    return groups
+
+
+def import_c3d(path: str | Path, device: str | None = None) -> Session:
+    """A session from one C3D file: markers, analog groups, parameters; one device."""
+    path = Path(path)
+    c = load_c3d(path)
+    dev = device_name(path, device)
+    params = c["parameters"]
+    header = c["header"]
+    rate = float(header["points"]["frame_rate"])
+    first = int(header["points"]["first_frame"])
+    units = (_param(params, "POINT", "UNITS", ["mm"]) or ["mm"])[0].strip().lower()
+    if units not in POINT_UNITS:
+        raise MotionlogError(f"{path}: POINT:UNITS {units!r} not one of mm, cm, m")
+    points = np.asarray(c["data"]["points"], dtype=np.float64)  # (4, M, F)
+    labels = [str(s).strip() for s in _param(params, "POINT", "LABELS", [])]
+    n_markers, n_frames = points.shape[1], points.shape[2]
+    labels = (labels + [f"marker_{i}" for i in range(len(labels), n_markers)])[:n_markers]
+    residuals = np.asarray(c["data"]["meta_points"]["residuals"], dtype=np.float64)[0]  # (M, F)
+    xyz = points[:3].transpose(2, 1, 0) * POINT_UNITS[units]  # (F, M, 3)
+    visible = (residuals.T >= 0) & np.isfinite(xyz).all(axis=2)
+    xyz[~visible] = np.nan
+    streams: list[StreamSamples] = []
+    t = frame_times(n_frames, rate, first / rate)
+    if n_markers:
+        streams.append(
+            StreamSamples(
+                "/mocap/markers", catalogue.MARKERS, dev, t, t.copy(),
+                columns={"positions": xyz.reshape(n_frames, -1), "visible": visible},
+                static={"names": labels, "frame_id": "c3d_lab"},
+            )
+        )  # fmt: skip
+    analogs = np.asarray(c["data"]["analogs"], dtype=np.float64)[0]  # (channels, samples)
+    analog_rate = float(header["analogs"]["frame_rate"])
+    a_labels = [str(s).strip() for s in _param(params, "ANALOG", "LABELS", [])]
+    a_desc = [str(s) for s in _param(params, "ANALOG", "DESCRIPTIONS", [])]
+    a_units = [str(s) for s in _param(params, "ANALOG", "UNITS", [])]
+    topics: dict[str, dict[str, Any]] = {}
+    if analogs.size:
+        a_labels = a_labels + [f"analog_{i}" for i in range(len(a_labels), len(analogs))]
+        ta = frame_times(analogs.shape[1], analog_rate, first / rate)
+        for group, idx in analog_groups(a_labels[: len(analogs)], a_desc).items():
+            topic = f"/analog/{group}"
+            names = [a_labels[i] for i in idx]
+            streams.append(
+                StreamSamples(
+                    topic, catalogue.SCALARS, dev, ta, ta.copy(),
+                    columns={"values": np.ascontiguousarray(analogs[idx].T)},
+                    static={"names": names, "frame_id": "c3d_analog"},
+                )
+            )  # fmt: skip
+            topics[topic] = {
+                "channels": names,
+                "units": [a_units[i] if i < len(a_units) else "" for i in idx],
+                "rate_hz": analog_rate,
+            }
+    return Session(
+        streams=streams,
+        devices=[
+            Device(
+                dev,
+                "mocap",
+                [s.topic for s in streams],
+                rate,
+                sync_group=dev,
+                clock="C3D frame counter / POINT:RATE; analogs sampled on the same clock",
+            )
+        ],  # fmt: skip
+        metadata={
+            f"motionlog.import.{dev}": {
+                "file": str(path),
+                "format": "c3d",
+                "device": dev,
+                "frames": n_frames,
+                "rate_hz": rate,
+                "first_frame": first,
+                "markers": n_markers,
+                "point_units": units,
+                "analog_channels": int(len(analogs)) if analogs.size else 0,
+                "analog_rate_hz": analog_rate,
+                "analog_topics": topics,
+                "parameters": parameters_json(params),
+            }
+        },
+    )
