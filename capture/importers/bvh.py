@@ -88,8 +88,8 @@ def parse_hierarchy(lines: list[str], path: Path) -> tuple[list[BvhJoint], int]:
         i += 1
     if i >= len(lines) or lines[i].split()[0].upper() != "HIERARCHY":
         raise MotionlogError(f"{path}:{i + 1}: not a BVH file (no HIERARCHY)")
-    i += 1
-    for i in range(i, len(lines)):
+    start = i + 1
+    for i in range(start, len(lines)):
         tok = lines[i].split()
         ln = i + 1
         if not tok:
