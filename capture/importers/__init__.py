@@ -118,9 +118,17 @@ def import_files(
     ``<device>_2``, ...)."""
     if not paths:
         raise MotionlogError("import: no input files")
+    from .common import device_name
+
     sessions = []
+    used: set[str] = set()
     for k, p in enumerate(paths):
-        name = None if device is None else (device if k == 0 else f"{device}_{k + 1}")
+        base = device_name(Path(p), device)
+        name = base if device is None or k == 0 else f"{base}_{k + 1}"
+        n = 2
+        while name in used:  # two files with the same stem
+            name, n = f"{base}_{n}", n + 1
+        used.add(name)
         sessions.append(import_file(p, name, mapping, bvh_unit))
     session = merge(sessions)
     session.metadata["motionlog.session"] = {
