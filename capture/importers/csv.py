@@ -86,7 +86,7 @@ def _width(typename: str, field: str, where: str) -> int | None:
     return length if kind == Nodetype.ARRAY else None
 
 
-def _read_table(path: Path, opts: dict[str, Any]) -> tuple[list[str], list[list[str]], int]:
+def _read_table(path: Path, opts: dict[str, Any]) -> tuple[list[str], list[list[str]], list[int]]:
     """Header cells, data rows and the 1-based line number of the first data row."""
     comment = opts.get("comment")
     lines = read_text(path).splitlines()
@@ -102,14 +102,13 @@ def _read_table(path: Path, opts: dict[str, Any]) -> tuple[list[str], list[list[
         head = lines[idx]
         delimiter = max(("\t", ";", ","), key=head.count)
     header = [c.strip() for c in next(_csv.reader([lines[idx]], delimiter=delimiter))]
-    body = [ln for ln in lines[idx + 1 :]]
-    rows: list[list[str]] = []
+    body = lines[idx + 1 :]
     first = idx + 2
     keep = [not (comment and ln.startswith(comment)) and ln.strip() != "" for ln in body]
     line_numbers = [first + k for k, ok in enumerate(keep) if ok]
     rows = list(_csv.reader([ln for ln, ok in zip(body, keep, strict=True) if ok],
                             delimiter=delimiter))  # fmt: skip
-    return header, rows, line_numbers  # type: ignore[return-value]
+    return header, rows, line_numbers
 
 
 def _column(
