@@ -123,7 +123,12 @@ def import_files(
     sessions = []
     used: set[str] = set()
     for k, p in enumerate(paths):
-        base = device_name(Path(p), device)
+        given = device
+        if given is None and mapping is not None and file_format(Path(p)) == "csv":
+            from .csv import load_mapping
+
+            given = load_mapping(mapping).get("device", {}).get("name")
+        base = device_name(Path(p), given)
         name = base if device is None or k == 0 else f"{base}_{k + 1}"
         n = 2
         while name in used:  # two files with the same stem

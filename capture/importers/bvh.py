@@ -203,7 +203,7 @@ def parse_bvh(path: str | Path, text: str | None = None) -> BvhMotion:
         f += 1
     if f < n_frames:
         raise MotionlogError(
-            f"{path}:{len(lines)}: truncated BVH: 'Frames: {n_frames}' but {f} frames present"
+            f"{path}:{len(lines)}: truncated BVH: ends after {f} of {n_frames} frames"
         )
     hierarchy_text = "\n".join(lines[:motion]) + "\n"
     return BvhMotion(joints, frame_time, values, hierarchy_text)

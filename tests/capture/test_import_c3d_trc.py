@@ -1,0 +1,87 @@
+"""C3D and TRC import: every frame, marker gaps, analog channels at their rate, bad files."""
+
+from __future__ import annotations
+
+import subprocess
+
+import numpy as np
+import pytest
+
+from motionlog.capture.importers import import_files
+from motionlog.capture.importers.c3d import import_c3d
+from motionlog.capture.importers.common import write_session
+from motionlog.schemas.errors import MotionlogError
+from motionlog.schemas.log import LogReader
+from tests.conftest import MOTIONLOG
+
+C3D = "c3d/markers_analogs.c3d"
+TRC = "c3d/markers.trc"
+
+
+def test_c3d_keeps_frames_markers_gaps_and_analogs(shared_data, tmp_path):
+    import ezc3d
+
+    raw = ezc3d.c3d(str(shared_data / C3D))
+    residual = raw["data"]["meta_points"]["residuals"][0]  # (markers, frames)
+    out = tmp_path / "c3d.mcap"
+    write_session(import_files([shared_data / C3D]), out)
+    with LogReader(out) as r:
+        markers = r.channel("/mocap/markers")
+        analog = {t: r.channel(t) for t in r.channels if t.startswith("/analog/")}
+        meta = r.metadata()["motionlog.import.markers_analogs"]
+    assert len(markers) == 580
+    assert markers["positions"].shape == (580, 51, 3)
+    assert len(markers.first("names")) == 51 and markers.first("names")[8] == "Daphnee:ASISr"
+    # gaps: exactly the frames whose residual is negative are not visible, and NaN there
+    hidden = ~markers["visible"]
+    assert hidden.sum() == (residual < 0).sum() > 0
+    assert np.array_equal(hidden, residual.T < 0)
+    assert np.isnan(markers["positions"][hidden]).all()
+    assert np.isfinite(markers["positions"][~hidden]).all()
+    # millimetres in the file, metres in the log
+    i, j = np.argwhere(~hidden)[0]
+    assert markers["positions"][i, j] == pytest.approx(raw["data"]["points"][:3, j, i] / 1000)
+    # analogs: 38 channels over the groups, 20 samples per frame at 2 kHz, nothing dropped
+    assert sum(len(c.first("names")) for c in analog.values()) == 38
+    for c in analog.values():
+        assert len(c) == 11600
+        assert np.all(np.diff(c.publish_time) == 500_000)
+    all_names = [n for c in analog.values() for n in c.first("names")]
+    assert sorted(all_names) == sorted(raw["parameters"]["ANALOG"]["LABELS"]["value"])
+    emg = analog["/analog/delsys_trigno_emg_2_0"]
+    k = list(raw["parameters"]["ANALOG"]["LABELS"]["value"]).index(emg.first("names")[0])
+    assert np.allclose(emg["values"][:, 0], raw["data"]["analogs"][0, k])
+    # parameters as metadata
+    assert meta["parameters"]["POINT"]["RATE"] == [100.0]
+    assert meta["parameters"]["ANALOG"]["RATE"] == [2000.0]
+    assert meta["analog_channels"] == 38
+
+
+def test_non_c3d_named_c3d_is_a_clear_error(tmp_path):
+    fake = tmp_path / "walk.c3d"
+    fake.write_text("Frame,Time,X,Y,Z\n1,0.0,1,2,3\n")
+    with pytest.raises(MotionlogError, match=r"walk\.c3d: not a C3D file"):
+        import_c3d(fake)
+    out = tmp_path / "out.mcap"
+    proc = subprocess.run(
+        [*MOTIONLOG, "import", str(fake), "-o", str(out)], capture_output=True, text=True
+    )
+    assert proc.returncode == 2 and proc.stderr.count("\n") == 1
+    assert "walk.c3d: not a C3D file" in proc.stderr and not out.exists()
+
+
+def test_trc_keeps_every_row(shared_data, tmp_path):
+    lines = (shared_data / TRC).read_text().splitlines()
+    rows = [ln.split(",") for ln in lines[5:] if ln.strip(",\r\n ")]
+    out = tmp_path / "trc.mcap"
+    write_session(import_files([shared_data / TRC]), out)
+    with LogReader(out) as r:
+        m = r.channel("/mocap/markers")
+        meta = r.metadata()["motionlog.import.markers"]
+    assert len(m) == len(rows) == meta["frames"]
+    assert m["positions"].shape == (len(rows), 51, 3)
+    assert m.first("names")[0] == "ASISl"
+    assert m["positions"][0, 0, 0] == pytest.approx(float(rows[0][2]) / 1000)
+    assert m.publish_time[1] - m.publish_time[0] == 10_000_000
+    # this copy of the file declares more frames than it holds; the import says so
+    assert meta["frames_declared"] == int(lines[2].split(",")[2])
