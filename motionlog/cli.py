@@ -18,6 +18,7 @@ COMMAND_MODULES = (
     "motionlog.cmd_info",
     "motionlog.cmd_demo",
     "motionlog.cmd_import",
+    "motionlog.cmd_export",
 )
 
 
