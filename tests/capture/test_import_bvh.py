@@ -163,3 +163,62 @@ def test_cli_bad_bvh_exits_2_with_one_line_and_no_output(tmp_path):
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("motionlog: ") and "cut.bvh:20" in lines[0]
     assert not out.exists() and not list(tmp_path.glob("*.partial"))
+
+
+def cmu_hierarchy() -> str:
+    """A BVH in the layout of the CMU motion-capture conversions (names, ZYX order, zero
+    offset helper joints, CMU length units); the offsets are round numbers of that scale."""
+    tree = [
+        ("LHipJoint", (0, 0, 0), [("LeftUpLeg", (1.8, -1.7, 0.8), [("LeftLeg", (2.4, -6.5, 0), [
+            ("LeftFoot", (2.5, -7.0, 0), [("LeftToeBase", (0.2, -0.4, 1.9), [])])])])]),
+        ("RHipJoint", (0, 0, 0), [("RightUpLeg", (-1.7, -1.7, 0.8), [("RightLeg", (-2.4, -6.7, 0),
+            [("RightFoot", (-2.4, -6.7, 0), [("RightToeBase", (-0.2, -0.6, 2.0), [])])])])]),
+        ("LowerBack", (0, 0, 0), [("Spine", (0, 2.2, 0), [("Spine1", (0, 2.2, -0.2), [
+            ("Neck", (0, 0, 0), [("Neck1", (-0.1, 1.4, 0.3), [("Head", (0.2, 1.5, -0.3), [])])]),
+            ("LeftShoulder", (0, 0, 0), [("LeftArm", (3.3, 0.9, 0), [("LeftForeArm", (5.0, 0, 0),
+                [("LeftHand", (3.4, 0, 0), [])])])]),
+            ("RightShoulder", (0, 0, 0), [("RightArm", (-3.2, 1.0, 0.3), [("RightForeArm",
+                (-5.2, 0, 0), [("RightHand", (-3.4, 0, 0), [])])])]),
+        ])])]),
+    ]  # fmt: skip
+    out = ["HIERARCHY", "ROOT Hips", "{", "\tOFFSET 0.00000 0.00000 0.00000",
+           "\tCHANNELS 6 Xposition Yposition Zposition Zrotation Yrotation Xrotation "]  # fmt: skip
+
+    def emit(node, depth):
+        name, off, kids = node
+        t = "\t" * depth
+        out.extend([f"{t}JOINT {name}", f"{t}{{", f"{t}\tOFFSET {off[0]} {off[1]} {off[2]}",
+                    f"{t}\tCHANNELS 3 Zrotation Yrotation Xrotation"])  # fmt: skip
+        for k in kids:
+            emit(k, depth + 1)
+        if not kids:
+            out.extend([f"{t}\tEnd Site", f"{t}\t{{", f"{t}\t\tOFFSET 0 1.0 0", f"{t}\t}}"])
+        out.append(f"{t}}}")
+
+    for node in tree:
+        emit(node, 1)
+    out.append("}")
+    return "\n".join(out) + "\n"
+
+
+def test_cmu_conversion_layout_units_and_retargeting(tmp_path):
+    from motionlog.processors.retarget import HumanoidRetargeter
+
+    text = cmu_hierarchy()
+    n_channels = 6 + 3 * text.count("JOINT ")
+    rng = np.random.default_rng(1)
+    frames = rng.uniform(-20, 20, size=(5, n_channels))
+    frames[:, :3] = [9.4, 17.9, -17.3]
+    motion = "".join(" ".join(f"{v:.5f}" for v in row) + " \n" for row in frames)
+    path = tmp_path / "02_01.bvh"
+    path.write_text(text + f"MOTION\nFrames: 5\nFrame Time: 0.008333\n{motion}")
+    session = import_bvh(path)
+    meta = session.metadata["motionlog.import.02_01"]
+    assert meta["length_unit"] == "cmu" and meta["length_unit_from"] == "rest-pose height"
+    assert 1.2 < meta["rest_height_m"] < 2.2
+    skel = session.streams[0]
+    hier = json.loads(dict((n, d) for n, _t, d in session.attachments)["bvh/02_01/hierarchy.json"])
+    rt = HumanoidRetargeter("humanoid25", hierarchy=hier)
+    out = rt.process({"name": skel.static["name"], "position": skel.columns["position"]})
+    assert out["position"].shape == (5, 25)
+    assert rt.report()["human_joints"]["neck"] == "Neck"
