@@ -10,6 +10,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("record", help="record a session (simulated rig or real sources)")
     p.add_argument("-o", "--output", required=True, help="raw log to write (.mcap)")
     p.add_argument("--sim", action="store_true", help="record the simulated rig")
+    p.add_argument("--config", help="rig config (TOML) listing live sources (docs/import.md)")
     p.add_argument("--duration", type=float, default=60.0, help="seconds (default 60)")
     p.add_argument("--seed", type=int, default=1, help="simulator seed (default 1)")
     p.add_argument("--realtime", action="store_true", help="pace to the wall clock")
@@ -21,6 +22,13 @@ def record(args: argparse.Namespace) -> int:
     from motionlog.schemas.errors import MotionlogError
     from motionlog.schemas.log import check_writable
 
+    if args.config and not args.sim:
+        from motionlog.capture.sources.rig import record_live
+
+        check_writable(args.output)
+        stats = record_live(args.config, args.output, args.duration)
+        print(f"{args.output}: {stats.messages} messages from {args.config}", file=sys.stderr)
+        return 0
     if not args.sim:
         raise MotionlogError("record: give --sim (real sources come with --config)")
     if args.duration <= 0:

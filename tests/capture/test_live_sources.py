@@ -185,3 +185,27 @@ def test_rig_config_errors(tmp_path):
     with pytest.raises(MotionlogError, match=r"rig\.toml: sources\[0\]\.kind 'serial'"):
         record_live(cfg, tmp_path / "x.mcap", 1.0)
     assert not (tmp_path / "x.mcap").exists()
+
+
+def test_cli_record_config_from_loopback_sender(tmp_path):
+    import subprocess
+
+    from tests.conftest import MOTIONLOG
+
+    hier = tmp_path / "skeleton.bvh"
+    hier.write_text(SMALL)
+    sender = FakeAxisNeuron(_frames(20), wait_s=0.5)
+    cfg = tmp_path / "rig.toml"
+    cfg.write_text(
+        f'[[sources]]\nkind = "bvh_tcp"\ndevice = "neuron"\nhost = "127.0.0.1"\n'
+        f'port = {sender.port}\nhierarchy = "skeleton.bvh"\n'
+    )
+    out = tmp_path / "live.mcap"
+    proc = subprocess.run(
+        [*MOTIONLOG, "record", "--config", str(cfg), "-o", str(out), "--duration", "2.5"],
+        capture_output=True, text=True,
+    )  # fmt: skip
+    assert proc.returncode == 0, proc.stderr
+    with LogReader(out) as r:
+        assert r.channels["/mocap/skeleton"].count == 20
+        assert r.metadata()["motionlog.session"]["source"] == "live"
