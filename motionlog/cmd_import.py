@@ -26,6 +26,9 @@ def run(args: argparse.Namespace) -> int:
     from motionlog.capture.importers.common import write_session
 
     session = import_files(args.files, args.device, args.mapping, args.bvh_unit)
+    for doc in session.metadata.values():
+        for warning in doc.get("warnings", []) if isinstance(doc, dict) else []:
+            print(f"motionlog: warning: {warning}", file=sys.stderr)
     count = write_session(session, args.output)
     devices = ", ".join(d.name for d in session.devices)
     print(f"{args.output}: {count} messages from {len(args.files)} file(s); devices: {devices}",

@@ -376,6 +376,9 @@ def import_bvh(path: str | Path, device: str | None = None, unit: str = "auto") 
                 "channels": len(bvh.channel_names),
                 "joints": len(joints),
                 "hierarchy_attachment": f"bvh/{dev}/hierarchy.json",
+                "warnings": [f"{path.name}: length unit not recognised, assumed cm (--bvh-unit)"]
+                if unit_source == "assumed"
+                else [],
             }
         },
         attachments=[

@@ -92,6 +92,9 @@ def import_trc(path: str | Path, device: str | None = None) -> Session:
                 "markers": n_markers,
                 "units": units,
                 "header": info,
+                "warnings": [f"{path.name}: NumFrames says {n_declared}, the file holds {n} rows"]
+                if n != n_declared
+                else [],
             }
         },
     )

@@ -188,12 +188,19 @@ def import_xdf(path: str | Path, device: str | None = None) -> Session:
         clock["source_id"] = _first(info, "source_id")
         clock["hostname"] = _first(info, "hostname")
         clocks[dev] = clock
+    warnings = [
+        f"{path.name}: stream {c['stream']!r}: {len(c['resets'])} clock reset(s), later "
+        "segments shifted to keep device time increasing (shift in motionlog.xdf_clocks)"
+        for c in clocks.values()
+        if c["resets"]
+    ]
     out.metadata[f"motionlog.import.{prefix}"] = {
         "file": str(path),
         "format": "xdf",
         "device": prefix,
         "streams": {d: {"topic": c["topic"], "samples": c["samples"]} for d, c in clocks.items()},
         "header": {k: _first(header.get("info", {}), k) for k in header.get("info", {})},
+        "warnings": warnings,
     }
     out.metadata[f"motionlog.xdf_clocks.{prefix}"] = {
         "file": str(path),

@@ -150,3 +150,28 @@ def test_mjcf_matches_the_model_file_and_plays_back():
         / np.linalg.norm(fore, axis=1)
     )
     assert cos == pytest.approx([1.0, 0.0], abs=1e-9)  # Omega = 180: straight; 90: square
+
+
+def test_target_joint_states_channel_from_an_imported_log(shared_data, tmp_path):
+    from motionlog.capture.importers import import_files
+    from motionlog.capture.importers.common import write_session
+    from motionlog.capture.recorder import record_session
+    from motionlog.capture.samples import Device, Session
+    from motionlog.processors.retarget import OUTPUT_TOPIC, retarget_stream
+    from motionlog.schemas.log import LogReader
+
+    raw = tmp_path / "walk.mcap"
+    write_session(import_files([shared_data / "bvh/AV_8Walk_Meredith_HVHA_Rep1.bvh"]), raw)
+    with LogReader(raw) as r:
+        skel = r.channel("/mocap/skeleton")
+        hier = json.loads(r.attachments()["bvh/AV_8Walk_Meredith_HVHA_Rep1/hierarchy.json"][1])
+    rt = HumanoidRetargeter(hierarchy=hier)
+    stream = retarget_stream(skel.log_time, skel.publish_time, skel.columns, rt)
+    out = tmp_path / "robot.mcap"
+    record_session(Session([stream], [Device("robot.retarget", "processor", [OUTPUT_TOPIC],
+                                             None)]), out, progress=False)  # fmt: skip
+    with LogReader(out) as r:
+        js = r.channel(OUTPUT_TOPIC)
+    assert len(js) == 1064 and list(js.first("name")) == rt.joint_names
+    assert np.array_equal(js.log_time, skel.log_time)
+    assert np.allclose(js["position"], rt.process(skel.columns)["position"])
