@@ -5,7 +5,8 @@ is negative or whose coordinates are NaN is not visible in that frame (position 
 Analog channels go to ``/analog/<group>`` at the analog rate, one Scalars message per analog
 sample with every channel of the group; the group is the device part of the channel
 description (``Delsys Trigno EMG 2.0::Sensor 1`` -> ``delsys_trigno_emg_2_0``) or ``c3d``.
-Every C3D parameter is kept in the ``motionlog.import.<device>`` metadata record.
+Every C3D parameter is kept in the ``motionlog.import.<device>`` metadata record; the EVENT
+group (foot strikes, ...) becomes TextEvent messages on ``/mocap/events``.
 """
 
 from __future__ import annotations
@@ -19,7 +20,7 @@ from motionlog.schemas import catalogue
 from motionlog.schemas.errors import MotionlogError
 
 from ..samples import Device, Session, StreamSamples
-from .common import device_name, frame_times, topic_name
+from .common import device_name, frame_times, seconds_to_ns, topic_name
 
 POINT_UNITS = {"mm": 0.001, "cm": 0.01, "m": 1.0}
 C3D_PARAMETER_BYTE = 0x50  # second byte of every C3D file
@@ -83,6 +84,33 @@ def analog_groups(labels: list[str], descriptions: list[str]) -> dict[str, list[
     return groups
 
 
+def event_stream(params: Any, dev: str) -> StreamSamples | None:
+    """The C3D EVENT group (``Left Foot Strike`` at t s) as TextEvent on ``/mocap/events``."""
+    labels = [str(v).strip() for v in _param(params, "EVENT", "LABELS", []) or []]
+    if not labels:
+        return None
+    contexts = [str(v).strip() for v in _param(params, "EVENT", "CONTEXTS", []) or []]
+    times = np.asarray(_param(params, "EVENT", "TIMES", np.zeros((2, 0))), dtype=np.float64)
+    times = times.reshape(2, -1) if times.size else np.zeros((2, 0))
+    n = min(len(labels), times.shape[1])
+    if n == 0:
+        return None
+    t = seconds_to_ns(times[0, :n] * 60.0 + times[1, :n])
+    order = np.argsort(t, kind="stable")
+    t = t[order]
+    idx = np.arange(n, dtype=np.int64)
+    t = np.maximum.accumulate(t - idx) + idx  # simultaneous events: keep them 1 ns apart
+    text = np.empty(n, dtype=object)
+    text[:] = [
+        " ".join(x for x in ((contexts[i] if i < len(contexts) else ""), labels[i]) if x)
+        for i in order
+    ]
+    return StreamSamples(
+        "/mocap/events", catalogue.TEXT_EVENT, dev, t, t.copy(),
+        columns={"text": text}, static={"source": dev, "frame_id": dev},
+    )  # fmt: skip
+
+
 def import_c3d(path: str | Path, device: str | None = None) -> Session:
     """A session from one C3D file: markers, analog groups, parameters; one device."""
     path = Path(path)
@@ -137,6 +165,9 @@ def import_c3d(path: str | Path, device: str | None = None) -> Session:
                 "units": [a_units[i] if i < len(a_units) else "" for i in idx],
                 "rate_hz": analog_rate,
             }
+    events = event_stream(params, dev)
+    if events is not None:
+        streams.append(events)
     return Session(
         streams=streams,
         devices=[

@@ -85,3 +85,38 @@ def test_trc_keeps_every_row(shared_data, tmp_path):
     assert m.publish_time[1] - m.publish_time[0] == 10_000_000
     # this copy of the file declares more frames than it holds; the import says so
     assert meta["frames_declared"] == int(lines[2].split(",")[2])
+
+
+def test_written_c3d_with_gaps_events_and_undescribed_analogs(tmp_path):
+    import ezc3d
+
+    rng = np.random.default_rng(2)
+    c = ezc3d.c3d()
+    c["parameters"]["POINT"]["RATE"]["value"] = [50]
+    c["parameters"]["POINT"]["LABELS"]["value"] = ("LHEE", "RHEE", "LTOE")
+    c["parameters"]["POINT"]["UNITS"]["value"] = ["mm"]
+    c["parameters"]["ANALOG"]["RATE"]["value"] = [500]
+    c["parameters"]["ANALOG"]["LABELS"]["value"] = ("Fz1", "Fz2")
+    pts = rng.uniform(0, 1000, size=(4, 3, 40))
+    pts[3] = 1
+    pts[:3, 1, 10:15] = np.nan  # RHEE occluded for 5 frames: ezc3d writes residual -1
+    c["data"]["points"] = pts
+    c["data"]["analogs"] = rng.normal(size=(1, 2, 400))
+    c.add_parameter("EVENT", "USED", 2)
+    c.add_parameter("EVENT", "LABELS", ["Foot Off", "Foot Strike"])
+    c.add_parameter("EVENT", "CONTEXTS", ["Right", "Left"])
+    c.add_parameter("EVENT", "TIMES", np.array([[0.0, 0.0], [0.5, 0.2]]))
+    path = tmp_path / "trial.c3d"
+    c.write(str(path))
+    session = import_c3d(path)
+    by_topic = {s.topic: s for s in session.streams}
+    m = by_topic["/mocap/markers"]
+    vis = m.columns["visible"]
+    assert len(m) == 40 and not vis[10:15, 1].any() and vis[:, [0, 2]].all()
+    assert vis[:10, 1].all() and vis[15:, 1].all()
+    a = by_topic["/analog/c3d"]
+    assert len(a) == 400 and a.static["names"] == ["Fz1", "Fz2"]
+    assert np.all(np.diff(a.device_time) == 2_000_000)
+    ev = by_topic["/mocap/events"]
+    assert list(ev.columns["text"]) == ["Left Foot Strike", "Right Foot Off"]  # time order
+    assert ev.device_time == pytest.approx([200_000_000, 500_000_000], abs=1000)  # float32
