@@ -136,6 +136,9 @@ def import_files(
         used.add(name)
         sessions.append(import_file(p, name, mapping, bvh_unit))
     session = merge(sessions)
+    from .bvh import add_bone_segments
+
+    add_bone_segments(session)
     session.metadata["motionlog.session"] = {
         "source": "import",
         "created": _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds"),

@@ -314,6 +314,30 @@ def skeleton_columns(bvh: BvhMotion, unit: str) -> np.ndarray:
     return bvh.values * factor
 
 
+MARKER_SET_ATTACHMENT = "marker_set.json"  # the viewer draws its segments between markers
+
+
+def bone_segments(hierarchy: dict) -> list[tuple[str, str]]:
+    """(parent, child) joint-name pairs of a hierarchy JSON: the bones to draw."""
+    return [(j["parent"], j["name"]) for j in hierarchy["joints"] if j["parent"] is not None]
+
+
+def add_bone_segments(session: Session) -> None:
+    """Add a ``marker_set.json`` attachment with the bones of every BVH hierarchy in the
+    session (so ``/mocap/joints`` is drawn as a skeleton), unless one is already there."""
+    names = {name for name, _t, _d in session.attachments}
+    if MARKER_SET_ATTACHMENT in names:
+        return
+    segments: list[tuple[str, str]] = []
+    for name, _t, data in session.attachments:
+        if name.startswith("bvh/") and name.endswith("/hierarchy.json"):
+            segments += bone_segments(json.loads(data))
+    if segments:
+        doc = {"segments": [list(s) for s in dict.fromkeys(segments)], "source": "bvh"}
+        session.attachments.append((MARKER_SET_ATTACHMENT, "application/json",
+                                    json.dumps(doc).encode()))  # fmt: skip
+
+
 def import_bvh(path: str | Path, device: str | None = None, unit: str = "auto") -> Session:
     """A session from one BVH file: /mocap/skeleton and /mocap/joints, one device."""
     path = Path(path)

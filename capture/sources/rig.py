@@ -116,7 +116,10 @@ def record_live(
     cfg = config if isinstance(config, dict) else load_config(config)
     if duration <= 0:
         raise MotionlogError(f"record: duration must be positive, got {duration}")
+    from ..importers.bvh import add_bone_segments
+
     session = capture(make_sources(cfg, sinks), duration)
+    add_bone_segments(session)
     session.metadata["motionlog.session"] = {
         **cfg.get("session", {}),
         "source": "live",

@@ -79,6 +79,8 @@ def test_shared_walk_imports_every_frame(shared_data, tmp_path):
         hier = json.loads(r.attachments()["bvh/AV_8Walk_Meredith_HVHA_Rep1/hierarchy.json"][1])
         text = r.attachments()["bvh/AV_8Walk_Meredith_HVHA_Rep1/hierarchy.bvh"][1].decode()
         meta = r.metadata()["motionlog.import.AV_8Walk_Meredith_HVHA_Rep1"]
+        segments = json.loads(r.attachments()["marker_set.json"][1])["segments"]
+    assert ["LeftForeArm", "LeftHand"] in segments and len(segments) == len(hier["joints"]) - 1
     assert len(skel) == len(joints) == 1064
     names = list(skel.first("name"))
     assert len(names) == bvh.values.shape[1] and names[:4] == [
