@@ -94,8 +94,16 @@ def test_bvh_tcp_nobody_listening_is_one_line():
         src.start()
 
 
+def _pylsl():
+    try:
+        import pylsl
+    except (ImportError, RuntimeError, OSError) as exc:  # RuntimeError: liblsl not found
+        pytest.skip(f"pylsl/liblsl not available: {exc}")
+    return pylsl
+
+
 def _outlet(name: str, kind: str = "numeric"):
-    pylsl = pytest.importorskip("pylsl", reason="pylsl (liblsl) not installed")
+    pylsl = _pylsl()
     if kind == "string":
         info = pylsl.StreamInfo(name, "Markers", 1, 0, pylsl.cf_string, f"{name}_src")
     else:
