@@ -129,18 +129,18 @@ def _column(
                 f"{path}: no column {ref!r} ({where}); header has {len(header)} columns"
             ) from None
         name = str(ref)
-    out = np.empty(len(rows))
-    for i, row in enumerate(rows):
-        cell = row[k].strip() if k < len(row) else ""
-        if not cell:
-            out[i] = np.nan
-            continue
-        try:
-            out[i] = float(cell)
-        except ValueError:
-            raise MotionlogError(
-                f"{path}:{lines[i]}: column {name!r}: {cell!r} is not a number"
-            ) from None
+    cells = [(row[k].strip() if k < len(row) else "") or "nan" for row in rows]
+    try:
+        out = np.asarray(cells, dtype=np.float64)  # fast path: numpy parses the strings
+    except ValueError:
+        for i, cell in enumerate(cells):  # find the bad cell for the message
+            try:
+                float(cell)
+            except ValueError:
+                raise MotionlogError(
+                    f"{path}:{lines[i]}: column {name!r}: {cell!r} is not a number"
+                ) from None
+        raise
     return out, name
 
 

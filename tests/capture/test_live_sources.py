@@ -217,3 +217,39 @@ def test_cli_record_config_from_loopback_sender(tmp_path):
     with LogReader(out) as r:
         assert r.channels["/mocap/skeleton"].count == 20
         assert r.metadata()["motionlog.session"]["source"] == "live"
+
+
+class CollectingSink:
+    """A MessageSink that keeps what it is handed (what the bus publisher receives)."""
+
+    def __init__(self) -> None:
+        self.messages: list[tuple[str, str, int, int, int, bytes]] = []
+
+    def publish(self, topic, typename, log_time, publish_time, seq, data) -> None:
+        self.messages.append((topic, typename, log_time, publish_time, seq, data))
+
+    def close(self) -> None:
+        pass
+
+
+def test_live_samples_go_to_sinks_as_they_arrive(tmp_path):
+    from motionlog.schemas.types import decode
+
+    hier = tmp_path / "skeleton.bvh"
+    hier.write_text(SMALL)
+    frames = _frames(10)
+    sender = FakeAxisNeuron(frames)
+    sink = CollectingSink()
+    src = BvhTcpSource("127.0.0.1", sender.port, hier, frame_rate=50.0, sinks=[sink])
+    src.start()
+    deadline = time.monotonic() + 5
+    while len(sink.messages) < len(frames) and time.monotonic() < deadline:
+        time.sleep(0.01)
+    src.stop()
+    assert [m[4] for m in sink.messages] == list(range(len(frames)))
+    topic, typename, host, device, _seq, data = sink.messages[3]
+    assert topic == "/mocap/skeleton" and host == src.buffer.host[3]
+    msg = decode(data, typename)
+    assert list(msg.name) == src.skeleton.channel_names
+    assert np.allclose(msg.position, src.session().streams[0].columns["position"][3])
+    assert msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec == device
