@@ -120,3 +120,29 @@ def test_written_c3d_with_gaps_events_and_undescribed_analogs(tmp_path):
     ev = by_topic["/mocap/events"]
     assert list(ev.columns["text"]) == ["Left Foot Strike", "Right Foot Off"]  # time order
     assert ev.device_time == pytest.approx([200_000_000, 500_000_000], abs=1000)  # float32
+
+
+def test_tab_separated_trc_with_gaps(tmp_path):
+    from motionlog.capture.importers.trc import import_trc
+
+    text = (
+        "PathFileType\t4\t(X/Y/Z)\twalk.trc\n"
+        "DataRate\tCameraRate\tNumFrames\tNumMarkers\tUnits\tOrigDataRate\tOrigDataStartFrame"
+        "\tOrigNumFrames\n"
+        "60\t60\t3\t2\tm\t60\t1\t3\n"
+        "Frame#\tTime\tLASI\t\t\tRASI\t\t\n"
+        "\t\tX1\tY1\tZ1\tX2\tY2\tZ2\n"
+        "\n"
+        "1\t0.000\t0.1\t1.0\t0.2\t-0.1\t1.0\t0.2\n"
+        "2\t0.01667\t\t\t\t-0.1\t1.0\t0.21\n"
+        "3\t0.03333\t0.1\t1.0\t0.22\t-0.1\t1.0\t0.22\n"
+    )
+    path = tmp_path / "walk.trc"
+    path.write_text(text)
+    (stream,) = import_trc(path).streams
+    assert stream.static["names"] == ["LASI", "RASI"]
+    vis = stream.columns["visible"]
+    assert vis.tolist() == [[True, True], [False, True], [True, True]]
+    pos = stream.columns["positions"].reshape(3, 2, 3)
+    assert np.isnan(pos[1, 0]).all() and pos[2, 1, 2] == pytest.approx(0.22)  # metres as is
+    assert list(stream.device_time) == [0, 16_670_000, 33_330_000]
