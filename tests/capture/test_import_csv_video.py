@@ -186,3 +186,24 @@ def test_several_files_one_session_each_own_device(shared_data, tmp_path):
     assert rig["markers"]["topics"] == ["/mocap/markers/markers"]
     assert topics["/mocap/markers"].count == 580 and topics["/mocap/skeleton"].count == 1064
     assert {"minimal.senddatac", "minimal.senddatastring"} <= set(rig)
+
+
+def test_every_shared_file_imports_and_info_reads_it(shared_data, tmp_path):
+    import json
+
+    files = sorted(p for p in shared_data.rglob("*") if p.suffix in (".bvh", ".c3d", ".trc",
+                                                                       ".xdf"))  # fmt: skip
+    out = tmp_path / "all.mcap"
+    proc = subprocess.run(
+        [*MOTIONLOG, "import", *map(str, files), "-o", str(out)], capture_output=True, text=True
+    )
+    assert proc.returncode == 0, proc.stderr
+    info = subprocess.run([*MOTIONLOG, "info", str(out), "--json"], capture_output=True,
+                          text=True, check=True)  # fmt: skip
+    doc = json.loads(info.stdout)
+    counts = {c["topic"]: c["count"] for c in doc["channels"]}
+    assert counts["/mocap/skeleton"] == 1064 and counts["/mocap/markers"] == 580
+    assert counts["/xdf/biosemi"] == 27815
+    assert sum(v for t, v in counts.items() if t.startswith("/analog/")) == 3 * 11600
+    bvh = next(c for c in doc["channels"] if c["topic"] == "/mocap/skeleton")
+    assert bvh["effective_rate_hz"] == pytest.approx(120.0, rel=1e-3) and bvh["gaps"] == 0
