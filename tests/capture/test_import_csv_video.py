@@ -202,7 +202,8 @@ def test_every_shared_file_imports_and_info_reads_it(shared_data, tmp_path):
                           text=True, check=True)  # fmt: skip
     doc = json.loads(info.stdout)
     counts = {c["topic"]: c["count"] for c in doc["channels"]}
-    assert counts["/mocap/skeleton"] == 1064 and counts["/mocap/markers"] == 580
+    by_device = {(c["device"], c["type"].rsplit("/", 1)[-1]): c["count"] for c in doc["channels"]}
+    assert counts["/mocap/skeleton"] == 1064 and by_device[("markers_analogs", "MarkerSet")] == 580
     assert counts["/xdf/biosemi"] == 27815
     assert sum(v for t, v in counts.items() if t.startswith("/analog/")) == 3 * 11600
     bvh = next(c for c in doc["channels"] if c["topic"] == "/mocap/skeleton")
