@@ -187,6 +187,7 @@ def import_xdf(path: str | Path, device: str | None = None) -> Session:
         clock["channel_format"] = _first(info, "channel_format")
         clock["source_id"] = _first(info, "source_id")
         clock["hostname"] = _first(info, "hostname")
+        clock["desc"] = info.get("desc")  # channel labels, units, manufacturer, as recorded
         clocks[dev] = clock
     warnings = [
         f"{path.name}: stream {c['stream']!r}: {len(c['resets'])} clock reset(s), later "
