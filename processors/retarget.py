@@ -44,6 +44,11 @@ class RobotJoint:
     component: str  # z | y | x for euler_zyx
     lower: float
     upper: float
+    axis: tuple[float, float, float] = (1.0, 0.0, 0.0)  # bone axis for bend without hierarchy
+
+
+AXIS_WORDS = {"+x": (1.0, 0.0, 0.0), "-x": (-1.0, 0.0, 0.0), "+y": (0.0, 1.0, 0.0),
+              "-y": (0.0, -1.0, 0.0), "+z": (0.0, 0.0, 1.0), "-z": (0.0, 0.0, -1.0)}  # fmt: skip
 
 
 def load_profile(profile: str = "humanoid25", path: Path = MODEL_FILE) -> dict[str, Any]:
@@ -56,11 +61,13 @@ def load_profile(profile: str = "humanoid25", path: Path = MODEL_FILE) -> dict[s
     joints = []
     for k, j in enumerate(spec["joints"]):
         rule = j["rule"]
-        if rule not in ("euler_zyx", "bend") or j["human"] not in model["human"]:
-            raise MotionlogError(f"{path}: profiles.{profile}.joints[{k}]: bad rule or human")
+        axis = j.get("axis", "+x")
+        if (rule not in ("euler_zyx", "bend") or j["human"] not in model["human"]
+                or axis not in AXIS_WORDS):  # fmt: skip
+            raise MotionlogError(f"{path}: profiles.{profile}.joints[{k}]: bad rule/human/axis")
         joints.append(
             RobotJoint(j["name"], j["human"], rule, j.get("component", ""),
-                       np.deg2rad(j["lower"]), np.deg2rad(j["upper"]))
+                       np.deg2rad(j["lower"]), np.deg2rad(j["upper"]), AXIS_WORDS[axis])
         )  # fmt: skip
     return {"joints": joints, "human": model["human"], "mjcf": spec.get("mjcf"),
             "description": spec.get("description", "")}  # fmt: skip
@@ -130,14 +137,15 @@ class HumanoidRetargeter:
     def joint_names(self) -> list[str]:
         return [j.name for j in self.joints]
 
-    def _bone_axis(self, joint: str) -> np.ndarray:
-        """Unit direction from ``joint`` to its first child in the hierarchy (x if unknown)."""
+    def _bone_axis(self, joint: str, default: tuple[float, float, float]) -> np.ndarray:
+        """Unit direction from ``joint`` to its first child in the hierarchy (``default``
+        without a hierarchy or a child)."""
         if self.hierarchy:
             for j in self.hierarchy.get("joints", []):
                 off = np.asarray(j.get("offset", [0, 0, 0]), dtype=np.float64)
                 if j.get("parent") == joint and np.linalg.norm(off) > 1e-9:
                     return off / np.linalg.norm(off)
-        return np.array([1.0, 0.0, 0.0])
+        return np.asarray(default, dtype=np.float64)
 
     def _human_joint(self, group: str, names: list[str]) -> str | None:
         present = {n.rpartition(".")[0] for n in names}
@@ -147,7 +155,7 @@ class HumanoidRetargeter:
         return None
 
     def _human_rotation(self, group: str, names: list[str], values: np.ndarray):
-        """(rotations (N,3,3), ZYX angles (N,3), bone axis) of the BVH joint for ``group``."""
+        """(rotations (N,3,3), ZYX angles (N,3), BVH joint name) for ``group``."""
         joint = self._human_joint(group, names)
         self.sources[group] = joint
         rot = joint_rotations(names, values, joint) if joint else None
@@ -156,18 +164,18 @@ class HumanoidRetargeter:
                 f"robot.retarget: skeleton has no rotations for {group} "
                 f"(looked for {', '.join(self.human[group])})"
             )
-        return rot, euler_zyx(rot), self._bone_axis(joint)
+        return rot, euler_zyx(rot), joint
 
     def angles(self, names: list[str], values: np.ndarray) -> np.ndarray:
         """Unclamped robot joint angles (N, J) from skeleton values (N, channels) in rad."""
         out = np.zeros((len(values), len(self.joints)))
-        cache: dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+        cache: dict[str, tuple[np.ndarray, np.ndarray, str]] = {}
         for k, rj in enumerate(self.joints):
             if rj.human not in cache:
                 cache[rj.human] = self._human_rotation(rj.human, names, values)
-            rot, eul, axis = cache[rj.human]
+            rot, eul, joint = cache[rj.human]
             if rj.rule == "bend":
-                out[:, k] = bend_angle(rot, axis)
+                out[:, k] = bend_angle(rot, self._bone_axis(joint, rj.axis))
             else:
                 out[:, k] = eul[:, {"z": 0, "y": 1, "x": 2}[rj.component]]
         return out

@@ -175,3 +175,16 @@ def test_target_joint_states_channel_from_an_imported_log(shared_data, tmp_path)
     assert len(js) == 1064 and list(js.first("name")) == rt.joint_names
     assert np.array_equal(js.log_time, skel.log_time)
     assert np.allclose(js["position"], rt.process(skel.columns)["position"])
+
+
+def test_bone_axes_from_the_model_match_the_hierarchy_on_the_walk(shared_data):
+    """Without the hierarchy (a processor on the bus) the model's T-pose axes give the same
+    bends on this skeleton, whose arms lie along +-x and legs along -y."""
+    session = import_bvh(shared_data / "bvh/AV_8Walk_Meredith_HVHA_Rep1.bvh")
+    hierarchy = json.loads(dict((n, d) for n, _t, d in session.attachments)[
+        "bvh/AV_8Walk_Meredith_HVHA_Rep1/hierarchy.json"])  # fmt: skip
+    cols = {"name": session.streams[0].static["name"],
+            "position": session.streams[0].columns["position"]}  # fmt: skip
+    with_h = HumanoidRetargeter(hierarchy=hierarchy).process(cols)["position"]
+    without = HumanoidRetargeter().process(cols)["position"]
+    assert np.allclose(with_h, without, atol=1e-9)
