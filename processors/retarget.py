@@ -9,7 +9,10 @@ The mapping of seed 001 (section 4.2) per robot joint, driven by the model file
   gamma = psi; neck 3 -> 2: alpha = phi, beta = theta). Decomposing the matrix means a BVH
   in any rotation order works; for a ZYX BVH the angles are the channel values;
 * elbow 2 -> 1: Omega = pi - arccos(a . R a), a the unit bone axis of the forearm; with
-  a = x (seed 001's assumption) this is Omega = pi - arccos(cos(phi) cos(theta)).
+  a = x (seed 001's assumption) this is Omega = pi - arccos(cos(phi) cos(theta)). (The
+  seed prints R x = (cos phi cos theta, cos phi sin theta, -sin theta); the first column of
+  Rz Ry Rx is (cos phi cos theta, sin phi cos theta, -sin theta). Only the x component
+  enters Omega, so the formula holds either way.)
 
 The default profile reduces the 45 human DOF (15 joints x 3) to the 25 of seed 000
 Table 1. Outputs are clamped to the joint limits; every clamp is counted per joint
