@@ -88,6 +88,9 @@ _IMPORTED = [
                 "BVH skeleton: every channel as <joint>.<channel>; rotations rad, positions m"),
     ChannelSpec("/mocap/joints", MARKERS, None, "m", "bvh_world",
                 "joint centres from BVH forward kinematics, the BVH's own axes (y up)"),
+    ChannelSpec("/mocap/events", TEXT_EVENT, None, "-", "c3d", "C3D events (foot strike, ...)"),
+    ChannelSpec("/robot/target_joint_states", JOINT_STATE, None, "rad", "humanoid",
+                "robot.retarget: humanoid joint targets from the skeleton, clamped to limits"),
 ]  # fmt: skip
 CATALOGUE.update({c.topic: c for c in _IMPORTED})
 
