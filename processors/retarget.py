@@ -102,17 +102,22 @@ def bend_angle(r: np.ndarray, axis: np.ndarray) -> np.ndarray:
     return np.pi - np.arccos(np.clip(cos, -1.0, 1.0))
 
 
-def joint_rotations(names: list[str], values: np.ndarray, joint: str) -> np.ndarray | None:
-    """(N, 3, 3) local rotation of BVH ``joint`` from its ``<joint>.<X>rotation`` channels."""
-    n = len(values)
-    r = np.broadcast_to(np.eye(3), (n, 3, 3)).copy()
-    found = False
+def rotation_channels(names: list[str], joint: str) -> list[tuple[int, int]]:
+    """(column, axis) of each ``<joint>.<X>rotation`` channel, in channel order."""
+    out = []
     for k, name in enumerate(names):
         j, _, ch = name.rpartition(".")
         if j == joint and ch.endswith("rotation"):
-            r = r @ axis_rotations(AXES[ch[0].lower()], values[:, k])
-            found = True
-    return r if found else None
+            out.append((k, AXES[ch[0].lower()]))
+    return out
+
+
+def joint_rotations(values: np.ndarray, channels: list[tuple[int, int]]) -> np.ndarray:
+    """(N, 3, 3) local rotation from the given rotation channels (rad), in their order."""
+    r = np.broadcast_to(np.eye(3), (len(values), 3, 3)).copy()
+    for col, axis in channels:
+        r = r @ axis_rotations(axis, values[:, col])
+    return r
 
 
 class HumanoidRetargeter:
@@ -135,6 +140,7 @@ class HumanoidRetargeter:
         self.clamped = np.zeros(len(self.joints), dtype=np.int64)
         self.worst = np.zeros(len(self.joints))  # largest excess over a limit, rad
         self.sources: dict[str, str | None] = {}
+        self._plans: dict[tuple[str, ...], dict[str, tuple[list[tuple[int, int]], str]]] = {}
 
     @property
     def joint_names(self) -> list[str]:
@@ -157,26 +163,36 @@ class HumanoidRetargeter:
                 return candidate
         return None
 
-    def _human_rotation(self, group: str, names: list[str], values: np.ndarray):
-        """(rotations (N,3,3), ZYX angles (N,3), BVH joint name) for ``group``."""
-        joint = self._human_joint(group, names)
-        self.sources[group] = joint
-        rot = joint_rotations(names, values, joint) if joint else None
-        if rot is None:
-            raise MotionlogError(
-                f"robot.retarget: skeleton has no rotations for {group} "
-                f"(looked for {', '.join(self.human[group])})"
-            )
-        return rot, euler_zyx(rot), joint
+    def _plan(self, names: list[str]) -> dict[str, tuple[list[tuple[int, int]], str]]:
+        """Per human joint group: its rotation channels and BVH joint (cached per layout)."""
+        key = tuple(names)
+        plan = self._plans.get(key)
+        if plan is None:
+            plan = {}
+            for group in dict.fromkeys(j.human for j in self.joints):
+                joint = self._human_joint(group, names)
+                channels = rotation_channels(names, joint) if joint else []
+                if not channels:
+                    raise MotionlogError(
+                        f"robot.retarget: skeleton has no rotations for {group} "
+                        f"(looked for {', '.join(self.human[group])})"
+                    )
+                plan[group] = (channels, joint)
+                self.sources[group] = joint
+            self._plans = {key: plan}  # one skeleton layout at a time
+        return plan
 
     def angles(self, names: list[str], values: np.ndarray) -> np.ndarray:
         """Unclamped robot joint angles (N, J) from skeleton values (N, channels) in rad."""
+        plan = self._plan(names)
         out = np.zeros((len(values), len(self.joints)))
-        cache: dict[str, tuple[np.ndarray, np.ndarray, str]] = {}
+        done: dict[str, tuple[np.ndarray, np.ndarray]] = {}
         for k, rj in enumerate(self.joints):
-            if rj.human not in cache:
-                cache[rj.human] = self._human_rotation(rj.human, names, values)
-            rot, eul, joint = cache[rj.human]
+            channels, joint = plan[rj.human]
+            if rj.human not in done:
+                rot = joint_rotations(values, channels)
+                done[rj.human] = (rot, euler_zyx(rot))
+            rot, eul = done[rj.human]
             if rj.rule == "bend":
                 out[:, k] = bend_angle(rot, self._bone_axis(joint, rj.axis))
             else:
