@@ -1,0 +1,63 @@
+"""``robot.retarget`` on the bus: /mocap/skeleton -> /robot/target_joint_states.
+
+The processor-runtime face of :class:`~motionlog.processors.retarget.HumanoidRetargeter`:
+one output JointState per skeleton frame, stamped like its input (the runtime carries the
+input's ``log_time`` and ``publish_time``). Without the hierarchy attachment the bone axes
+of elbows and knees come from the model file (T-pose: arms along +-x, legs along -y). The
+clamp report is published once at the end as Scalars on ``/robot/retarget/clamped``
+(frames clamped per robot joint).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from motionlog.schemas import catalogue
+from motionlog.schemas.columns import build
+from motionlog.schemas.types import time_ns
+
+from .retarget import INPUT_TOPIC, OUTPUT_TOPIC, HumanoidRetargeter, load_profile
+from .runtime import Outputs, Param, Port, Processor
+
+REPORT_TOPIC = "/robot/retarget/clamped"
+
+
+class RetargetProcessor(Processor):
+    name = "robot.retarget"
+    version = "1"
+    description = "BVH skeleton -> humanoid joint targets (seed 001 sec. 4.2, 45 -> 25 DOF)"
+    inputs = (Port(INPUT_TOPIC, catalogue.JOINT_STATE),)
+    outputs = (
+        Port(OUTPUT_TOPIC, catalogue.JOINT_STATE),
+        Port(REPORT_TOPIC, catalogue.SCALARS),
+    )
+    parameters = (
+        Param("profile", str, "humanoid25", "humanoid profile in processors/models/humanoid.toml"),
+    )
+
+    def check(self) -> None:
+        load_profile(self.params["profile"])  # an unknown profile is one line naming it
+
+    def setup(self) -> None:
+        self.retargeter = HumanoidRetargeter(self.params["profile"])
+
+    def on_message(self, topic: str, msg: Any, log_time: int) -> Outputs:
+        out = self.retargeter.process(
+            {"name": list(msg.name), "position": np.asarray(msg.position)[None, :]}
+        )
+        row = {
+            "stamp": time_ns(msg.header.stamp),
+            "frame_id": self.params["profile"],
+            "name": out["name"],
+            "position": out["position"][0],
+        }
+        return ((OUTPUT_TOPIC, build(catalogue.JOINT_STATE, row)),)
+
+    def on_end(self) -> Outputs:
+        rt = self.retargeter
+        if not rt.frames:
+            return None
+        row = {"names": rt.joint_names, "values": rt.clamped.astype(np.float64)}
+        return ((REPORT_TOPIC, build(catalogue.SCALARS, row)),)
