@@ -58,10 +58,18 @@ class LiveSource:
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
         self._seq: dict[str, int] = {}
+        self._opened = False
 
     # -- lifetime ---------------------------------------------------------------------
+    def connect(self) -> None:
+        """Open the device (once); after this :meth:`live_topics` is known."""
+        if not self._opened:
+            self.open()
+            self._opened = True
+
     def start(self) -> None:
-        self.open()
+        """Connect (if not yet) and start reading in a background thread."""
+        self.connect()
         self._thread = threading.Thread(target=self._run, name=f"source-{self.device}",
                                         daemon=True)  # fmt: skip
         self._thread.start()
@@ -96,6 +104,10 @@ class LiveSource:
     def session(self) -> Session:
         """Everything received, as a session."""
         raise NotImplementedError
+
+    def live_topics(self) -> dict[str, str]:
+        """Topic -> type of what goes to the sinks while recording (known once connected)."""
+        return {}
 
     # -- helpers ------------------------------------------------------------------------
     def publish(self, buf: SampleBuffer, host_ns: int, device_ns: int, fields: dict) -> None:

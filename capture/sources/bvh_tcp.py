@@ -96,6 +96,9 @@ class BvhTcpSource(LiveSource):
         self._sock: socket.socket | None = None
         self._first_host: int | None = None
 
+    def live_topics(self) -> dict[str, str]:
+        return {self.buffer.topic: self.buffer.type}
+
     def open(self) -> None:
         try:
             self._sock = socket.create_connection(self.address, timeout=self.connect_timeout)

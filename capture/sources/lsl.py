@@ -95,6 +95,9 @@ class LslInletSource(LiveSource):
                                        {"names": labels, "frame_id": self.device})  # fmt: skip
         self._measure_clock()
 
+    def live_topics(self) -> dict[str, str]:
+        return {self.buffer.topic: self.buffer.type} if self.buffer is not None else {}
+
     @staticmethod
     def _labels(full_info: Any, count: int) -> list[str]:
         labels = []

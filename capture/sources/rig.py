@@ -25,7 +25,7 @@ from __future__ import annotations
 import datetime as _dt
 import time
 import tomllib
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -82,12 +82,29 @@ def make_sources(cfg: dict[str, Any], sinks: Sequence[Any] = ()) -> list[LiveSou
     return out
 
 
-def capture(sources: Sequence[LiveSource], duration: float) -> Session:
-    """Run the sources for ``duration`` seconds and merge what they received."""
+def capture(
+    sources: Sequence[LiveSource],
+    duration: float,
+    sink_factory: Callable[[dict[str, str]], Any] | None = None,
+) -> Session:
+    """Run the sources for ``duration`` seconds and merge what they received.
+
+    ``sink_factory(topics)`` (e.g. the bus publisher) is made once every source is connected
+    and gets every sample as it arrives."""
     from ..importers import merge
 
     started: list[LiveSource] = []
+    sink = None
     try:
+        for s in sources:
+            s.connect()
+        if sink_factory is not None:
+            topics: dict[str, str] = {}
+            for s in sources:
+                topics.update(s.live_topics())
+            sink = sink_factory(topics)
+            for s in sources:
+                s.sinks.append(sink)
         for s in sources:
             s.start()
             started.append(s)
@@ -97,8 +114,10 @@ def capture(sources: Sequence[LiveSource], duration: float) -> Session:
             if any(s.error for s in started):
                 break
     finally:
-        for s in started:
+        for s in sources:
             s.stop()
+        if sink is not None:
+            sink.close()
     for s in started:
         if s.error is not None:
             raise MotionlogError(f"{s.kind} {s.device}: {s.error}")
@@ -106,11 +125,17 @@ def capture(sources: Sequence[LiveSource], duration: float) -> Session:
 
 
 def record_live(
-    config: str | Path | dict[str, Any], path: str | Path, duration: float, sinks=()
+    config: str | Path | dict[str, Any],
+    path: str | Path,
+    duration: float,
+    sinks: Sequence[Any] = (),
+    publish: Any = None,
+    wait_for: Sequence[str] = (),
 ) -> Any:
     """Record the sources of a rig config for ``duration`` s into ``path``; the recorder's stats.
 
-    ``sinks`` receive every sample as it arrives (the live bus)."""
+    ``sinks`` receive every sample as it arrives; ``publish`` (a ``schemas.bus.BusConfig``)
+    puts them on the Zenoh bus live (after ``wait_for`` processors are there)."""
     from ..recorder import record_session
 
     cfg = config if isinstance(config, dict) else load_config(config)
@@ -118,7 +143,14 @@ def record_live(
         raise MotionlogError(f"record: duration must be positive, got {duration}")
     from ..importers.bvh import add_bone_segments
 
-    session = capture(make_sources(cfg, sinks), duration)
+    factory = None
+    if publish is not None:
+        from motionlog.schemas.bus import BusSink
+
+        def factory(topics: dict[str, str]) -> Any:
+            return BusSink(publish, topics, wait_for=wait_for)
+
+    session = capture(make_sources(cfg, sinks), duration, factory)
     add_bone_segments(session)
     session.metadata["motionlog.session"] = {
         **cfg.get("session", {}),
