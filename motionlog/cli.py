@@ -19,6 +19,9 @@ COMMAND_MODULES = (
     "motionlog.cmd_demo",
     "motionlog.cmd_import",
     "motionlog.cmd_export",
+    "motionlog.cmd_sync",
+    "motionlog.cmd_replay",
+    "motionlog.cmd_process",
 )
 
 
