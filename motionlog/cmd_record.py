@@ -36,7 +36,14 @@ def record(args: argparse.Namespace) -> int:
         from motionlog.capture.sources.rig import record_live
 
         check_writable(args.output)
-        stats = record_live(args.config, args.output, args.duration)
+        publish = None
+        if args.publish:
+            from motionlog.schemas.bus import bus_from_args
+
+            publish = bus_from_args(args)
+        wait_for = [n for n in args.wait_for.split(",") if n]
+        stats = record_live(args.config, args.output, args.duration, publish=publish,
+                            wait_for=wait_for)  # fmt: skip
         print(f"{args.output}: {stats.messages} messages from {args.config}", file=sys.stderr)
         return 0
     if not args.sim:
