@@ -1,6 +1,7 @@
 """``motionlog demo``: the main job, end to end on the simulated rig.
 
-Each capability adds its stage here: record -> info -> sync (more follow as they land).
+Each capability adds its stage here: record -> info -> sync -> replay
+through processors (more follow as they land).
 """
 
 from __future__ import annotations
@@ -26,7 +27,10 @@ def demo(args: argparse.Namespace) -> int:
     from motionlog.cmd_info import describe
     from motionlog.cmd_record import record_sim
     from motionlog.cmd_sync import format_report
+    from motionlog.replay.orchestrator import ReplayRequest, replay
+    from motionlog.replay.player import PlayOptions
     from motionlog.schemas.errors import MotionlogError
+    from motionlog.schemas.log import LogReader
 
     out = Path(args.dir)
     try:
@@ -45,4 +49,18 @@ def demo(args: argparse.Namespace) -> int:
     synced = out / "synced.mcap"
     stage(f"sync: every device on one clock from the foot stamps -> {synced}")
     print(format_report(sync_file(raw, synced, report_path=out / "sync_report.json")))
+
+    derived = out / "out.mcap"
+    names = ["echo", "window_mean"]
+    stage(f"replay: {synced} over Zenoh through {', '.join(names)} -> {derived}")
+    req = ReplayRequest(source=str(synced), out=str(derived), processors=names,
+                        play=PlayOptions(rate=None))  # fmt: skip
+    result = replay(req)
+    print(
+        f"{result.messages_played} messages played, {result.written} written in "
+        f"{result.wall_s:.1f} s ({result.log_span_s / result.wall_s:.0f}x real time)"
+    )
+    with LogReader(derived) as log:
+        made = [t for t in log.topics if t.startswith(("/echo/", "/window_mean/"))]
+    print(f"derived channels: {len(made)} ({', '.join(made[:4])}, ...)")
     return 0
