@@ -2,7 +2,10 @@
 
 The processor-runtime face of :class:`~motionlog.processors.retarget.HumanoidRetargeter`:
 one output JointState per skeleton frame, stamped like its input (the runtime carries the
-input's ``log_time`` and ``publish_time``). Without the hierarchy attachment the bone axes
+input's ``log_time`` and ``publish_time``). With ``bodies`` (default) the targets are also
+played through the humanoid's MJCF in MuJoCo (kinematics only) and every body origin is
+published as a MarkerSet on ``/robot/bodies`` (m, MuJoCo world, z up), which the viewer
+draws in 3D. Without the hierarchy attachment the bone axes
 of elbows and knees come from the model file (T-pose: arms along +-x, legs along -y). The
 clamp report is published once at the end as Scalars on ``/robot/retarget/clamped``
 (frames clamped per robot joint).
@@ -18,10 +21,17 @@ from motionlog.schemas import catalogue
 from motionlog.schemas.columns import build
 from motionlog.schemas.types import time_ns
 
-from .retarget import INPUT_TOPIC, OUTPUT_TOPIC, HumanoidRetargeter, load_profile
+from .retarget import (
+    INPUT_TOPIC,
+    OUTPUT_TOPIC,
+    HumanoidRetargeter,
+    KinematicPlayback,
+    load_profile,
+)
 from .runtime import Outputs, Param, Port, Processor
 
 REPORT_TOPIC = "/robot/retarget/clamped"
+BODIES_TOPIC = "/robot/bodies"
 
 
 class RetargetProcessor(Processor):
@@ -29,19 +39,26 @@ class RetargetProcessor(Processor):
     version = "1"
     description = "BVH skeleton -> humanoid joint targets (seed 001 sec. 4.2, 45 -> 25 DOF)"
     inputs = (Port(INPUT_TOPIC, catalogue.JOINT_STATE),)
-    outputs = (
-        Port(OUTPUT_TOPIC, catalogue.JOINT_STATE),
-        Port(REPORT_TOPIC, catalogue.SCALARS),
-    )
     parameters = (
         Param("profile", str, "humanoid25", "humanoid profile in processors/models/humanoid.toml"),
+        Param("bodies", bool, True, "also publish MuJoCo body positions on /robot/bodies"),
     )
+
+    def output_ports(self, inputs) -> list[Port]:
+        out = [Port(OUTPUT_TOPIC, catalogue.JOINT_STATE), Port(REPORT_TOPIC, catalogue.SCALARS)]
+        if self.params["bodies"] and load_profile(self.params["profile"])["mjcf"]:
+            out.append(Port(BODIES_TOPIC, catalogue.MARKERS))
+        return out
 
     def check(self) -> None:
         load_profile(self.params["profile"])  # an unknown profile is one line naming it
 
     def setup(self) -> None:
         self.retargeter = HumanoidRetargeter(self.params["profile"])
+        self.playback = None
+        if self.params["bodies"] and load_profile(self.params["profile"])["mjcf"]:
+            self.playback = KinematicPlayback(self.params["profile"])
+            self.body_names = self.playback.body_names()[1:]  # without the world body
 
     def on_message(self, topic: str, msg: Any, log_time: int) -> Outputs:
         out = self.retargeter.process(
@@ -53,7 +70,18 @@ class RetargetProcessor(Processor):
             "name": out["name"],
             "position": out["position"][0],
         }
-        return ((OUTPUT_TOPIC, build(catalogue.JOINT_STATE, row)),)
+        outputs = [(OUTPUT_TOPIC, build(catalogue.JOINT_STATE, row))]
+        if self.playback is not None:
+            pos = self.playback.body_positions(out["name"], out["position"])[0, 1:]
+            bodies = {
+                "stamp": row["stamp"],
+                "frame_id": "mujoco_world",
+                "names": self.body_names,
+                "positions": pos.reshape(-1),
+                "visible": np.ones(len(self.body_names), dtype=bool),
+            }
+            outputs.append((BODIES_TOPIC, build(catalogue.MARKERS, bodies)))
+        return outputs
 
     def on_end(self) -> Outputs:
         rt = self.retargeter

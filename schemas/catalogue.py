@@ -91,6 +91,8 @@ _IMPORTED = [
     ChannelSpec("/mocap/events", TEXT_EVENT, None, "-", "c3d", "C3D events (foot strike, ...)"),
     ChannelSpec("/robot/target_joint_states", JOINT_STATE, None, "rad", "humanoid",
                 "robot.retarget: humanoid joint targets from the skeleton, clamped to limits"),
+    ChannelSpec("/robot/bodies", MARKERS, None, "m", "mujoco_world",
+                "robot.retarget: humanoid body origins from MuJoCo kinematics (z up)"),
 ]  # fmt: skip
 CATALOGUE.update({c.topic: c for c in _IMPORTED})
 

@@ -50,9 +50,15 @@ def test_processor_matches_the_batch_retargeter(walk_log):
     with LogReader(walk_log) as r:
         skel = r.channel("/mocap/skeleton")
         for m, msg in r.messages(["/mocap/skeleton"]):
-            ((topic, out),) = proc.on_message(m.topic, msg, m.log_time)
-            assert topic == OUTPUT_TOPIC
+            (topic, out), (btopic, bodies) = proc.on_message(m.topic, msg, m.log_time)
+            assert topic == OUTPUT_TOPIC and btopic == "/robot/bodies"
             got.append(out.position)
+            pos = dict(zip(bodies.names, bodies.positions.reshape(-1, 3), strict=True))
+            # shoulder-to-wrist distance in MuJoCo follows the elbow angle Omega (law of
+            # cosines over the 0.15 m upper arm and 0.13 m forearm of the MJCF)
+            omega = out.position[list(out.name).index("l_elbow_bend")]
+            reach = np.sqrt(0.15**2 + 0.13**2 - 2 * 0.15 * 0.13 * np.cos(omega))
+            assert np.linalg.norm(pos["l_hand"] - pos["l_upper_arm"]) == pytest.approx(reach)
             stamps.append(out.header.stamp.sec * 1_000_000_000 + out.header.stamp.nanosec)
     expect = HumanoidRetargeter().process(skel.columns)["position"]
     assert np.allclose(np.array(got), expect)
@@ -79,5 +85,7 @@ def test_replay_over_the_bus_writes_target_joint_states(walk_log, tmp_path):
     assert proc.returncode == 0, proc.stderr
     with LogReader(out) as r:
         js, skel = r.channel(OUTPUT_TOPIC), r.channel("/mocap/skeleton")
+        bodies = r.channel("/robot/bodies")
     assert len(js) == 1064 and np.array_equal(js.log_time, skel.log_time)
+    assert len(bodies) == 1064 and bodies["positions"].shape[1:] == (len(bodies.first("names")), 3)
     assert np.allclose(js["position"], HumanoidRetargeter().process(skel.columns)["position"])
