@@ -11,6 +11,7 @@ from .runtime import Processor
 # name -> "module:Class" (imported on use so listing the registry stays cheap)
 REGISTRY: dict[str, str] = {
     "echo": "motionlog.processors.echo:Echo",
+    "robot.retarget": "motionlog.processors.robot_retarget:RetargetProcessor",
     "window_mean": "motionlog.processors.window_mean:WindowMean",
 }
 

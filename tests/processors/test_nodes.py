@@ -7,10 +7,7 @@ import os
 import signal
 import subprocess
 import sys
-import threading
 import time
-
-import pytest
 
 from motionlog.schemas.bus import END, BusConfig, Inbox, open_session, wait_for_nodes
 
@@ -135,7 +132,6 @@ def test_live_record_publish_through_a_node(tmp_path):
 def test_process_unknown_name_is_one_line():
     res = motionlog("process", "nope")
     assert res.returncode == 2
-    assert res.stderr.strip() == "motionlog: unknown processor 'nope' (known: echo, window_mean)"
+    known = "echo, robot.retarget, window_mean"
+    assert res.stderr.strip() == f"motionlog: unknown processor 'nope' (known: {known})"
 
-
-del threading, pytest
