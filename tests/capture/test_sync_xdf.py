@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import importlib.util
-
 import numpy as np
 import pytest
 
@@ -45,12 +43,6 @@ def test_xdf_importer_host_time_agrees_with_pyxdf(clock_resets):
     """Through the importer: its device time (raw LSL stamps, shifted past resets) and host
     time go through our host-time regression, one line per clock segment between the resets
     the importer recorded; the result must match pyxdf's synchronised time stamps."""
-    try:
-        found = importlib.util.find_spec("motionlog.capture.importers.xdf") is not None
-    except ModuleNotFoundError:
-        found = False
-    if not found:
-        pytest.skip("no XDF importer on this branch (capture/importers/xdf.py not merged yet)")
     from motionlog.capture.importers.xdf import import_xdf
     from motionlog.capture.sync.clock import fit_host_time
 
