@@ -28,14 +28,23 @@ from .samples import Session, StreamSamples
 BLOCK = 4096  # rows encoded at once per stream
 
 
+Received = list[tuple[str, str, int, int, bytes]]  # topic, type, log_time, publish_time, data
+
+
 class MessageSink(Protocol):
-    """Something that receives every recorded message as it is written (e.g. the bus)."""
+    """Something that receives every recorded message as it is written (e.g. the bus).
+
+    A sink may hand messages back to be written into the same log (processor outputs
+    recorded live): :meth:`collect` while recording, :meth:`close` at the end.
+    """
 
     def publish(
         self, topic: str, typename: str, log_time: int, publish_time: int, seq: int, data: bytes
     ) -> None: ...
 
-    def close(self) -> None: ...
+    def collect(self) -> Received: ...
+
+    def close(self) -> Received: ...
 
 
 @dataclass
@@ -158,6 +167,9 @@ def record_session(
             for sink in sinks:
                 sink.publish(stream.topic, stream.type, h, dev, i, data)
             nbytes += len(data)
+            if k % 256 == 0:
+                for sink in sinks:
+                    _write_received(writer, sink.collect())
             if bar is not None and k % 2048 == 0:
                 bar.update(k - bar.n)
         written = len(host)
@@ -172,12 +184,18 @@ def record_session(
         error = str(exc)
         raise
     finally:
+        for sink in sinks:
+            _write_received(writer, sink.close())
         writer.add_metadata("motionlog.recording", {"complete": complete, "error": error})
         writer.close()
-        for sink in sinks:
-            sink.close()
     span = (int(host[-1]) - t0) * 1e-9 if written else 0.0
     return RecordStats(written, nbytes, span, time.monotonic() - t_wall)
+
+
+def _write_received(writer: LogWriter, received: Received) -> None:
+    for topic, typename, log_time, publish_time, data in received:
+        cid = writer.add_channel(topic, typename)
+        writer.write(cid, log_time, publish_time, data)
 
 
 def _progress(total: int, enabled: bool) -> Any:

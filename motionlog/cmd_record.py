@@ -22,6 +22,11 @@ def register(sub: argparse._SubParsersAction) -> None:
         metavar="NAMES",
         help="with --publish: wait for these processors to be on the bus first",
     )
+    p.add_argument(
+        "--record-outputs",
+        action="store_true",
+        help="with --wait-for: also record those processors' outputs into the same file",
+    )
     from motionlog.schemas.bus import add_bus_args
 
     add_bus_args(p)
@@ -57,6 +62,8 @@ def record(args: argparse.Namespace) -> int:
 
         publish = bus_from_args(args)
     wait_for = [n for n in args.wait_for.split(",") if n]
+    if args.record_outputs and not (publish and wait_for):
+        raise MotionlogError("record: --record-outputs needs --publish and --wait-for NAMES")
     stats = record_sim(
         args.output,
         args.duration,
@@ -65,6 +72,7 @@ def record(args: argparse.Namespace) -> int:
         not args.no_video,
         publish=publish,
         wait_for=wait_for,
+        record_outputs=args.record_outputs,
     )
     print(
         f"{args.output}: {stats.messages} messages, {stats.bytes / 1e6:.1f} MB of payload, "
@@ -83,9 +91,11 @@ def record_sim(
     sinks=(),
     publish=None,
     wait_for=(),
+    record_outputs: bool = False,
 ):
     """Simulate and record one session; returns the recorder's stats. ``publish`` (a
-    BusConfig) also puts every sample on the bus."""
+    BusConfig) also puts every sample on the bus; ``record_outputs`` writes what the
+    ``wait_for`` processors publish into the same file."""
     from motionlog.capture.recorder import record_session
     from motionlog.capture.sim import simulate
 
@@ -94,5 +104,18 @@ def record_sim(
         from motionlog.schemas.bus import BusSink
 
         topics = {s.topic: s.type for s in session.streams if len(s)}
-        sinks = (*sinks, BusSink(publish, topics, wait_for=wait_for))
+        outputs = processor_outputs(wait_for, topics) if record_outputs else None
+        sinks = (*sinks, BusSink(publish, topics, wait_for=wait_for, outputs=outputs))
     return record_session(session, path, realtime=realtime, sinks=sinks)
+
+
+def processor_outputs(names, topics: dict[str, str]) -> dict[str, str]:
+    """Output topics and types of the named processors, bound to the recorded topics."""
+    from motionlog.processors.registry import lookup
+    from motionlog.processors.runtime import bind
+
+    out: dict[str, str] = {}
+    for name in names:
+        proc = lookup(name)()
+        out.update({p.topic: p.type for p in bind(proc, topics, "the recording").outputs})
+    return out

@@ -433,7 +433,10 @@ class BusSink:
 
     The recorder calls :meth:`publish` in host-time order. The stream is announced as
     unordered: live nodes process in arrival order (the lowest latency); determinism is a
-    replay property. :meth:`close` ends every topic.
+    replay property. With ``outputs`` (topic -> type of processor outputs) it also listens
+    to what the processors publish, so the recorder writes their outputs into the same
+    file: :meth:`collect` hands over what has arrived, :meth:`close` ends every input topic
+    and waits (up to ``timeout_s``) for the processors to end theirs.
     """
 
     def __init__(
@@ -442,9 +445,14 @@ class BusSink:
         topics: Mapping[str, str],
         wait_for: Iterable[str] = (),
         timeout_s: float = 60.0,
+        outputs: Mapping[str, str] | None = None,
     ) -> None:
         self.keys = bus.keys
         self.session = open_session(bus, hub=True)
+        self.outputs = dict(outputs or {})
+        self._inbox = Inbox(self.session, self.keys, self.outputs) if self.outputs else None
+        self._ended: set[str] = set()
+        self.timeout_s = timeout_s
         self.pubs = {t: TopicPublisher(self.session, self.keys, t, ty) for t, ty in topics.items()}
         wait_for_nodes(self.session, self.keys, wait_for, timeout_s)
         announce_stream(self.session, self.keys, dict(topics), ordered=False)
@@ -458,13 +466,35 @@ class BusSink:
             return  # not announced: nobody waits for it
         pub.put(data, log_time, publish_time, seq)
 
-    def close(self) -> None:
+    def collect(self, timeout: float = 0.0) -> list[tuple[str, str, int, int, bytes]]:
+        """Processor outputs received so far: ``(topic, type, log_time, publish_time, data)``."""
+        if self._inbox is None:
+            return []
+        out = []
+        for topic, (log_time, publish_time, _seq, kind), data in self._inbox.get_batch(timeout):
+            if kind == DATA:
+                out.append((topic, self.outputs[topic], log_time, publish_time, data))
+            elif kind == END:
+                self._ended.add(topic)
+        return out
+
+    def close(self) -> list[tuple[str, str, int, int, bytes]]:
+        """End every topic; returns the processor outputs that arrived after the last
+        :meth:`collect` (waiting for each output topic's end of stream)."""
         for pub in self.pubs.values():
             pub.end(True, "")
-        import time
-
+        rest = []
+        deadline = time.monotonic() + self.timeout_s
+        while self._inbox is not None and not set(self.outputs) <= self._ended:
+            left = deadline - time.monotonic()
+            if left <= 0:
+                break
+            rest += self.collect(timeout=min(left, 0.5))
         time.sleep(0.05)  # let the last batches leave before the session goes
+        if self._inbox is not None:
+            self._inbox.close()
         self.session.close()
+        return rest
 
 
 def add_bus_args(p: Any) -> None:

@@ -135,3 +135,29 @@ def test_process_unknown_name_is_one_line():
     known = "echo, robot.retarget, window_mean"
     assert res.stderr.strip() == f"motionlog: unknown processor 'nope' (known: {known})"
 
+
+
+def test_live_outputs_recorded_into_the_same_file(tmp_path):
+    """`record --publish --wait-for echo --record-outputs`: echo's live outputs land in the
+    raw file beside the samples they came from, each one byte-identical to its input."""
+    ep = f"tcp/127.0.0.1:{free_port()}"
+    hub_bus = BusConfig(listen=[ep], prefix="test/liverec")
+    hub = open_session(hub_bus, hub=True)
+    node = start_node("echo", "--connect", ep, "--prefix", "test/liverec")
+    raw = tmp_path / "raw.mcap"
+    try:
+        wait_for_nodes(hub, hub_bus.keys, ["echo"], 30)
+        res = motionlog(
+            "record", "-o", str(raw), "--sim", "--duration", "2", "--realtime", "--no-video",
+            "--publish", "--connect", ep, "--prefix", "test/liverec", "--wait-for", "echo",
+            "--record-outputs", timeout=120,
+        )  # fmt: skip
+        assert res.returncode == 0, res.stderr
+    finally:
+        stop_node(node)
+        hub.close()
+    rec = channels(raw)
+    echoed = [t for t in rec if t.startswith("/echo/")]
+    assert {"/echo/imu/pelvis", "/echo/insole/left", "/echo/mocap/markers"} <= set(echoed)
+    for t in echoed:
+        assert rec[t] == rec[t.removeprefix("/echo")], t  # every sample, same times and bytes
