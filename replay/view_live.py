@@ -111,6 +111,7 @@ class BusListener:
         self.inbox: collections.deque = collections.deque()
         self.announced: dict[str, str] = {}
         self.ended: set[str] = set()
+        self.seen: set[str] = set()  # topics with data or an end, among those we show
         # `**` does not reach verbatim (`@`) chunks: the announcement needs its own subscriber
         self._subs = [
             session.declare_subscriber(f"{keys.prefix}/**", self._on_sample),
@@ -224,9 +225,10 @@ def run_live(args: argparse.Namespace) -> int:
 
 
 def _stream_ended(listener: BusListener, wanted: Callable[[str], bool]) -> bool:
-    """Every announced topic we show has sent END (and nothing is left to draw)."""
-    topics = [t for t in listener.announced if wanted(t)]
-    return bool(topics) and set(topics) <= listener.ended and not listener.inbox
+    """Every announced topic we show has sent END, or -- when we joined after the
+    announcement -- every topic we have seen has (and nothing is left to draw)."""
+    topics = {t for t in listener.announced if wanted(t)} or listener.seen
+    return bool(topics) and topics <= listener.ended and not listener.inbox
 
 
 def _drain(
@@ -241,10 +243,13 @@ def _drain(
     while inbox:
         key, (log_time, publish_time, _seq, kind), encoding, data = inbox.popleft()
         topic = keys.topic(key)
+        if not wanted(topic):
+            continue
+        listener.seen.add(topic)
         if kind == busmod.END:
             listener.ended.add(topic)
             continue
-        if kind != busmod.DATA or not wanted(topic):
+        if kind != busmod.DATA:
             continue
         typename = resolve(topic, encoding)
         if typename is None:
