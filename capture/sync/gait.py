@@ -22,7 +22,7 @@ from typing import Any
 
 import numpy as np
 
-from .stamps import NS, StampDetections, _running_floor
+from .stamps import NS, StampDetections, _running_floor, pulse_onset
 
 
 @dataclass
@@ -32,6 +32,9 @@ class InsoleHeelStrikeDetector:
     Parameters (seconds unless noted):
       level         the edge's first sample at or above this fraction of the stance load
                     (90th percentile above the zero-load floor) starts the onset search
+      timing        "pulse": the landing pulse ``A u e^(1-u)`` fitted to the samples around the
+                    edge (as the stamp detector does; places the onset between samples);
+                    "tangent": the first two edge samples extrapolated to the swing level
       swing_s       the sum must stay near zero load this long before the onset (the swing)
       swing_level   "near zero load": 90 % of the swing below this fraction of the load
       stance_s      ... and stay above ``level`` this long after it (a step, not a spike)
@@ -40,6 +43,7 @@ class InsoleHeelStrikeDetector:
     """
 
     level: float = 0.04
+    timing: str = "pulse"
     swing_s: float = 0.2
     swing_level: float = 0.025
     stance_s: float = 0.2
@@ -84,13 +88,15 @@ class InsoleHeelStrikeDetector:
             swing = float(np.percentile(pre, 90))
             if swing > self.swing_level or i + 1 >= len(y) or not np.isfinite(y[i + 1]):
                 continue
-            # the edge's tangent (first two samples on it) extrapolated to the swing level,
-            # kept between the last sample at zero load and the first one on the edge
             base = float(np.median(pre))
-            slope = (y[i + 1] - y[i]) / (tr[i + 1] - tr[i])
-            if not slope > 0:
+            if self.timing == "pulse":  # an impact pulse fitted to the samples around the edge
+                tc = pulse_onset(tr, y, i + 1, base)
+            else:  # the tangent of the first two edge samples, extrapolated to the swing level
+                slope = (y[i + 1] - y[i]) / (tr[i + 1] - tr[i])
+                tc = tr[i] - (y[i] - base) / slope if slope > 0 else None
+            if tc is None:
                 continue
-            tc = float(np.clip(tr[i] - (y[i] - base) / slope, tr[i - 1], tr[i]))
+            tc = float(np.clip(tc, tr[i - 1], tr[i]))
             times.append(tc - self.delay_s)
             confs.append(float(np.clip(1.0 - swing / self.swing_level, 0.05, 1.0)))
         return _keep_apart(t0, times, confs, self.refractory_s)
@@ -105,8 +111,9 @@ class MarkerHeelStrikeDetector:
     bottom of the heel's height. Candidates are local minima of height near the floor level
     (a low percentile of the trace) after a fall of at least ``min_lift``; the event is
     where a line through the last ``fit_samples`` falling samples meets a line through the
-    first ones after the minimum (sub-sample). Occluded samples (NaN / not visible) are
-    never interpolated over: a kink with a gap in its samples is skipped.
+    first ones after it (sub-sample; the minimum sample joins the side it fits better).
+    Occluded samples (NaN / not visible) are never interpolated over: a kink with a gap in
+    its samples is skipped.
     """
 
     markers: tuple[str, ...] = ("LHEE",)
@@ -147,14 +154,33 @@ class MarkerHeelStrikeDetector:
             lift = lift[np.isfinite(lift)]
             if not len(lift) or lift.max() - z[i] < self.min_lift:
                 continue
-            s1, c1 = np.polyfit(ts[: k + 1] - tr[i], seg[: k + 1], 1)  # falling, to the minimum
-            s2, c2 = np.polyfit(ts[k:] - tr[i], seg[k:], 1)  # after it
+            fit = _kink(ts - tr[i], seg, k)
+            if fit is None:
+                continue
+            tk, s1, s2 = fit
             if not (s1 < -self.min_speed and s2 > s1 + self.min_speed):
                 continue
-            tc = tr[i] + float(np.clip((c1 - c2) / (s2 - s1), ts[k - 1] - tr[i], ts[k + 1] - tr[i]))
+            tc = tr[i] + float(np.clip(tk, ts[k - 1] - tr[i], ts[k + 1] - tr[i]))
             times.append(tc - self.delay_s)
             confs.append(float(np.clip(1.0 - self.min_speed / -s1, 0.05, 1.0)))
         return _keep_apart(t0, times, confs, self.refractory_s)
+
+
+def _kink(t: np.ndarray, z: np.ndarray, k: int) -> tuple[float, float, float] | None:
+    """Two lines meeting at a kink near the middle sample ``k`` of ``2k + 1`` samples: the
+    middle sample goes to whichever side fits better. Returns (time, slope before, after)."""
+    best = None
+    for split in (k, k + 1):  # samples [0, split) fall, [split, 2k] rise
+        a, b = slice(0, split), slice(split, 2 * k + 1)
+        if split < 2 or 2 * k + 1 - split < 2:
+            continue
+        (s1, c1) = np.polyfit(t[a], z[a], 1)
+        (s2, c2) = np.polyfit(t[b], z[b], 1)
+        sse = float(np.sum((z[a] - s1 * t[a] - c1) ** 2) + np.sum((z[b] - s2 * t[b] - c2) ** 2))
+        if s2 == s1 or (best is not None and sse >= best[0]):
+            continue
+        best = (sse, (c1 - c2) / (s2 - s1), s1, s2)
+    return None if best is None else best[1:]
 
 
 def _marker_heights(time_ns, columns: dict[str, Any], markers, axis: int) -> list[np.ndarray]:
@@ -201,7 +227,7 @@ def _keep_apart(t0: int, times: list[float], confs: list[float], gap: float) -> 
 
 
 def foot_of(name: str) -> str | None:
-    """"left" / "right" from a device or topic name (``left_insole``, ``/insole/right``)."""
+    """ "left" / "right" from a device or topic name (``left_insole``, ``/insole/right``)."""
     low = name.lower()
     sides = [s for s in ("left", "right") if s in low]
     return sides[0] if len(sides) == 1 else None

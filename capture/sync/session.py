@@ -25,6 +25,7 @@ import numpy as np
 from motionlog.schemas.errors import MotionlogError
 
 from .clock import NS, ClockModel, fit_host_time, huber_line
+from .gait import InsoleHeelStrikeDetector, MarkerHeelStrikeDetector
 from .matching import match_stamps
 from .stamps import StampDetections, detector_for
 
@@ -33,6 +34,8 @@ METHOD_STAMPS = "stamps"
 METHOD_STAMP_OFFSET = "stamp-offset+host-drift"
 METHOD_HOST = "host-time"
 METHOD_REFERENCE = "reference"
+METHOD_GAIT_DRIFT = "stamps+gait-drift"  # offset from stamps, drift refined by heel strikes
+METHOD_GAIT_OFFSET = "gait-offset+drift"  # no stamps: heel strikes, delay calibrated on stamps
 CLUSTER_NS = int(0.1 * NS)
 MERGE_KINDS = ("mocap", "imu")  # kinds whose sync group is the default reference
 
@@ -55,7 +58,7 @@ class SyncOptions:
 
     reference: str | None = None  # device or sync group; default: the mocap/IMU group
     manual_stamps: dict[str, list[int]] = field(default_factory=dict)  # device -> device ns
-    detectors: dict[str, Any] = field(default_factory=dict)  # message type -> detector
+    detectors: dict[str, Any] = field(default_factory=dict)  # device or message type -> detector
     min_pairs_for_drift: int = 3
     host_drift_floor_ppm: float = 1.0  # host-time drift is trusted to no better than this
     stamp_sigma_floor_s: float = 0.0008  # per-stamp timing error assumed at least this
@@ -68,6 +71,17 @@ class SyncOptions:
     contradiction_s: float = 0.005  # devices of one group disagreeing by more: reported
     host_disagreement_s: float = 1.0  # stamps vs host time further apart: reported
     host_window_s: float = 2.0
+    # gait-event refinement (heel strikes of one foot, device vs the reference's heel marker)
+    gait: bool = True
+    insole_heel_strike: Any = field(default_factory=InsoleHeelStrikeDetector)
+    marker_heel_strike: Any = field(default_factory=MarkerHeelStrikeDetector)
+    heel_markers: dict[str, str] = field(default_factory=lambda: {"left": "LHEE", "right": "RHEE"})
+    min_gait_events: int = 20
+    min_gait_span_s: float = 30.0
+    gait_tolerance_s: float = 0.04  # pairs this far from the median difference: not paired
+    gait_delay_floor_s: float = 0.001  # a calibrated detector delay is trusted to no better
+    gait_min_weight: float = 0.1  # heel strikes below this weight in the drift: method unchanged
+    gait_contradiction_z: float = 4.0  # gait drift this many sigma off the prior: gait wins
 
 
 @dataclass
@@ -83,6 +97,8 @@ class DeviceSync:
     notes: list[str] = field(default_factory=list)
     # rough 1-sigma of the offset from the stamps' scatter (None: host time, unknown bias)
     uncertainty_ns: float | None = None
+    gait_events: int = 0  # heel strikes paired with the reference's (0: not refined)
+    gait: dict[str, Any] | None = None  # what the gait line said (drift, sigma, weight)
 
     def to_json(self) -> dict[str, Any]:
         rms = self.model.residual_rms_ns
@@ -95,6 +111,8 @@ class DeviceSync:
             "matched": self.matched,
             "uncertainty_ms": None if self.uncertainty_ns is None else self.uncertainty_ns / 1e6,
             "method": self.method,
+            "gait_events": self.gait_events,
+            "gait": self.gait,
             "notes": list(self.notes),
         }
 
@@ -179,7 +197,8 @@ def _detect(streams: list[StreamTimes], options: SyncOptions) -> dict[str, Stamp
     for s in streams:
         if s.device is None or s.columns is None:
             continue
-        det = options.detectors.get(s.type) or detector_for(s.type)
+        det = options.detectors.get(s.device) or options.detectors.get(s.type)
+        det = det or detector_for(s.type)
         if det is None:
             continue
         found = det.detect(s.device_time, s.columns)
@@ -378,6 +397,10 @@ def synchronize(
             shared = model.to_shared(det.time_ns) if len(det) else np.zeros(0, np.int64)
             for t, s_t, c, k in zip(det.time_ns, shared, det.confidence, idx, strict=True):
                 records.append(StampRecord(dev, int(t), int(s_t), int(k), float(c)))
+    if options.gait:
+        from .gait_refine import refine_with_gait
+
+        refine_with_gait(streams, result_devices, records, ref, host, options, warnings)
     records.sort(key=lambda r: (r.shared_time, r.device))
     return SyncResult(ref, result_devices, records, host, warnings)
 
@@ -592,7 +615,7 @@ def streams_from_session(session: Any) -> list[StreamTimes]:
         if catalogue.is_truth(s.topic):
             continue
         cols = None
-        if detector_for(s.type) is not None:
+        if detector_for(s.type) is not None:  # the heel-strike detectors read the same types
             cols = dict(s.columns)
             for k, v in s.static.items():
                 cols.setdefault(k, v)

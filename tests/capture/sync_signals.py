@@ -208,16 +208,20 @@ def stamp_session(
     drop_stamp: str | None = None,
     spurious: str | None = None,
     dropout: float = 0.01,
+    walking: bool = True,
 ):
     """A session of this module's traces: pelvis IMU + markers on one hardware sync group,
     two insoles and a glove on their own clocks, truth in ``motionlog.truth`` as the
     simulated rig writes it. ``drop_stamp`` hides one stamp from a device; ``spurious``
-    adds a stamp-like spike (during walking) to a device."""
+    adds a stamp-like spike (during walking) to a device; ``walking=False``: the subject
+    only stands and stamps (the walks are stood through)."""
     from motionlog.capture.samples import Device, Session, StreamSamples
     from motionlog.schemas import catalogue as c
 
     rng = np.random.default_rng(seed)
     sc = script(duration, rng)
+    if not walking:
+        sc = Script(sc.duration, sc.stamps, [])
     if clocks is None:
         sync = ClockTruth(40 + rng.uniform(-30, 30), rng.uniform(-200, 200), 0.004)
         clocks = {
