@@ -6,6 +6,9 @@ baseline: lower envelope + robust line per device, no events). For every device 
 the stamps can reach (the insoles: own clocks, off the mocap/IMU sync line) the error of the
 fitted mapping against the true clock is taken at the start and at the end of the session.
 Printed side by side: median and max over seeds and devices, and the ratio baseline/stamps.
+Also in the same run: stamps without the heel-strike refinement (``SyncOptions(gait=False)``),
+and one insole per seed stripped of its stamps (host time vs heel strikes with the detector
+delay calibrated on the other insole).
 Also: the cost of rewriting ``header.stamp`` by patching 8 CDR bytes vs decode + encode.
 
     python bench/sync.py [--seeds 20] [--minutes 10] [--json]
@@ -43,8 +46,10 @@ class NoStamps:
 
 
 HOST_ONLY = SyncOptions(
-    detectors={t: NoStamps() for t in (catalogue.INSOLE, catalogue.IMU, catalogue.MARKERS)}
+    gait=False,
+    detectors={t: NoStamps() for t in (catalogue.INSOLE, catalogue.IMU, catalogue.MARKERS)},
 )
+NO_GAIT = SyncOptions(gait=False)
 
 
 def one_seed(seed: int, seconds: float) -> dict:
@@ -56,21 +61,48 @@ def one_seed(seed: int, seconds: float) -> dict:
     stamped = synchronize(streams, session.rig())
     wall = time.perf_counter() - t0
     host = synchronize(streams, session.rig(), HOST_ONLY)
+    t0 = time.perf_counter()
+    no_gait = synchronize(streams, session.rig(), NO_GAIT)
+    wall_no_gait = time.perf_counter() - t0
     e_st = errors_vs_truth(stamped, truth, spans)["per_device"]
     e_host = errors_vs_truth(host, truth, spans)["per_device"]
-    out = {"seed": seed, "sync_s": wall, "devices": {}}
+    e_ng = errors_vs_truth(no_gait, truth, spans)["per_device"]
+    out = {"seed": seed, "sync_s": wall, "sync_no_gait_s": wall_no_gait, "devices": {}}
     for dev, e in e_st.items():
         if dev not in e_host or stamped.devices[dev].group == stamped.reference:
             continue
         out["devices"][dev] = {
             "method": stamped.devices[dev].method,
             "stamps": stamped.devices[dev].matched,
+            "gait_events": (stamped.devices[dev].gait or {}).get("events", 0),
             "stamps_start_ms": e["start_ms"],
             "stamps_end_ms": e["end_ms"],
+            "no_gait_start_ms": e_ng[dev]["start_ms"],
+            "no_gait_end_ms": e_ng[dev]["end_ms"],
             "host_start_ms": e_host[dev]["start_ms"],
             "host_end_ms": e_host[dev]["end_ms"],
         }
+    # one insole without stamps (alternating feet over seeds)
+    bare = ("left_insole", "right_insole")[seed % 2]
+    strip = {bare: NoStamps()}
+    e_b = errors_vs_truth(
+        synchronize(streams, session.rig(), SyncOptions(detectors=strip)), truth, spans
+    )
+    e_bh = errors_vs_truth(
+        synchronize(streams, session.rig(), SyncOptions(gait=False, detectors=strip)), truth, spans
+    )
+    out["no_stamps"] = {
+        "device": bare,
+        "method": e_b["per_device"][bare]["method"],
+        "gait_ms": e_b["per_device"][bare]["max_abs_error_ms"],
+        "host_ms": e_bh["per_device"][bare]["max_abs_error_ms"],
+    }
     return out
+
+
+def _summary(values: list[float]) -> dict:
+    v = np.asarray(values, dtype=np.float64)
+    return {"median_ms": float(np.median(v)), "max_ms": float(v.max()), "n": len(v)}
 
 
 def stamp_rewrite_cost(n: int = 20000) -> dict:
@@ -117,7 +149,15 @@ def main() -> None:
             "start": stat("host_start_ms", no_stamp),
             "end": stat("host_end_ms", no_stamp),
         },
+        "stamps_no_gait": {"start": stat("no_gait_start_ms"), "end": stat("no_gait_end_ms")},
+        "gait_events_median": float(np.median([d["gait_events"] for d in rows])),
+        "one_insole_without_stamps": {
+            "heel_strikes": _summary([r["no_stamps"]["gait_ms"] for r in runs]),
+            "host_time": _summary([r["no_stamps"]["host_ms"] for r in runs]),
+            "methods": sorted({r["no_stamps"]["method"] for r in runs}),
+        },
         "sync_s_per_session": float(np.median([r["sync_s"] for r in runs])),
+        "sync_no_gait_s_per_session": float(np.median([r["sync_no_gait_s"] for r in runs])),
         "stamp_rewrite": stamp_rewrite_cost(),
     }
     worst_st = max(result["stamps"]["start"]["max_ms"], result["stamps"]["end"]["max_ms"])
@@ -156,7 +196,24 @@ def main() -> None:
         f"header.stamp rewrite: patch {rw['patch_us']:.2f} us vs decode+encode "
         f"{rw['codec_us']:.2f} us per Imu ({rw['speedup']:.0f}x)"
     )
-    print(f"sync (detect + match + fit) per session: {result['sync_s_per_session']:.2f} s")
+    ng = result["stamps_no_gait"]
+    print(
+        "  stamps without the heel-strike refinement: start median/max "
+        f"{ng['start']['median_ms']:.3f}/{ng['start']['max_ms']:.3f} ms, end "
+        f"{ng['end']['median_ms']:.3f}/{ng['end']['max_ms']:.3f} ms "
+        f"(heel strikes paired per insole: median {result['gait_events_median']:.0f})"
+    )
+    ns = result["one_insole_without_stamps"]
+    print(
+        "one insole without stamps, max error: heel strikes (delay calibrated on the other) "
+        f"median {ns['heel_strikes']['median_ms']:.3f} / max {ns['heel_strikes']['max_ms']:.3f} ms"
+        f" vs host time median {ns['host_time']['median_ms']:.3f} / "
+        f"max {ns['host_time']['max_ms']:.3f} ms"
+    )
+    print(
+        f"sync (detect + match + fit) per session: {result['sync_s_per_session']:.2f} s "
+        f"({result['sync_no_gait_s_per_session']:.2f} s without heel strikes)"
+    )
     if args.json:
         print(json.dumps(result))
 

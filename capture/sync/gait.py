@@ -141,16 +141,23 @@ class MarkerHeelStrikeDetector:
         floor = float(np.nanpercentile(z, 5))
         k = self.fit_samples
         zc = np.where(np.isfinite(z), z, np.inf)
-        mins = np.flatnonzero((zc[1:-1] <= zc[:-2]) & (zc[1:-1] < zc[2:])) + 1
+        mid = zc[1:-1]
+        mins = np.flatnonzero((mid <= zc[:-2]) & (mid < zc[2:]) & (mid - floor <= self.floor_tol))
+        mins = mins + 1
+        # the heel fell onto it: the last k samples before the minimum each step down
+        mins = mins[(mins >= k) & (mins + k < len(z))]
+        if len(mins):
+            steps = np.stack([z[mins - j] - z[mins - j - 1] for j in range(k)], axis=1)
+            mins = mins[np.all(steps < 0, axis=1)]  # NaN (occluded): not a fall
+        period = float(np.median(np.diff(tr)))
+        lift_lo = np.searchsorted(tr, tr[mins] - self.lift_s)
         times, confs = [], []
-        for i in mins:
-            if i < k or i + k >= len(z) or z[i] - floor > self.floor_tol:
-                continue
+        for i, lo in zip(mins, lift_lo, strict=True):
             seg = z[i - k : i + k + 1]
             ts = tr[i - k : i + k + 1]
-            if not np.all(np.isfinite(seg)) or np.diff(ts).max() > 1.6 * np.median(np.diff(ts)):
+            if not np.all(np.isfinite(seg)) or np.diff(ts).max() > 1.6 * period:
                 continue
-            lift = z[(tr >= tr[i] - self.lift_s) & (tr < tr[i])]
+            lift = z[lo:i]
             lift = lift[np.isfinite(lift)]
             if not len(lift) or lift.max() - z[i] < self.min_lift:
                 continue
