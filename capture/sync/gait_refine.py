@@ -170,7 +170,7 @@ def refine_with_gait(
         method = METHOD_GAIT_DRIFT if used else ds.method
         ds.model = _anchored(ds.model, drift, anchor, method)
         ds.method = method
-        ds.gait_events = len(line.device_ns) if used else 0
+        ds.gait_events = len(line.device_ns)  # in the drift, at ``weight``
         ds.gait = _gait_doc(line, weight)
         ds.notes.append(
             f"drift {'refined' if used else 'checked'} from {len(line.device_ns)} heel strikes "
