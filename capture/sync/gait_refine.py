@@ -4,12 +4,13 @@ For each device that sees one foot's heel strikes (an insole), its heel strikes 
 to shared time through the model the stamps (or host time) gave, paired one-to-one with the
 reference group's heel-marker strikes of the same foot within ``gait_tolerance_s`` of their
 median difference, and a Huber line through the differences gives a drift correction and its
-uncertainty (from the line's residual scatter). That correction is combined with the drift
-already there by inverse variance (the prior's sigma: host-time drift's, floored at
-``host_drift_floor_ppm``), so heel strikes only move the drift as far as they are more
-precise than what host time already knew -- unless the two contradict each other (beyond
-``gait_contradiction_z`` sigma: host receive times whose latency creeps), when the heel
-strikes alone give the drift. The offset stays anchored on the stamps: the
+uncertainty (from the line's residual scatter, each walk counted as one unit: steps of one
+walk share a pace). That correction is combined with the drift already there by inverse
+variance (prior sigma: host-time drift's, floored at ``host_drift_floor_ppm``, combined with
+the stamps' own for a stamp-fitted drift), so heel strikes only move the drift as far as
+they are more precise than what the device already had -- unless the two contradict each
+other (beyond ``gait_contradiction_z`` sigma: host receive times whose latency creeps), when
+the heel strikes alone give the drift. The offset stays anchored on the stamps: the
 model keeps its shared time at the centroid of the device's matched stamps.
 
 A device with no matched stamp takes its offset from the heel strikes minus the constant
@@ -105,11 +106,47 @@ def gait_line(
     keep = np.abs(resid) <= 3.5 * scatter
     if keep.sum() < options.min_gait_events:
         return None
-    c0, c1 = huber_line(x[keep], y[keep], 1.345 * scatter)
-    sxx = float(np.sum((x[keep] - x[keep].mean()) ** 2))
-    return GaitLine(
-        x_dev[keep], y[keep], c1, scatter / np.sqrt(sxx), float(np.median(y[keep])), scatter
-    )
+    x, y = x[keep], y[keep]
+    c0, c1 = huber_line(x, y, 1.345 * scatter)
+    return GaitLine(x_dev[keep], y, c1, _cluster_slope_sigma(x, y - c0 - c1 * x, scatter),
+                    float(np.median(y)), scatter)  # fmt: skip
+
+
+def _cluster_slope_sigma(x: np.ndarray, resid: np.ndarray, scatter: float) -> float:
+    """Slope sigma with the heel strikes of one walk as one unit (cluster-robust sandwich).
+
+    Steps of one walk share a pace, and a detector's delay moves with pace, so residuals are
+    correlated within a walk: counting every step as independent understates the slope's
+    error. Walks are runs of events without a 2.5 s gap; the plain estimate is a floor."""
+    xc = x - x.mean()
+    sxx = float(np.sum(xc * xc))
+    plain = scatter / np.sqrt(sxx)
+    walk = np.concatenate([[0], np.cumsum(np.diff(x) > 2.5 * NS)])
+    if walk[-1] < 2:
+        return plain
+    clip = np.clip(resid, -3 * scatter, 3 * scatter)
+    per_walk = np.bincount(walk, weights=xc * clip)
+    n_w = walk[-1] + 1
+    robust = float(np.sqrt(np.sum(per_walk**2) * n_w / (n_w - 1))) / sxx
+    return max(plain, robust)
+
+
+def _prior_sigma(
+    ds: DeviceSync, host: ClockModel, stamps_ns: np.ndarray, options: SyncOptions
+) -> float:
+    """1-sigma of the drift the device has before heel strikes: host time's (floored), and
+    for a stamp-fitted drift also the stamps' (scatter, at least the per-stamp floor, over
+    the spread of their times), combined."""
+    inv = 1.0 / max(host.drift_sigma, options.host_drift_floor_ppm * 1e-6) ** 2
+    if ds.method == METHOD_STAMPS and len(stamps_ns) >= options.min_pairs_for_drift:
+        resid = np.asarray(ds.model.residuals_ns, dtype=np.float64)
+        scatter = 1.4826 * float(np.median(np.abs(resid))) if len(resid) else 0.0
+        scatter = max(scatter, options.stamp_sigma_floor_s * NS)
+        x = (stamps_ns - stamps_ns.mean()).astype(np.float64)
+        sxx = float(np.sum(x * x))
+        if sxx > 0:
+            inv += sxx / scatter**2
+    return float(1.0 / np.sqrt(inv))
 
 
 def _anchored(model: ClockModel, drift: float, anchor_ns: int, method: str) -> ClockModel:
@@ -153,7 +190,8 @@ def refine_with_gait(
         if line is None:
             ds.notes.append("too few heel strikes paired for a gait drift (not walking?)")
             continue
-        sigma_prior = max(host[ds.group].drift_sigma, options.host_drift_floor_ppm * 1e-6)
+        mine = [r.device_time for r in records if r.device == dev and r.stamp_index != UNMATCHED]
+        sigma_prior = _prior_sigma(ds, host[ds.group], np.asarray(mine, np.int64), options)
         weight = sigma_prior**2 / (sigma_prior**2 + line.slope_sigma**2)
         z = abs(line.slope) / np.hypot(sigma_prior, line.slope_sigma)
         if z > options.gait_contradiction_z:  # the heel strikes refute the drift it had
@@ -164,7 +202,6 @@ def refine_with_gait(
                 f"({z:.0f} sigma; a link whose latency creeps?); heel-strike drift used"
             )
         drift = ds.model.drift + weight * line.slope
-        mine = [r.device_time for r in records if r.device == dev and r.stamp_index != UNMATCHED]
         anchor = int(np.mean(mine)) if mine else ds.model.pivot_ns
         used = weight >= options.gait_min_weight
         method = METHOD_GAIT_DRIFT if used else ds.method
