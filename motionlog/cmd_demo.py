@@ -1,7 +1,7 @@
 """``motionlog demo``: the main job, end to end on the simulated rig.
 
 Each capability adds its stage here: record -> info -> sync -> replay
-through processors (more follow as they land).
+through processors -> view in Rerun.
 """
 
 from __future__ import annotations
@@ -29,6 +29,7 @@ def demo(args: argparse.Namespace) -> int:
     from motionlog.cmd_sync import format_report
     from motionlog.replay.orchestrator import ReplayRequest, replay
     from motionlog.replay.player import PlayOptions
+    from motionlog.replay.view import convert
     from motionlog.schemas.errors import MotionlogError
     from motionlog.schemas.log import LogReader
 
@@ -63,4 +64,11 @@ def demo(args: argparse.Namespace) -> int:
     with LogReader(derived) as log:
         made = [t for t in log.topics if t.startswith(("/echo/", "/window_mean/"))]
     print(f"derived channels: {len(made)} ({', '.join(made[:4])}, ...)")
+
+    rrd = out / "demo.rrd"
+    stage(f"view: every stream, raw and derived, on one timeline -> {rrd}")
+    report = convert(derived, rrd, progress=False)
+    rows = sum(s.rows for s in report.shown)
+    print(f"{len(report.shown)} entities, {rows} rows in {report.seconds:.1f} s")
+    print(f"open it with: rerun {rrd}   (or: motionlog view {derived} --serve)")
     return 0
