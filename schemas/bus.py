@@ -45,6 +45,9 @@ QUEUE_CAPACITY = 4096
 _BAD_KEY_CHARS = set("*$?#")
 
 
+HUB_CONNECT_TIMEOUT_MS = 10_000  # how long a replay/recorder waits for a router it connects to
+
+
 def pack_stamp(log_time: int, publish_time: int, sequence: int, kind: int = DATA) -> bytes:
     return STAMP.pack(log_time, publish_time, sequence, kind)
 
@@ -134,8 +137,12 @@ class BusConfig:
                 cfg.insert_json5(
                     "connect/endpoints", json.dumps(self.connect or [DEFAULT_ENDPOINT])
                 )
-                cfg.insert_json5("connect/timeout_ms", "-1")  # wait for the hub to come up
-                cfg.insert_json5("connect/exit_on_failure", "false")
+                if hub:  # a replay or recorder reaching a router: fail if it is not there
+                    cfg.insert_json5("connect/timeout_ms", str(HUB_CONNECT_TIMEOUT_MS))
+                    cfg.insert_json5("connect/exit_on_failure", "true")
+                else:  # a processor node: wait for the hub to come up
+                    cfg.insert_json5("connect/timeout_ms", "-1")
+                    cfg.insert_json5("connect/exit_on_failure", "false")
             return cfg
         if self.connect:
             cfg.insert_json5("connect/endpoints", json.dumps(self.connect))
@@ -157,12 +164,14 @@ def open_session(bus: BusConfig, *, hub: bool) -> Any:
     """Open a Zenoh session, turning failures into one line naming the endpoints."""
     import zenoh
 
-    cfg = bus.zenoh_config(hub)
     try:
-        return zenoh.open(cfg)
+        return zenoh.open(bus.zenoh_config(hub))
+    except MotionlogError:
+        raise
     except Exception as exc:  # ZError: endpoint in use, unreachable router, bad config
         where = ", ".join(bus.listen or bus.connect or [DEFAULT_ENDPOINT])
-        raise MotionlogError(f"bus: cannot open a Zenoh session on {where} ({exc})") from None
+        why = str(exc).split(" at /")[0]  # zenoh appends its Rust source location
+        raise MotionlogError(f"bus: cannot open a Zenoh session on {where} ({why})") from None
 
 
 class TopicPublisher:

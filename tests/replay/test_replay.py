@@ -176,7 +176,10 @@ def test_exceptions_reported_per_message(log2, tmp_path):
 @pytest.mark.parametrize(
     "args, message",
     [
-        (["--processors", "nope"], "unknown processor 'nope' (known: echo, window_mean)"),
+        (
+            ["--processors", "nope"],
+            "unknown processor 'nope' (known: echo, robot.retarget, window_mean)",
+        ),
         (
             ["--processors", "echo", "--param", "echo.topics=/glove/left"],
             "processor echo: input topic /glove/left is not in",
@@ -313,3 +316,16 @@ def test_synced_sim_session_identical_at_rate_20_and_max(tmp_path):
     assert len(echoed) == 8  # every sensor stream but video
     for t in echoed:
         assert outs[1][t] == src[t.removeprefix("/echo")]
+
+
+def test_malformed_endpoint_is_one_line_and_leaves_nothing(tmp_path):
+    src = write_log(tmp_path / "in.mcap", seconds=0.5, seed=2)
+    for args in (
+        ["replay", str(src), "-o", str(tmp_path / "out.mcap"), "--processors", "echo"],
+        ["record", "--sim", "--duration", "1", "--publish", "-o", str(tmp_path / "rec.mcap")],
+    ):
+        res = motionlog(*args, "--connect", "bogus")
+        assert res.returncode == 2, res.stderr
+        assert res.stderr.startswith("motionlog: bus: cannot open a Zenoh session on bogus")
+        assert len(res.stderr.strip().splitlines()) == 1 and "Traceback" not in res.stderr
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["in.mcap"]
