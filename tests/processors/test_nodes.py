@@ -136,7 +136,6 @@ def test_process_unknown_name_is_one_line():
     assert res.stderr.strip() == f"motionlog: unknown processor 'nope' (known: {known})"
 
 
-
 def test_live_outputs_recorded_into_the_same_file(tmp_path):
     """`record --publish --wait-for echo --record-outputs`: echo's live outputs land in the
     raw file beside the samples they came from, each one byte-identical to its input."""
