@@ -9,7 +9,7 @@ an error is closed properly and marked incomplete in its ``motionlog.recording``
 from __future__ import annotations
 
 import time
-from collections.abc import Iterable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Protocol
@@ -79,23 +79,20 @@ class StreamEncoder:
     def _encode_block(self, start: int) -> None:
         s = self.stream
         stop = min(start + BLOCK, len(s))
-        self._block_start = start
-        self._block = None
-        if s.render is None:
-            template = self._row_payload(start)
-            cols = {k: v[start:stop] for k, v in s.columns.items()}
-            cols["stamp"] = s.device_time[start:stop]
-            self._block = encode_fixed(template, s.type, cols, stop - start)
-        if self._block is None:
-            self._block = [self._row_payload(i) for i in range(start, stop)] if not s.render else []
+        cols = {k: v[start:stop] for k, v in s.columns.items()}
+        cols["stamp"] = s.device_time[start:stop]
+        block = encode_fixed(self._row_payload(start), s.type, cols, stop - start)
+        if block is None:  # no fixed layout: one message at a time
+            block = [self._row_payload(i) for i in range(start, stop)]
+        self._block, self._block_start = block, start
 
     def payload(self, i: int) -> bytes:
-        if self.stream.render is not None:
+        if self.stream.render is not None:  # rendered rows (video) are never held
             return self._row_payload(i)
-        if not (self._block_start <= i < self._block_start + BLOCK) or self._block is None:
+        if self._block is None or not (self._block_start <= i < self._block_start + BLOCK):
             self._encode_block(i - i % BLOCK)
-        block = self._block
         j = i - self._block_start
+        block = self._block
         return block[j].tobytes() if isinstance(block, np.ndarray) else block[j]
 
 
@@ -204,14 +201,3 @@ def _progress(total: int, enabled: bool) -> Any:
     from tqdm import tqdm
 
     return tqdm(total=total, unit="msg", unit_scale=True, desc="record", leave=False)
-
-
-def merge_sessions(sessions: Iterable[Session]) -> Session:
-    """One session holding the streams, devices, metadata and attachments of several."""
-    out = Session(streams=[], devices=[])
-    for s in sessions:
-        out.streams += s.streams
-        out.devices += s.devices
-        out.metadata.update(s.metadata)
-        out.attachments += s.attachments
-    return out
