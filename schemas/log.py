@@ -18,7 +18,6 @@ from pathlib import Path
 from typing import Any, BinaryIO
 
 import numpy as np
-from mcap.exceptions import McapError
 from mcap.reader import make_reader
 from mcap.well_known import MessageEncoding, SchemaEncoding
 from mcap.writer import CompressionType, Writer
@@ -270,7 +269,7 @@ class LogReader:
         self._reader = make_reader(self._file)
         try:
             summary = self._reader.get_summary()
-        except (McapError, EOFError, ValueError, Exception) as exc:  # mcap raises several kinds
+        except Exception as exc:  # noqa: BLE001 - mcap raises McapError, EOFError, struct.error, ...
             self._file.close()
             raise MotionlogError(
                 f"{self.path}: truncated or damaged MCAP ({type(exc).__name__}); "
