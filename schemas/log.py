@@ -24,6 +24,7 @@ from mcap.writer import CompressionType, Writer
 from rosbags.typesys import get_types_from_msg
 
 from . import catalogue
+from .chunks import ChunkError, iter_ordered, ordered_chunks
 from .columns import flatten, to_columns
 from .errors import MotionlogError
 from .layout import decode_fixed
@@ -293,6 +294,8 @@ class LogReader:
         self.start_time = stats.message_start_time if stats else 0
         self.end_time = stats.message_end_time if stats else 0
         self.message_count = stats.message_count if stats else 0
+        # chunks that do not overlap in time read fast, in order (schemas/chunks.py)
+        self._ordered = ordered_chunks(list(summary.chunk_indexes))
 
     @property
     def topics(self) -> list[str]:
@@ -313,6 +316,18 @@ class LogReader:
     ) -> Iterator[Message]:
         """Messages in ``[start, end)`` of log time, undecoded, in log-time order."""
         wanted = None if topics is None else [self.info(t).topic for t in topics]
+        if self._ordered is not None:
+            by_id = {ci.id: ci for ci in self.channels.values()}
+            ids = None if wanted is None else {self.channels[t].id for t in wanted}
+            try:
+                for log_time, cid, seq, publish_time, data in iter_ordered(
+                    self._file, self._ordered, ids, start, end
+                ):
+                    ci = by_id[cid]
+                    yield Message(ci.topic, ci.type, log_time, publish_time, seq, data)
+            except ChunkError as exc:
+                raise MotionlogError(f"{self.path}: {exc}") from None
+            return
         for _schema, channel, m in self._reader.iter_messages(
             topics=wanted, starting_at=start, ending_before=end, log_time_order=log_time_order
         ):

@@ -33,26 +33,28 @@ def test_loop_repeats_the_stream_with_an_end_between_passes(tmp_path):
             )
             result = player.play(stop=stop, progress=progress)
         assert not result.complete
-        passes: list[dict[str, list]] = [{}]
-        ends: list[dict[str, StreamEnd]] = [{}]
+        # split each topic's stream at its own end markers: ordering across topics (keys)
+        # is not guaranteed on the bus, only within one
+        passes: dict[str, list[list]] = {t: [[]] for t in reader.topics}
+        ends: dict[str, list[StreamEnd]] = {t: [] for t in reader.topics}
         while True:
             batch = inbox.get_batch(timeout=2.0)
             if not batch:
                 break
             for topic, (lt, pt, _s, kind), data in batch:
                 if kind == DATA:
-                    if topic in ends[-1]:  # this topic already ended: a new pass
-                        passes.append({})
-                        ends.append({})
-                    passes[-1].setdefault(topic, []).append((lt, pt, data))
+                    passes[topic][-1].append((lt, pt, data))
                 elif kind == END:
-                    ends[-1][topic] = StreamEnd.parse(data)
+                    ends[topic].append(StreamEnd.parse(data))
+                    passes[topic].append([])
         file = channels(src)
-        assert len(passes) >= 3
-        assert passes[0] == file and passes[1] == file  # whole passes, identical
-        assert all(e.complete for e in ends[0].values()) and set(ends[0]) == set(file)
-        assert not any(e.complete for e in ends[-1].values())  # the cut pass says so
-        assert sum(len(v) for p in passes for v in p.values()) == result.messages
+        assert set(passes) == set(file)
+        for topic, runs in passes.items():
+            assert len(ends[topic]) >= 3, topic
+            assert runs[0] == file[topic] and runs[1] == file[topic], topic  # whole passes
+            assert ends[topic][0].complete and ends[topic][1].complete
+            assert not ends[topic][-1].complete  # the cut pass says so
+        assert sum(len(r) for runs in passes.values() for r in runs) == result.messages
         inbox.close()
     finally:
         session.close()

@@ -139,3 +139,47 @@ def test_recorder_rejects_bad_streams(tmp_path):
     with pytest.raises(MotionlogError, match="unknown message type"):
         record_session(session, tmp_path / "c.mcap", progress=False)
     assert not list(tmp_path.iterdir())  # nothing written for rejected input
+
+
+def _mcap_order(path, **kw):
+    from mcap.reader import make_reader
+
+    with open(path, "rb") as f:
+        found = make_reader(f).iter_messages(log_time_order=True, **kw)
+        return [(c.topic, m.log_time, m.publish_time, m.sequence, m.data) for _s, c, m in found]
+
+
+def test_fast_ordered_read_equals_mcap_reader(recorded, tmp_path):
+    """Non-overlapping chunks are parsed directly; the result is mcap's own ordered read."""
+    with LogReader(recorded) as log:
+        assert log._ordered is not None  # the recorder writes in log-time order
+        got = [(m.topic, m.log_time, m.publish_time, m.sequence, m.data)
+               for m in log.raw_messages()]  # fmt: skip
+        assert got == _mcap_order(recorded)
+        a, b = log.start_time + 1_000_000_000, log.start_time + 2_500_000_000
+        part = [(m.topic, m.log_time) for m in log.raw_messages(["/insole/left"], a, b)]
+        want = [(t, lt) for t, lt, *_ in _mcap_order(recorded, topics=["/insole/left"],
+                                                     starting_at=a, ending_before=b)]  # fmt: skip
+        assert part == want and len(part) == 150
+    # a file written out of log-time order has overlapping chunks: mcap's reader orders it
+    shuffled = tmp_path / "shuffled.mcap"
+    with LogReader(recorded) as log, LogWriter(shuffled, chunk_size=20_000) as w:
+        msgs = list(log.raw_messages())
+        for m in msgs[1::2] + msgs[0::2]:
+            w.write(w.add_channel(m.topic, m.type), m.log_time, m.publish_time, m.data)
+    with LogReader(shuffled) as log:
+        assert log._ordered is None
+        times = [m.log_time for m in log.raw_messages()]
+        assert times == sorted(times) and len(times) == len(msgs)
+
+
+def test_damaged_chunk_is_one_clear_error(recorded, tmp_path):
+    data = bytearray(recorded.read_bytes())
+    with LogReader(recorded) as log:
+        chunk = sorted(log.summary.chunk_indexes, key=lambda c: c.chunk_start_offset)[2]
+    mid = chunk.chunk_start_offset + chunk.chunk_length // 2
+    data[mid : mid + 64] = bytes(64)
+    damaged = tmp_path / "damaged.mcap"
+    damaged.write_bytes(bytes(data))
+    with LogReader(damaged) as log, pytest.raises(MotionlogError, match="damaged chunk at byte"):
+        list(log.raw_messages())
