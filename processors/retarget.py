@@ -279,29 +279,3 @@ class KinematicPlayback:
 
     def body_names(self) -> list[str]:
         return [self.model.body(i).name for i in range(self.model.nbody)]
-
-
-def retarget_stream(
-    log_time: np.ndarray,
-    publish_time: np.ndarray,
-    columns: dict[str, Any],
-    retargeter: HumanoidRetargeter,
-    device: str = "robot.retarget",
-):
-    """``/robot/target_joint_states`` samples for a whole ``/mocap/skeleton`` channel.
-
-    Each output keeps the ``log_time`` and device time of the frame it came from (derived
-    channels carry their input's times)."""
-    from motionlog.capture.samples import StreamSamples
-    from motionlog.schemas import catalogue
-
-    out = retargeter.process(columns)
-    return StreamSamples(
-        OUTPUT_TOPIC,
-        catalogue.JOINT_STATE,
-        device,
-        np.asarray(log_time, dtype=np.int64),
-        np.asarray(publish_time, dtype=np.int64),
-        columns={"position": out["position"]},
-        static={"name": out["name"], "frame_id": retargeter.profile},
-    )

@@ -156,8 +156,9 @@ def test_target_joint_states_channel_from_an_imported_log(shared_data, tmp_path)
     from motionlog.capture.importers import import_files
     from motionlog.capture.importers.common import write_session
     from motionlog.capture.recorder import record_session
-    from motionlog.capture.samples import Device, Session
-    from motionlog.processors.retarget import OUTPUT_TOPIC, retarget_stream
+    from motionlog.capture.samples import Device, Session, StreamSamples
+    from motionlog.processors.retarget import OUTPUT_TOPIC
+    from motionlog.schemas import catalogue
     from motionlog.schemas.log import LogReader
 
     raw = tmp_path / "walk.mcap"
@@ -166,7 +167,11 @@ def test_target_joint_states_channel_from_an_imported_log(shared_data, tmp_path)
         skel = r.channel("/mocap/skeleton")
         hier = json.loads(r.attachments()["bvh/AV_8Walk_Meredith_HVHA_Rep1/hierarchy.json"][1])
     rt = HumanoidRetargeter(hierarchy=hier)
-    stream = retarget_stream(skel.log_time, skel.publish_time, skel.columns, rt)
+    targets = rt.process(skel.columns)  # each output keeps its frame's log and device time
+    stream = StreamSamples(
+        OUTPUT_TOPIC, catalogue.JOINT_STATE, "robot.retarget", skel.log_time, skel.publish_time,
+        columns={"position": targets["position"]}, static={"name": targets["name"]},
+    )  # fmt: skip
     out = tmp_path / "robot.mcap"
     record_session(Session([stream], [Device("robot.retarget", "processor", [OUTPUT_TOPIC],
                                              None)]), out, progress=False)  # fmt: skip
