@@ -28,8 +28,8 @@ def describe(path, as_json: bool = False) -> str:
     from motionlog.schemas.log import LogReader
     from motionlog.schemas.summary import format_summary, summarize
 
-    s = summarize(path)
-    with LogReader(path) as reader:
+    with LogReader(path) as reader:  # one open for the summary and the clock models
+        s = summarize(path, reader)
         s["sync"] = sync_state(reader)
     if as_json:
         return json.dumps(s, indent=2)

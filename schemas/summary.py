@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from collections import defaultdict
+from contextlib import nullcontext
 from pathlib import Path
 from typing import Any
 
@@ -37,10 +38,10 @@ def channel_timing(device_time: np.ndarray, nominal_hz: float | None) -> dict[st
     return out
 
 
-def summarize(path: str | Path) -> dict[str, Any]:
-    """A JSON-ready description of the log at ``path``."""
+def summarize(path: str | Path, reader: LogReader | None = None) -> dict[str, Any]:
+    """A JSON-ready description of the log at ``path`` (read through ``reader`` if open)."""
     path = Path(path)
-    with LogReader(path) as r:
+    with nullcontext(reader) if reader else LogReader(path) as r:
         meta = r.metadata()
         attachments = [
             {"name": name, "media_type": mt, "bytes": len(data)}

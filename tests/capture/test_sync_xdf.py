@@ -7,7 +7,7 @@ import pytest
 
 from motionlog.capture.sync.clock import apply_offset_segments, fit_offset_segments
 
-pyxdf = pytest.importorskip("pyxdf", reason="pyxdf not installed (pip install -e '.[test]')")
+pyxdf = pytest.importorskip("pyxdf", reason="pyxdf not installed (pip install -e .)")
 
 
 @pytest.fixture
