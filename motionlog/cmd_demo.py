@@ -29,7 +29,7 @@ def demo(args: argparse.Namespace) -> int:
     from motionlog.cmd_sync import format_report
     from motionlog.replay.orchestrator import ReplayRequest, replay
     from motionlog.replay.player import PlayOptions
-    from motionlog.replay.view import convert
+    from motionlog.replay.view import convert, open_hint
     from motionlog.schemas.errors import MotionlogError
     from motionlog.schemas.log import LogReader
 
@@ -70,5 +70,6 @@ def demo(args: argparse.Namespace) -> int:
     report = convert(derived, rrd, progress=False)
     rows = sum(s.rows for s in report.shown)
     print(f"{len(report.shown)} entities, {rows} rows in {report.seconds:.1f} s")
-    print(f"open it with: rerun {rrd}   (or: motionlog view {derived} --serve)")
+    print(open_hint(rrd))
+    print(f"or serve it to a browser: motionlog view {derived} --serve")
     return 0

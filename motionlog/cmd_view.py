@@ -87,7 +87,7 @@ def handler(args: argparse.Namespace) -> int:
         return run_live(args)
     if args.file is None:
         raise MotionlogError("view: give a session log (FILE.mcap) or --live")
-    from motionlog.replay.view import convert
+    from motionlog.replay.view import convert, open_hint
 
     report = convert(
         args.file,
@@ -121,5 +121,5 @@ def handler(args: argparse.Namespace) -> int:
         return 0
     if args.spawn:
         print("no display here: not opening a viewer")
-    print(f"open it with: rerun {report.rrd}")
+    print(open_hint(report.rrd))
     return 0

@@ -11,6 +11,7 @@ from __future__ import annotations
 import fnmatch
 import json
 import os
+import sys
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -44,6 +45,17 @@ class ViewReport:
     time_range: tuple[int, int] = (0, 0)
     converters: dict[str, str] = field(default_factory=dict)  # topic -> converter class
     blueprint: rrb.Blueprint | None = None
+
+
+def open_hint(rrd: Path | str) -> str:
+    """How to open ``rrd``: the Rerun version that wrote it and the matching viewer.
+
+    An .rrd is meant for a viewer of the same minor version; the ``rerun`` command that
+    pip installed beside motionlog (next to this Python) is that viewer.
+    """
+    viewer = Path(sys.executable).parent / "rerun"
+    command = str(viewer) if viewer.exists() else "rerun"
+    return f"written by Rerun {rr.__version__}; open it with: {command} {rrd}"
 
 
 def select_topics(

@@ -73,5 +73,5 @@ def default_blueprint(shown: Iterable[Shown]) -> rrb.Blueprint:
         return rrb.Blueprint(rrb.TextDocumentView(origin="/motionlog"))
     root = rrb.Horizontal(*columns) if len(columns) > 1 else columns[0]
     return rrb.Blueprint(
-        root, rrb.TimePanel(expanded=True, timeline="log_time"), collapse_panels=False
+        root, rrb.TimePanel(state="expanded", timeline="log_time"), collapse_panels=False
     )
