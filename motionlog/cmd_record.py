@@ -14,6 +14,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--duration", type=float, default=60.0, help="seconds (default 60)")
     p.add_argument("--seed", type=int, default=1, help="simulator seed (default 1)")
     p.add_argument("--realtime", action="store_true", help="pace to the wall clock")
+    p.add_argument(
+        "--protocol",
+        choices=("walk", "tasks"),
+        default="walk",
+        help="with --sim: walking (default) or standing hand tasks (issue 15)",
+    )
     p.add_argument("--no-video", action="store_true", help="leave the camera out")
     p.add_argument("--publish", action="store_true", help="put every sample on the Zenoh bus")
     p.add_argument(
@@ -73,6 +79,7 @@ def record(args: argparse.Namespace) -> int:
         publish=publish,
         wait_for=wait_for,
         record_outputs=args.record_outputs,
+        protocol=args.protocol,
     )
     print(
         f"{args.output}: {stats.messages} messages, {stats.bytes / 1e6:.1f} MB of payload, "
@@ -92,14 +99,25 @@ def record_sim(
     publish=None,
     wait_for=(),
     record_outputs: bool = False,
+    protocol: str = "walk",
 ):
     """Simulate and record one session; returns the recorder's stats. ``publish`` (a
     BusConfig) also puts every sample on the bus; ``record_outputs`` writes what the
     ``wait_for`` processors publish into the same file."""
     from motionlog.capture.recorder import record_session
     from motionlog.capture.sim import simulate
+    from motionlog.schemas.errors import MotionlogError
 
-    session = simulate(duration, seed, video=video)
+    if protocol == "tasks":
+        from motionlog.capture.sim.tasks import simulate_tasks
+
+        if duration < 5:
+            raise MotionlogError(
+                f"record: the tasks protocol needs --duration >= 5, got {duration}"
+            )
+        session = simulate_tasks(duration, seed)
+    else:
+        session = simulate(duration, seed, video=video)
     if publish is not None:
         from motionlog.schemas.bus import BusSink
 

@@ -96,10 +96,22 @@ _IMPORTED = [
 ]  # fmt: skip
 CATALOGUE.update({c.topic: c for c in _IMPORTED})
 
+# Motion classification (issue 15): the task protocol's annotations and the classifier's output.
+MOTION_CLASS = "motionlog_msgs/msg/MotionClass"
+_CLASSIFY = [
+    ChannelSpec("/annotations/task", TEXT_EVENT, None, "-", "annotator",
+                "experimenter's task marks: 'begin TASK' / 'end TASK' (sim tasks protocol)"),
+    ChannelSpec("/truth/task", TEXT_EVENT, None, "-", "truth", "simulator truth: task segments"),
+    ChannelSpec("/classify/motion", MOTION_CLASS, None, "nats", "-",
+                "classify.motion: class per window, log-likelihood per class, margin"),
+]  # fmt: skip
+CATALOGUE.update({c.topic: c for c in _CLASSIFY})
+
 SENSOR_TOPICS: tuple[str, ...] = tuple(c.topic for c in _SENSORS)
 
 # Derived channel namespaces: any topic under these prefixes is a known derived channel.
 DERIVED_NAMESPACES = ("/gait/", "/synth/", "/memd/", "/robot/", "/echo/", "/window_mean/")
+DERIVED_NAMESPACES += ("/classify/",)  # issue 15
 
 
 # Namespaces of sensor and imported channels whose exact topic depends on the rig or file.

@@ -1,0 +1,130 @@
+"""Grouped k-fold cross-validation of motion classifiers and its report (JSON + PNG).
+
+Folds hold out whole groups (a style, a subject, a trial), so every figure is on clips
+of a group the model never saw. Accuracy is the share of held-out clips classified right;
+per-class recall the same within each true class; the confusion matrix counts clips.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Callable, Sequence
+from pathlib import Path
+
+import numpy as np
+
+from motionlog.schemas.errors import MotionlogError
+
+
+def group_folds(groups: Sequence[str], k: int | None) -> list[np.ndarray]:
+    """Test-index arrays: one fold per group (k None or >= groups), else k folds of groups."""
+    uniq = sorted(set(groups))
+    if len(uniq) < 2:
+        raise MotionlogError(f"cross-validation needs >= 2 groups, got {len(uniq)} ({uniq})")
+    g = np.asarray(groups)
+    if k is None or k >= len(uniq):
+        return [np.flatnonzero(g == u) for u in uniq]
+    if k < 2:
+        raise MotionlogError(f"--folds must be >= 2, got {k}")
+    order = np.random.default_rng(0).permutation(len(uniq))
+    return [np.flatnonzero(np.isin(g, [uniq[i] for i in order[f::k]])) for f in range(k)]
+
+
+def cross_validate(
+    features: Sequence[np.ndarray],
+    labels: Sequence[str],
+    groups: Sequence[str],
+    fit_predict: Callable[[list[np.ndarray], list[str], list[np.ndarray]], list[str]],
+    k: int | None = None,
+    progress: str | None = None,
+) -> dict:
+    """Predictions for every clip from models trained without its group."""
+    from tqdm import tqdm
+
+    labels = list(labels)
+    pred: list[str | None] = [None] * len(labels)
+    folds = group_folds(groups, k)
+    for test in tqdm(folds, desc=progress or "folds", leave=False, disable=progress is None):
+        train = np.setdiff1d(np.arange(len(labels)), test)
+        out = fit_predict(
+            [features[i] for i in train], [labels[i] for i in train], [features[i] for i in test]
+        )
+        for i, p in zip(test, out, strict=True):
+            pred[i] = p
+    return scores(labels, pred, len(folds))
+
+
+def scores(labels: Sequence[str], pred: Sequence[str], n_folds: int = 0) -> dict:
+    classes = sorted(set(labels) | set(pred))
+    idx = {c: i for i, c in enumerate(classes)}
+    conf = np.zeros((len(classes), len(classes)), int)
+    for t, p in zip(labels, pred, strict=True):
+        conf[idx[t], idx[p]] += 1
+    recall = {c: float(conf[i, i] / conf[i].sum()) for i, c in enumerate(classes) if conf[i].sum()}
+    return {
+        "accuracy": float(np.trace(conf) / conf.sum()),
+        "n": int(conf.sum()),
+        "folds": n_folds,
+        "classes": classes,
+        "recall": recall,
+        "confusion": conf.tolist(),
+    }
+
+
+def confusion_png(results: dict[str, dict], path: Path, title: str) -> None:
+    """One confusion matrix (row-normalised, counts written in) per result, side by side."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    n = len(results)
+    size = max(4.0, 0.45 * max(len(r["classes"]) for r in results.values()) + 2)
+    fig, axes = plt.subplots(1, n, figsize=(size * n, size), squeeze=False)
+    for ax, (name, r) in zip(axes[0], results.items(), strict=True):
+        conf = np.asarray(r["confusion"], float)
+        norm = conf / np.maximum(conf.sum(1, keepdims=True), 1)
+        ax.imshow(norm, vmin=0, vmax=1, cmap="Blues")
+        for i in range(len(conf)):
+            for j in range(len(conf)):
+                if conf[i, j]:
+                    ax.text(
+                        j,
+                        i,
+                        int(conf[i, j]),
+                        ha="center",
+                        va="center",
+                        fontsize=7,
+                        color="white" if norm[i, j] > 0.5 else "black",
+                    )
+        ticks = range(len(r["classes"]))
+        ax.set_xticks(ticks, r["classes"], rotation=90, fontsize=7)
+        ax.set_yticks(ticks, r["classes"], fontsize=7)
+        ax.set_xlabel("predicted")
+        ax.set_ylabel("true")
+        ax.set_title(f"{name}: acc {r['accuracy']:.3f} (n={r['n']})", fontsize=9)
+    fig.suptitle(title, fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def write_report(report: dict, out_dir: Path, stem: str) -> tuple[Path, Path]:
+    """``STEM.report.json`` and ``STEM.confusion.png`` beside the model."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    js = out_dir / f"{stem}.report.json"
+    png = out_dir / f"{stem}.confusion.png"
+    js.write_text(json.dumps(report, indent=1) + "\n")
+    confusion_png(report["results"], png, report.get("title", stem))
+    return js, png
+
+
+def summary_lines(report: dict) -> list[str]:
+    lines = []
+    for name, r in report["results"].items():
+        worst = sorted(r["recall"].items(), key=lambda kv: kv[1])[:3]
+        lines.append(
+            f"{name}: accuracy {r['accuracy']:.3f} on {r['n']} held-out clips, {r['folds']} folds;"
+            f" lowest recall " + ", ".join(f"{c} {v:.2f}" for c, v in worst)
+        )
+    return lines

@@ -1,0 +1,266 @@
+"""``motionlog train classify SESSIONS|BVH... --labels FROM -o model.pkl``: HMM per class.
+
+Seed 002's classifier: one Gaussian HMM per motion class over the integrated feature
+vectors (body joints, plus both gloves' finger joints when every input has them), Baum-Welch
+training, forward-algorithm likelihoods. Before training the final model on everything it
+cross-validates with folds that hold out whole groups (``--group style`` for the Bandai
+clips, ``subject`` for sessions), body-only and body + fingers side by side, with a small
+neural sequence classifier (``--nn``) on the same features and folds, and writes
+``<model>.report.json`` and ``<model>.confusion.png`` beside the model. A model trained on
+the Bandai-Namco clips carries CC BY-NC 4.0 in its metadata and gets the licence file
+beside it.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import pickle
+import shutil
+import sys
+import time
+from pathlib import Path
+
+MODEL_FORMAT = "motionlog.classify/1"
+BANDAI_LICENCE = "CC BY-NC 4.0"
+BANDAI_CREDIT = (
+    "Bandai Namco Research Motion Dataset (github.com/BandaiNamcoResearchInc/"
+    "Bandai-Namco-Research-Motiondataset), CC BY-NC 4.0: non-commercial use only"
+)
+
+
+def register(kinds: argparse._SubParsersAction) -> None:
+    p = kinds.add_parser("classify", help="one Gaussian HMM per motion class (seed 002)")
+    p.add_argument("inputs", nargs="+", help="BVH clips, session logs (.mcap) or folders")
+    p.add_argument(
+        "--labels",
+        required=True,
+        metavar="FROM",
+        help="name:REGEX (a (?P<label>) group), bandai, csv:FILE or annotation:TOPIC",
+    )
+    p.add_argument("-o", "--out", required=True, help="model file (.pkl)")
+    p.add_argument(
+        "--group",
+        default="file",
+        help="cross-validation groups: a named group of the pattern (style, trial, "
+        "...), subject, or file (default)",
+    )
+    p.add_argument(
+        "--folds",
+        type=int,
+        default=0,
+        help="k folds of groups (default 0: one fold per group; -1: no CV)",
+    )
+    p.add_argument("--states", type=int, default=8, help="HMM states per class (default 8)")
+    p.add_argument("--covariance", default="diag", help="diag, full, spherical or tied")
+    p.add_argument("--topology", default="left-right", help="left-right, cyclic or ergodic")
+    p.add_argument("--projection", default="lda", help="lda, pca or none (default lda)")
+    p.add_argument("--components", type=int, default=24, help="projected dimensions")
+    p.add_argument("--representation", default="positions", help="positions or 6d")
+    p.add_argument("--rate", type=float, default=30.0, help="feature frame rate, Hz")
+    p.add_argument("--iterations", type=int, default=10, help="Baum-Welch iterations")
+    p.add_argument(
+        "--fingers",
+        choices=("auto", "on", "off"),
+        default="auto",
+        help="the model's features: body + fingers when the inputs have gloves",
+    )
+    p.add_argument("--nn", action="store_true", help="also cross-validate the CNN baseline")
+    p.add_argument("--licence", help="licence of the training data (default: from the inputs)")
+    p.set_defaults(func=train_classify)
+
+
+def licence_of(paths: list[str]) -> tuple[str, str]:
+    if any("bandai" in str(p).lower() for p in paths):
+        return BANDAI_LICENCE, BANDAI_CREDIT
+    return "as the training data", "see the training data's own licence"
+
+
+def make_classifier(args) -> object:
+    from motionlog.processors.motion_classifier import MotionClassifier
+
+    proj = None if args.projection == "none" else args.projection
+    clf = MotionClassifier(
+        n_states=args.states,
+        covariance_type=args.covariance,
+        topology=args.topology,
+        projection=proj or "none",
+        n_components=args.components,
+        n_iter=args.iterations,
+    )
+    clf.check()
+    return clf
+
+
+def train_classify(args: argparse.Namespace) -> int:
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+    from motionlog import classify_eval as ev
+    from motionlog.classify_data import load_clips
+    from motionlog.processors.motion_features import MotionFeatureExtractor
+    from motionlog.schemas.errors import MotionlogError
+    from motionlog.schemas.log import check_writable
+
+    out = check_writable(args.out)
+    make_classifier(args)  # parameters checked before any loading
+    fx = MotionFeatureExtractor(rate_hz=args.rate, representation=args.representation)
+    fx.check()
+    t0 = time.perf_counter()
+    clips = load_clips(args.inputs, args.labels)
+    has_hands = all(c.hands for c in clips)
+    if args.fingers == "on" and not has_hands:
+        missing = next(c.source for c in clips if not c.hands)
+        raise MotionlogError(f"{missing}: --fingers on but no /glove/left or /glove/right")
+    variants = {"body": False} | ({"body+fingers": True} if has_hands else {})
+    feats = {name: [c.features(fx, f) for c in clips] for name, f in variants.items()}
+    labels = [c.label for c in clips]
+    if args.group == "file":
+        groups = [c.groups.get("file", c.source) for c in clips]
+    else:
+        if any(args.group not in c.groups for c in clips):
+            bad = next(c.source for c in clips if args.group not in c.groups)
+            known = ", ".join(sorted(next(c for c in clips if c.source == bad).groups))
+            raise MotionlogError(f"{bad}: no group {args.group!r} (known: {known})")
+        groups = [c.groups[args.group] for c in clips]
+    frames = sum(len(f) for f in feats["body"])
+    print(
+        f"train classify: {len(clips)} clips, {len(set(labels))} classes, {frames} frames "
+        f"at {args.rate:g} Hz ({frames / args.rate / 60:.1f} min)",
+        file=sys.stderr,
+    )
+    results: dict[str, dict] = {}
+    timing: dict[str, float] = {}
+    if args.folds >= 0:
+        k = args.folds or None
+        for name, xs in feats.items():
+            t1 = time.perf_counter()
+
+            def hmm_fit_predict(trx, tr_y, tex):
+                return make_classifier(args).fit(trx, tr_y).predict(tex)
+
+            results[f"hmm {name}"] = ev.cross_validate(
+                xs, labels, groups, hmm_fit_predict, k, progress=f"hmm {name}"
+            )
+            timing[f"hmm {name} cv_s"] = time.perf_counter() - t1
+            if args.nn:
+                from motionlog.processors.motion_nn import SequenceCNNClassifier
+
+                t1 = time.perf_counter()
+
+                def nn_fit_predict(trx, tr_y, tex):
+                    return SequenceCNNClassifier().fit(trx, tr_y).predict(tex)
+
+                results[f"nn {name}"] = ev.cross_validate(
+                    xs, labels, groups, nn_fit_predict, k, progress=f"nn {name}"
+                )
+                timing[f"nn {name} cv_s"] = time.perf_counter() - t1
+    use_fingers = has_hands and args.fingers != "off"
+    final = "body+fingers" if use_fingers else "body"
+    t1 = time.perf_counter()
+    clf = make_classifier(args).fit(feats[final], labels)
+    timing["final fit_s"] = time.perf_counter() - t1
+    licence, credit = (args.licence, "as given") if args.licence else licence_of(args.inputs)
+    counts = {c: labels.count(c) for c in sorted(set(labels))}
+    report = {
+        "title": f"{len(clips)} clips, folds by {args.group}",
+        "data": {
+            "inputs": [str(p) for p in args.inputs],
+            "labels": args.labels,
+            "clips": len(clips),
+            "frames": frames,
+            "rate_hz": args.rate,
+            "clips_per_class": counts,
+            "group": args.group,
+            "groups": sorted(set(groups)),
+        },
+        "results": results,
+        "timing_s": timing,
+        "units": "accuracy and recall: share of held-out clips; confusion: clip counts",
+    }
+    model = {
+        "format": MODEL_FORMAT,
+        "classifier": clf,
+        "features": {
+            "rate_hz": fx.rate_hz,
+            "representation": fx.representation,
+            "velocity": fx.velocity,
+            "smooth_frames": fx.smooth_frames,
+            "energy_frames": fx.energy_frames,
+        },
+        "fingers": use_fingers,
+        "classes": clf.classes_,
+        "metadata": {
+            "licence": licence,
+            "credit": credit,
+            "training_data": report["data"],
+            "report": {
+                k: {
+                    "accuracy": v["accuracy"],
+                    "n": v["n"],
+                    "folds": v["folds"],
+                    "recall": v["recall"],
+                }
+                for k, v in results.items()
+            },
+            "command": "motionlog train classify " + " ".join(sys.argv[3:])
+            if sys.argv[1:3] == ["train", "classify"]
+            else "",
+            "trained_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+            "parameters": {
+                k: getattr(clf, k)
+                for k in (
+                    "n_states",
+                    "covariance_type",
+                    "topology",
+                    "projection",
+                    "n_components",
+                    "n_iter",
+                )
+            },
+        },
+    }
+    tmp = out.with_name(out.name + ".part")
+    with open(tmp, "wb") as f:
+        pickle.dump(model, f, protocol=pickle.HIGHEST_PROTOCOL)
+    tmp.replace(out)
+    stem = out.name.removesuffix(out.suffix)
+    if results:
+        js, png = ev.write_report(report, out.parent, stem)
+        for line in ev.summary_lines(report):
+            print(line, file=sys.stderr)
+        print(f"report: {js}, {png}", file=sys.stderr)
+    if licence == BANDAI_LICENCE:
+        lic = _bandai_licence_file(args.inputs)
+        if lic is not None:
+            shutil.copyfile(lic, out.parent / f"{stem}.LICENSE.txt")
+    print(
+        f"{out}: {len(clf.classes_)} classes ({final}), {time.perf_counter() - t0:.0f} s",
+        file=sys.stderr,
+    )
+    return 0
+
+
+def _bandai_licence_file(inputs: list[str]) -> Path | None:
+    for item in inputs:
+        p = Path(item)
+        for folder in (p, *p.parents):
+            found = sorted(folder.glob("LICENSE-Bandai*")) if folder.is_dir() else []
+            if found:
+                return found[-1]
+    return None
+
+
+def load_model(path: str | Path) -> dict:
+    """A model file written by ``train classify``; one clear line if it is not one."""
+    from motionlog.schemas.errors import MotionlogError
+
+    path = Path(path)
+    try:
+        with open(path, "rb") as f:
+            model = pickle.load(f)
+    except OSError as exc:
+        raise MotionlogError(f"{path}: cannot read model ({exc.strerror})") from None
+    except Exception:  # noqa: BLE001 - unpickling raises many kinds
+        raise MotionlogError(f"{path}: not a motionlog classify model") from None
+    if not isinstance(model, dict) or model.get("format") != MODEL_FORMAT:
+        raise MotionlogError(f"{path}: not a motionlog classify model ({MODEL_FORMAT})")
+    return model

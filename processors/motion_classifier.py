@@ -1,0 +1,259 @@
+"""One Gaussian HMM per motion class; an observation is the class most likely to emit it.
+
+Seed 002 encodes each motion pattern as a hidden Markov model trained by Baum-Welch on its
+examples and classifies a new sequence as the pattern whose HMM gives it the highest
+likelihood, computed with the forward algorithm. :class:`MotionClassifier` does that over
+feature sequences from :mod:`motionlog.processors.motion_features`: the features are
+standardised on the training frames (optionally centred per clip first), projected on a
+PCA basis fitted on the training frames, and each class gets an ergodic or left-right HMM
+(hmmlearn's ``GaussianHMM``) whose states start from equal time slices of its examples.
+
+References
+----------
+W. Takano, Y. Murakami, Y. Nakamura, "Representation and classification of whole-body
+motion integrated with finger motion", Robotics and Autonomous Systems 124, 2020.
+L. R. Rabiner, "A tutorial on hidden Markov models and selected applications in speech
+recognition", Proc. IEEE 77(2), 1989 (forward algorithm, Baum-Welch, left-right models).
+"""
+
+from __future__ import annotations
+
+import warnings
+from collections.abc import Sequence
+
+import numpy as np
+
+from motionlog.schemas.errors import MotionlogError
+
+TOPOLOGIES = ("left-right", "cyclic", "ergodic")
+COVARIANCES = ("diag", "full", "spherical", "tied")
+
+
+class MotionClassifier:
+    """A Gaussian HMM per class over standardised (PCA-projected) feature frames.
+
+    Parameters
+    ----------
+    n_states
+        Hidden states per class HMM.
+    covariance_type
+        ``"diag"``, ``"full"``, ``"spherical"`` or ``"tied"`` (hmmlearn).
+    topology
+        ``"left-right"`` (each state goes to itself or the next; the last may return to the
+        first, so repeated cycles fit) or ``"ergodic"`` (all transitions).
+    n_components
+        PCA dimensions after standardising (None: no PCA).
+    clip_centre
+        Subtract each sequence's own mean of the pose features before standardising (a
+        subject's or style's posture offset goes away; the motion stays).
+    n_iter
+        Baum-Welch iterations.
+    random_state
+        Seed of the HMMs' initialisation.
+
+    Attributes
+    ----------
+    classes_ : list of str
+    models_ : list of hmmlearn.hmm.GaussianHMM, one per class
+    mean_, scale_ : feature standardisation
+    components_ : (n_components, D) PCA basis or None
+    """
+
+    def __init__(
+        self,
+        n_states: int = 8,
+        covariance_type: str = "diag",
+        topology: str = "left-right",
+        n_components: int | None = 24,
+        projection: str = "lda",
+        lda_slices: int = 3,
+        clip_centre: bool = False,
+        end_state: bool = True,
+        shared_covariance: bool = True,
+        n_iter: int = 15,
+        random_state: int = 0,
+    ) -> None:
+        self.n_states = n_states
+        self.covariance_type = covariance_type
+        self.topology = topology
+        self.n_components = n_components
+        self.projection = projection
+        self.lda_slices = lda_slices
+        self.clip_centre = clip_centre
+        self.end_state = end_state
+        self.shared_covariance = shared_covariance
+        self.n_iter = n_iter
+        self.random_state = random_state
+
+    def check(self) -> None:
+        if self.n_states < 1:
+            raise MotionlogError(f"classifier: n_states must be >= 1, got {self.n_states}")
+        if self.covariance_type not in COVARIANCES:
+            raise MotionlogError(
+                f"classifier: covariance_type must be one of {', '.join(COVARIANCES)}, "
+                f"got {self.covariance_type!r}"
+            )
+        if self.topology not in TOPOLOGIES:
+            raise MotionlogError(
+                f"classifier: topology must be one of {', '.join(TOPOLOGIES)}, "
+                f"got {self.topology!r}"
+            )
+
+    # -- features -------------------------------------------------------------------------
+    def _centre(self, x: np.ndarray) -> np.ndarray:
+        return x - x.mean(axis=0) if self.clip_centre else x
+
+    def transform(self, x: np.ndarray) -> np.ndarray:
+        """Standardised, PCA-projected frames of one sequence (frames, d)."""
+        z = (self._centre(np.asarray(x, float)) - self.mean_) / self.scale_
+        return z @ self.components_.T if self.components_ is not None else z
+
+    # -- training -------------------------------------------------------------------------
+    def fit(self, sequences: Sequence[np.ndarray], labels: Sequence[str]) -> MotionClassifier:
+        """Train one HMM per class by Baum-Welch on that class's sequences."""
+        from hmmlearn.hmm import GaussianHMM
+
+        self.check()
+        if len(sequences) != len(labels):
+            raise MotionlogError(f"classifier: {len(sequences)} sequences, {len(labels)} labels")
+        if not sequences:
+            raise MotionlogError("classifier: no training sequences")
+        dims = {np.shape(s)[1] for s in sequences}
+        if len(dims) != 1:
+            raise MotionlogError(f"classifier: sequences differ in feature size {sorted(dims)}")
+        self.classes_ = sorted(set(labels))
+        frames = np.concatenate([self._centre(np.asarray(s, float)) for s in sequences])
+        self.mean_ = frames.mean(axis=0)
+        self.scale_ = frames.std(axis=0)
+        self.scale_[self.scale_ < 1e-6] = 1.0
+        z = (frames - self.mean_) / self.scale_
+        self.components_ = None
+        labels = list(labels)
+        if self.projection == "pca" and self.n_components and self.n_components < z.shape[1]:
+            _, _, vt = np.linalg.svd(z[:: max(1, len(z) // 20000)], full_matrices=False)
+            self.components_ = vt[: self.n_components]
+        elif self.projection == "lda":
+            self.components_ = self._lda(z, sequences, labels)
+        self.models_ = []
+        for c in self.classes_:
+            xs = [self.transform(s) for s, lab in zip(sequences, labels, strict=True) if lab == c]
+            xs = [x for x in xs if len(x) >= 2]
+            if not xs:
+                raise MotionlogError(f"classifier: class {c!r} has no sequence of >= 2 frames")
+            self.models_.append(self._fit_one(GaussianHMM, xs))
+        if self.shared_covariance and self.covariance_type == "diag":
+            # one pooled within-state covariance for every state of every class: a test
+            # clip unlike all training clips (a new style) is then judged by its distance
+            # to each class's state means, not won by the class with the broadest states
+            pooled = np.mean(
+                [m.covars_.diagonal(axis1=1, axis2=2) for m in self.models_], axis=(0, 1)
+            )
+            for m in self.models_:
+                m.covars_ = np.broadcast_to(pooled, (m.n_components, len(pooled))).copy()
+        return self
+
+    def _lda(self, z: np.ndarray, sequences, labels: list[str]) -> np.ndarray:
+        """Discriminant directions of frames labelled by class and time slice of the clip:
+        within-class scatter (style, subject, trial) is what they suppress."""
+        from sklearn.discriminant_analysis import LinearDiscriminantAnalysis
+
+        k = max(1, self.lda_slices)
+        sub = []
+        for s, lab in zip(sequences, labels, strict=True):
+            n = len(s)
+            sub += [f"{lab}#{i}" for i in np.minimum((np.arange(n) * k) // max(n, 1), k - 1)]
+        sub = np.array(sub)
+        n_sub = len(set(sub.tolist()))
+        dims = min(n_sub - 1, z.shape[1], self.n_components or z.shape[1])
+        if dims < 1:
+            return None
+        step = max(1, len(z) // 40000)
+        lda = LinearDiscriminantAnalysis(solver="eigen", shrinkage="auto", n_components=dims)
+        lda.fit(z[::step], sub[::step])
+        return lda.scalings_[:, :dims].T
+
+    def _fit_one(self, hmm_cls, xs: list[np.ndarray]):
+        k = self.n_states
+        n_frames = sum(len(x) for x in xs)
+        k = max(1, min(k, n_frames // 4))
+        model = hmm_cls(
+            n_components=k,
+            covariance_type=self.covariance_type,
+            n_iter=self.n_iter,
+            tol=1e-2,
+            random_state=self.random_state,
+            init_params="",
+            params="stmc",
+            min_covar=1e-3,
+        )
+        # states start on equal time slices of every example (what left-right order means)
+        slices = [np.minimum((np.arange(len(x)) * k) // len(x), k - 1) for x in xs]
+        cat, lab = np.concatenate(xs), np.concatenate(slices)
+        d = cat.shape[1]
+        means = np.stack(
+            [cat[lab == s].mean(0) if np.any(lab == s) else cat.mean(0) for s in range(k)]
+        )
+        var = np.stack(
+            [
+                cat[lab == s].var(0) + 1e-2 if np.sum(lab == s) > 1 else cat.var(0) + 1e-2
+                for s in range(k)
+            ]
+        )
+        model.means_ = means
+        if self.covariance_type == "diag":
+            model.covars_ = var
+        elif self.covariance_type == "spherical":
+            model.covars_ = var.mean(1)
+        elif self.covariance_type == "full":
+            model.covars_ = np.stack([np.diag(v) for v in var])
+        else:  # tied
+            model.covars_ = np.cov(cat.T) + 1e-2 * np.eye(d)
+        if self.topology in ("left-right", "cyclic"):
+            start = np.zeros(k)
+            start[0] = 1.0
+            trans = np.zeros((k, k))
+            for s in range(k):
+                trans[s, s] = 0.8
+                nxt = s + 1 if self.topology == "cyclic" else min(s + 1, k - 1)
+                trans[s, nxt % k] += 0.2
+            if k == 1:
+                trans[:] = 1.0
+        else:
+            start = np.full(k, 1.0 / k)
+            trans = np.full((k, k), 0.2 / max(k - 1, 1)) + np.eye(k) * (0.8 - 0.2 / max(k - 1, 1))
+            if k == 1:
+                trans[:] = 1.0
+        model.startprob_ = start
+        model.transmat_ = trans / trans.sum(1, keepdims=True)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            model.fit(np.concatenate(xs), [len(x) for x in xs])
+        return model
+
+    # -- inference ------------------------------------------------------------------------
+    def log_likelihoods(self, x: np.ndarray, transformed: bool = False) -> np.ndarray:
+        """log p(x | class HMM) for every class (forward algorithm), nats, (n_classes,)."""
+        if not hasattr(self, "models_"):
+            raise MotionlogError("classifier: not trained")
+        z = np.asarray(x, float) if transformed else self.transform(x)
+        return np.array([self._score(m, z) for m in self.models_])
+
+    def _score(self, model, z: np.ndarray) -> float:
+        """Forward algorithm in log space; a left-right model must end in its last state
+        (a clip that only begins a motion is not that motion)."""
+        logb = model._compute_log_likelihood(z)
+        with np.errstate(divide="ignore"):
+            log_a = np.log(model.transmat_)
+            alpha = np.log(model.startprob_) + logb[0]
+        for t in range(1, len(logb)):
+            m = alpha.max()
+            alpha = np.log(np.exp(alpha - m) @ model.transmat_ + 1e-300) + m + logb[t]
+        del log_a
+        if self.topology == "left-right" and self.end_state:
+            return float(alpha[-1])
+        m = alpha.max()
+        return float(m + np.log(np.exp(alpha - m).sum()))
+
+    def predict(self, sequences: Sequence[np.ndarray]) -> list[str]:
+        """The most likely class of each sequence."""
+        return [self.classes_[int(np.argmax(self.log_likelihoods(s)))] for s in sequences]
