@@ -8,7 +8,9 @@ import argparse
 def register(sub: argparse._SubParsersAction) -> None:
     from motionlog.processors.node import add_node_args
 
-    p = sub.add_parser("process", help="run one processor as a standalone bus node")
+    p = sub.add_parser(
+        "process", help="run one processor as a bus node, or over a log (--in FILE -o FILE)"
+    )
     add_node_args(p)
     p.set_defaults(func=process)
     q = sub.add_parser("processors", help="list the processor registry")
@@ -34,10 +36,11 @@ def describe(name: str) -> dict:
         "description": cls.description,
         "inputs": [p.to_json() for p in inputs],
         "outputs": [p.to_json() for p in proc.output_ports(inputs)],
-        "parameters": [
-            {"name": p.name, "type": p.type.__name__, "default": p.default, "help": p.help}
-            for p in cls.parameters
-        ],
+        "parameters": [p.to_json() for p in cls.parameters],
+        "columnar": cls.columnar(),
+        "max_delay": cls.max_delay,
+        "context": list(cls.context),
+        "model_file": cls.model_file,
     }
 
 

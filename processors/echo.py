@@ -7,7 +7,7 @@ from collections.abc import Sequence
 from motionlog.schemas import catalogue
 from motionlog.schemas.errors import MotionlogError
 
-from .runtime import Outputs, Param, Port, Processor
+from .runtime import Batch, Outputs, Param, Port, Processor
 
 DEFAULT_TOPICS = tuple(
     t for t in catalogue.SENSOR_TOPICS if catalogue.CATALOGUE[t].type != catalogue.COMPRESSED_IMAGE
@@ -20,11 +20,11 @@ class Echo(Processor):
     description = "republish every input unchanged as /echo/<topic>"
     raw = True
     parameters = (
-        Param("topics", str, "", "comma-separated input topics (default: every sensor but video)"),
+        Param("topics", list, [], "comma-separated input topics (default: every sensor but video)"),
     )
 
     def check(self) -> None:
-        self._topics = [t.strip() for t in self.params["topics"].split(",") if t.strip()]
+        self._topics = list(self.params["topics"])
         for t in self._topics:
             if catalogue.lookup(t) is None:
                 raise MotionlogError(f"processor echo: topics: {t} is not a catalogue topic")
@@ -37,5 +37,7 @@ class Echo(Processor):
     def output_ports(self, inputs: Sequence[Port]) -> list[Port]:
         return [Port("/echo" + p.topic, p.type) for p in inputs]
 
-    def on_message(self, topic: str, msg: bytes, log_time: int) -> Outputs:
-        return (("/echo" + topic, msg),)
+    def on_batch(self, topic: str, batch: Batch) -> Outputs:
+        cols = {"log_time": batch.log_time, "publish_time": batch.publish_time}
+        cols["data"] = batch.payloads  # the CDR bytes as they came: no decode, no encode
+        return (("/echo" + topic, cols),)

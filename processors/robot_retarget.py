@@ -28,7 +28,7 @@ from .retarget import (
     KinematicPlayback,
     load_profile,
 )
-from .runtime import Outputs, Param, Port, Processor
+from .runtime import Context, Outputs, Param, Port, Processor
 
 REPORT_TOPIC = "/robot/retarget/clamped"
 BODIES_TOPIC = "/robot/bodies"
@@ -53,12 +53,14 @@ class RetargetProcessor(Processor):
     def check(self) -> None:
         load_profile(self.params["profile"])  # an unknown profile is one line naming it
 
-    def setup(self) -> None:
-        self.retargeter = HumanoidRetargeter(self.params["profile"])
-        self.playback = None
+    def setup(self, ctx: Context) -> None:
+        self.playback = None  # the MuJoCo model loads once per process
         if self.params["bodies"] and load_profile(self.params["profile"])["mjcf"]:
             self.playback = KinematicPlayback(self.params["profile"])
             self.body_names = self.playback.body_names()[1:]  # without the world body
+
+    def reset(self) -> None:
+        self.retargeter = HumanoidRetargeter(self.params["profile"])  # clamp counts per stream
 
     def on_message(self, topic: str, msg: Any, log_time: int) -> Outputs:
         out = self.retargeter.process(

@@ -21,12 +21,19 @@ import tempfile
 import threading
 import time
 from dataclasses import dataclass, field
-from functools import cache
 from pathlib import Path
 from typing import Any
 
 from motionlog.processors.registry import lookup, node_name
-from motionlog.processors.runtime import FAIL_FAST_EXIT, Binding, Processor, bind
+from motionlog.processors.runtime import (
+    FAIL_FAST_EXIT,
+    Binding,
+    Processor,
+    bind,
+    code_version,  # noqa: F401 - re-exported (older callers import it from here)
+    make_context,
+    provenance,
+)
 from motionlog.schemas import bus as busmod
 from motionlog.schemas import catalogue
 from motionlog.schemas.bus import BusConfig, TopicPublisher
@@ -66,16 +73,7 @@ class PlannedProcessor:
     params: dict[str, str]
 
     def provenance(self) -> dict[str, Any]:
-        cls = type(self.proc)
-        return {
-            "name": self.name,
-            "class": f"{cls.__module__}:{cls.__qualname__}",
-            "version": cls.version,
-            "parameters": _jsonable(self.proc.params),
-            "inputs": [p.topic for p in self.binding.inputs],
-            "outputs": [p.topic for p in self.binding.outputs],
-            "code_version": code_version(),
-        }
+        return provenance(self.name, self.proc, self.binding, make_context(self.proc))
 
 
 @dataclass
@@ -305,7 +303,13 @@ class Replay:
             self._wait_tokens([f"processor/{pp.name}" for pp in self.plan.processors], "processors")
             with LogReader(self.req.source) as reader:
                 player = Player(
-                    session, keys, reader, self.plan.played, self.req.play, announce=self.plan.types
+                    session,
+                    keys,
+                    reader,
+                    self.plan.played,
+                    self.req.play,
+                    announce=self.plan.types,
+                    context=stream_context(reader, self.plan.processors),
                 )
                 self.playing = True
                 stop = threading.Event()
@@ -402,6 +406,23 @@ class Replay:
                 proc.kill()
 
 
+def stream_context(reader: LogReader, planned: list[PlannedProcessor]) -> dict[str, Any] | None:
+    """The attachments and metadata records the processors ask for (``Processor.context``),
+    for the stream announcement; None when none asks."""
+    import base64
+
+    wanted = {w for pp in planned for w in type(pp.proc).context}
+    if not wanted:
+        return None
+    meta = {k: v for k, v in reader.metadata().items() if k in wanted}
+    att = {
+        k: base64.b64encode(data).decode()
+        for k, (_media, data) in reader.attachments().items()
+        if k in wanted
+    }
+    return {"attachments": att, "metadata": meta}
+
+
 def replay(req: ReplayRequest) -> ReplayResult:
     """Plan (all checks) then run."""
     p = plan(req)
@@ -422,33 +443,3 @@ def _bar(total: int, enabled: bool | None) -> Any:
     if not enabled:
         return None
     return tqdm(total=total or None, unit="msg", unit_scale=True, desc="replay", leave=False)
-
-
-def _jsonable(params: dict[str, Any]) -> dict[str, Any]:
-    return {
-        k: (v if isinstance(v, (int, float, str, bool)) or v is None else str(v))
-        for k, v in params.items()
-    }
-
-
-@cache
-def code_version() -> str:
-    """``git describe`` of the source tree when there is one, else the package version."""
-    here = Path(__file__).resolve().parent
-    try:
-        out = subprocess.run(
-            ["git", "-C", str(here), "describe", "--always", "--dirty", "--tags"],
-            capture_output=True,
-            text=True,
-            timeout=5,
-        )
-        if out.returncode == 0 and out.stdout.strip():
-            return "git " + out.stdout.strip()
-    except (OSError, subprocess.SubprocessError):
-        pass
-    from importlib.metadata import PackageNotFoundError, version
-
-    try:
-        return "motionlog " + version("motionlog")
-    except PackageNotFoundError:
-        return "unknown"

@@ -61,6 +61,7 @@ class Player:
         topics: Iterable[str],
         opts: PlayOptions,
         announce: dict[str, str] | None = None,
+        context: dict[str, Any] | None = None,
     ) -> None:
         if opts.rate is not None and not opts.rate > 0:
             raise MotionlogError(f"replay: --rate must be positive, got {opts.rate}")
@@ -71,6 +72,7 @@ class Player:
         self.topics = list(topics)
         self.types = {t: reader.channels[t].type for t in self.topics}
         self.announce = dict(announce or self.types)  # what standalone nodes may bind to
+        self.context = context  # attachments / metadata processors asked for
         self.pubs = {t: TopicPublisher(session, keys, t, self.types[t]) for t in self.topics}
         self.sent = 0
 
@@ -115,7 +117,9 @@ class Player:
     def _one_pass(
         self, stop: threading.Event | None, progress: Callable[[int], None] | None
     ) -> bool:
-        busmod.announce_stream(self.session, self.keys, self.announce, ordered=True)
+        busmod.announce_stream(
+            self.session, self.keys, self.announce, ordered=True, context=self.context
+        )
         rate = self.opts.rate
         pubs = self.pubs
         pub_list = list(pubs.values())

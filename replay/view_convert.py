@@ -566,7 +566,9 @@ ROUTES: list[Route] = [
 
 def converter_for(ctx: ViewContext, topic: str, typename: str) -> Converter:
     """The converter of a channel (the generic one when no route matches)."""
-    for route in ROUTES:
+    from .view_routes import routes
+
+    for route in routes():
         if route.matches(topic, typename):
             return route.converter(ctx, topic, typename)
     return GenericConverter(ctx, topic, typename)

@@ -8,7 +8,8 @@
   empty payload) or END (end of stream on this key; payload = JSON ``{"complete", "reason",
   "errors"}``). Markers travel on the data key itself, so per-key ordering puts them after
   the data they close.
-* Control: ``<prefix>/@ctl/stream`` announces a stream (JSON: topics -> types, ordered);
+* Control: ``<prefix>/@ctl/stream`` announces a stream (JSON: topics -> types, ordered,
+  and the attachments / metadata records processors asked for under ``context``);
   liveliness tokens ``<prefix>/@node/<role>/<name>`` say a node has declared everything.
 
 Topology: one *hub* session (the replay or the recorder) is a Zenoh peer listening on a
@@ -399,11 +400,22 @@ class OrderedMerge:
             yield t, topic, item
 
 
-def announce_stream(session: Any, keys: KeyMap, topics: Mapping[str, str], ordered: bool) -> None:
-    """Tell standalone nodes which topics a stream carries (so they wait on no others)."""
+def announce_stream(
+    session: Any,
+    keys: KeyMap,
+    topics: Mapping[str, str],
+    ordered: bool,
+    context: Mapping[str, Any] | None = None,
+) -> None:
+    """Tell standalone nodes which topics a stream carries (so they wait on no others).
+    ``context``: ``{"attachments": {name: base64}, "metadata": {name: doc}}`` that the
+    processors asked for (``Processor.context``)."""
     import zenoh
 
-    doc = json.dumps({"topics": dict(topics), "ordered": ordered}, sort_keys=True)
+    body: dict[str, Any] = {"topics": dict(topics), "ordered": ordered}
+    if context:
+        body["context"] = dict(context)
+    doc = json.dumps(body, sort_keys=True)
     session.put(
         keys.stream_key,
         doc.encode(),

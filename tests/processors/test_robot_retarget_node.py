@@ -44,8 +44,11 @@ def walk_log(tmp_path_factory, request):
 
 def test_processor_matches_the_batch_retargeter(walk_log):
     from motionlog.processors.robot_retarget import REPORT_TOPIC, RetargetProcessor
+    from motionlog.processors.runtime import make_context
 
     proc = RetargetProcessor({})
+    proc.setup(make_context(proc))
+    proc.reset()
     got, stamps = [], []
     with LogReader(walk_log) as r:
         skel = r.channel("/mocap/skeleton")

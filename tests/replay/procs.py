@@ -9,7 +9,7 @@ from typing import Any
 
 import numpy as np
 
-from motionlog.processors.runtime import AlignedFrames, Outputs, Param, Port, Processor
+from motionlog.processors.runtime import AlignedFrames, Context, Outputs, Param, Port, Processor
 from motionlog.schemas import catalogue as c
 from motionlog.schemas.types import msg_class
 
@@ -37,7 +37,7 @@ class CrashAt(Processor):
     outputs = (Port("/crash/imu/left_foot", c.IMU),)
     parameters = (Param("at", int, 50),)
 
-    def setup(self) -> None:
+    def reset(self) -> None:
         self.n = 0
 
     def on_message(self, topic: str, msg: bytes, log_time: int) -> Outputs:
@@ -56,7 +56,7 @@ class RaiseEvery(Processor):
     outputs = (Port("/raise/imu/right_foot", c.IMU),)
     parameters = (Param("every", int, 10),)
 
-    def setup(self) -> None:
+    def reset(self) -> None:
         self.n = 0
 
     def on_message(self, topic: str, msg: bytes, log_time: int) -> Outputs:
@@ -78,7 +78,7 @@ class LagPair(Processor):
     )
     outputs = (Port("/lag/pelvis", c.SCALARS),)
 
-    def setup(self) -> None:
+    def reset(self) -> None:
         self.frames = AlignedFrames([p.topic for p in self.inputs], "/imu/pelvis")
         self.count = 0
         self.scalars = msg_class(c.SCALARS)
@@ -111,7 +111,7 @@ class DieOnStart(Processor):
     inputs = (Port("/imu/pelvis", c.IMU),)
     outputs = (Port("/die/imu/pelvis", c.IMU),)
 
-    def setup(self) -> None:
+    def setup(self, ctx: Context) -> None:
         if "motionlog.processors.node" in sys.orig_argv:
             os._exit(4)
 

@@ -1,0 +1,634 @@
+"""The one processor loop: merge inputs in log-time order, decode, call, encode.
+
+:class:`StreamRunner` calls one processor on released input messages and turns what it
+returns into encoded, stamped outputs (checking topics, delay bound and per-topic time
+order). :func:`run_log` drives a chain of them over a log in-process; the Zenoh node
+(:mod:`motionlog.processors.busnode`) drives one from the bus. Both release inputs with
+:class:`~motionlog.schemas.bus.OrderedMerge`, in ``(log_time, topic, arrival)`` order, so
+the outputs are the same bytes on either path (ARCHITECTURE.md, "The processor loop").
+"""
+
+from __future__ import annotations
+
+import fnmatch
+import subprocess
+from collections.abc import Callable, Iterable, Mapping, Sequence
+from dataclasses import dataclass, field
+from functools import cache
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from motionlog.schemas import catalogue
+from motionlog.schemas.bus import OrderedMerge, StreamEnd
+from motionlog.schemas.columns import build, rows
+from motionlog.schemas.errors import MotionlogError
+from motionlog.schemas.layout import encode_fixed
+from motionlog.schemas.types import decode, encode
+
+from .base import Batch, Binding, Context, Processor, bind, legacy_setup, make_context
+
+MAX_BATCH = 4096
+REPLAY_RECORD = "motionlog.replay"
+# (log_time, topic, publish_time, data): a released input or an encoded output
+Item = tuple[int, str, int, bytes]
+Reporter = Callable[[str, int, BaseException], None]
+
+
+def encode_columns(typename: str, cols: Mapping[str, Any]) -> tuple[np.ndarray, np.ndarray, list]:
+    """``(log_time, publish_time, payloads)`` of output columns, encoded in one go.
+
+    ``cols`` holds ``log_time`` (N,), optionally ``publish_time`` (default: log_time), and
+    either ``data`` (already-encoded CDR payloads) or field columns named as in
+    :mod:`motionlog.schemas.columns`. Fields of a fixed layout are written into a template
+    with numpy (:func:`~motionlog.schemas.layout.encode_fixed`); anything else row by row.
+    Both give the same bytes.
+    """
+    if "log_time" not in cols:
+        raise MotionlogError("output columns need a 'log_time' column")
+    log_time = np.asarray(cols["log_time"], dtype=np.int64).reshape(-1)
+    n = len(log_time)
+    pub = cols.get("publish_time")
+    publish_time = log_time if pub is None else np.asarray(pub, dtype=np.int64).reshape(-1)
+    if len(publish_time) != n:
+        raise MotionlogError("output columns: publish_time and log_time differ in length")
+    if "data" in cols:
+        data = list(cols["data"])
+        if len(data) != n:
+            raise MotionlogError("output columns: data and log_time differ in length")
+        return log_time, publish_time, [bytes(d) for d in data]
+    fields = {k: v for k, v in cols.items() if k not in ("log_time", "publish_time")}
+    for k, v in fields.items():
+        if len(v) != n:
+            raise MotionlogError(f"output columns: {k} has {len(v)} rows, log_time {n}")
+    if n == 0:
+        return log_time, publish_time, []
+    first = {k: v[0] for k, v in fields.items()}
+    template = encode(build(typename, first), typename)
+    numeric: dict[str, np.ndarray] = {}
+    fixed = True
+    for k, v in fields.items():
+        arr = np.asarray(v) if not isinstance(v, np.ndarray) else v
+        if arr.dtype == object or arr.dtype.kind in "US":
+            if not all(_same(x, first[k]) for x in v):
+                fixed = False
+                break
+            continue  # constant: already in the template
+        numeric[k] = arr
+    out = encode_fixed(template, typename, numeric, n) if fixed else None
+    if out is not None:
+        return log_time, publish_time, [r.tobytes() for r in out]
+    return log_time, publish_time, [encode(build(typename, r), typename) for r in rows(fields)]
+
+
+def _same(a: Any, b: Any) -> bool:
+    if isinstance(a, np.ndarray) or isinstance(b, np.ndarray):
+        return np.array_equal(np.asarray(a), np.asarray(b))
+    return a == b
+
+
+def begin_stream(proc: Processor, ctx: Context, first: bool) -> None:
+    """``setup(ctx)`` the first time, then ``reset()``; old-style ``setup()`` every stream."""
+    if legacy_setup(proc):
+        proc.setup()  # type: ignore[call-arg]
+        return
+    if first:
+        proc.setup(ctx)
+    proc.reset()
+
+
+class StreamRunner:
+    """Calls one bound processor on released inputs; returns encoded outputs.
+
+    ``on_message`` processors get every message in the order released. ``on_batch``
+    processors get, per released run of at most ``batch_size`` messages, one batch per
+    topic (topics in order of their first message in the run), so a processor combining
+    topics must not assume they interleave (the contract test runs batch sizes 1, 7 and
+    4096). Outputs keep the order they were returned in.
+    """
+
+    def __init__(
+        self,
+        proc: Processor,
+        binding: Binding,
+        *,
+        batch_size: int = MAX_BATCH,
+        fail_fast: bool = False,
+        report: Reporter | None = None,
+    ) -> None:
+        if not 1 <= batch_size <= MAX_BATCH:
+            raise MotionlogError(f"batch size must be 1..{MAX_BATCH}, got {batch_size}")
+        self.proc = proc
+        self.types = {p.topic: p.type for p in binding.inputs}
+        self.out_types = {p.topic: p.type for p in binding.outputs}
+        self.columnar = type(proc).columnar()
+        self.raw = proc.raw
+        self.delay_ns = int(round(float(proc.max_delay) * 1e9))
+        self.batch_size = batch_size
+        self.fail_fast = fail_fast
+        self.report = report
+        self.errors = 0
+        self.processed = 0
+        self.last = (0, 0)  # log_time, publish_time of the last input
+        self.last_out = dict.fromkeys(self.out_types, -(2**63))
+        self.failed = False
+
+    def bound(self, low: int) -> int:
+        """Every later output has log_time >= this, given inputs still to come are >= low."""
+        return min(low, self.last[0]) - self.delay_ns
+
+    def process(self, items: Sequence[Item]) -> list[Item]:
+        """Outputs of ``items`` (released inputs in order). Stops early on a failure with
+        ``fail_fast`` (then :attr:`failed` is set)."""
+        out: list[Item] = []
+        for i in range(0, len(items), self.batch_size):
+            piece = items[i : i + self.batch_size]
+            if self.columnar:
+                self._batches(piece, out)
+            else:
+                self._messages(piece, out)
+            if self.failed:
+                break
+        return out
+
+    def _messages(self, items: Sequence[Item], out: list[Item]) -> None:
+        proc, types, raw = self.proc, self.types, self.raw
+        for log_time, topic, publish_time, data in items:
+            self.last = (log_time, publish_time)
+            try:
+                msg = data if raw else decode(data, types[topic])
+                res = proc.on_message(topic, msg, log_time)
+                if res:
+                    self._collect(res, log_time, log_time, publish_time, out)
+            except Exception as exc:  # report per message, keep going
+                self._error(topic, log_time, exc, 1)
+                if self.fail_fast:
+                    self.failed = True
+                    return
+            self.processed += 1
+
+    def _batches(self, items: Sequence[Item], out: list[Item]) -> None:
+        groups: dict[str, list[Item]] = {}
+        for it in items:
+            groups.setdefault(it[1], []).append(it)
+        for topic, group in groups.items():
+            lt = np.fromiter((g[0] for g in group), np.int64, len(group))
+            pt = np.fromiter((g[2] for g in group), np.int64, len(group))
+            batch = Batch(topic, self.types[topic], lt, pt, [g[3] for g in group])
+            self.last = (int(lt[-1]), int(pt[-1]))
+            try:
+                res = self.proc.on_batch(topic, batch)
+                if res:
+                    self._collect(res, int(lt[0]), int(lt[-1]), int(pt[-1]), out)
+            except Exception as exc:
+                self._error(topic, int(lt[0]), exc, len(group))
+                if self.fail_fast:
+                    self.failed = True
+                    return
+            self.processed += len(group)
+
+    def end(self) -> list[Item]:
+        """Outputs of ``on_end`` (stamped with the last input's time)."""
+        out: list[Item] = []
+        try:
+            res = self.proc.on_end()
+            if res:
+                lt, pt = self.last
+                self._collect(res, lt, lt, pt, out)
+        except Exception as exc:
+            self._error("on_end", self.last[0], exc, 1)
+            if self.fail_fast:
+                self.failed = True
+        return out
+
+    def _error(self, topic: str, log_time: int, exc: BaseException, n: int) -> None:
+        self.errors += n
+        if self.report is not None:
+            self.report(topic, log_time, exc)
+
+    def _collect(self, res: Any, first: int, log_time: int, publish_time: int, out: list) -> None:
+        """Validate and encode one call's outputs; all or nothing."""
+        floor = first - self.delay_ns
+        last = dict(self.last_out)
+        new: list[Item] = []
+        for item in res:
+            topic = item[0]
+            typename = self.out_types.get(topic)
+            if typename is None:
+                raise MotionlogError(f"output {topic} is not a declared output")
+            if len(item) == 3:
+                t = int(item[2])
+                times: Iterable[tuple[int, int, bytes]] = [(t, t, self._encode(item[1], typename))]
+            elif isinstance(item[1], Mapping):
+                lts, pts, datas = encode_columns(typename, item[1])
+                times = zip(lts.tolist(), pts.tolist(), datas, strict=True)
+            else:
+                times = [(log_time, publish_time, self._encode(item[1], typename))]
+            for t, p, d in times:
+                if t < floor:
+                    raise MotionlogError(
+                        f"output {topic} at {t} is {(first - t) / 1e9:.3f} s before its input; "
+                        f"max_delay is {self.proc.max_delay:g} s"
+                    )
+                if t < last[topic]:
+                    raise MotionlogError(
+                        f"output {topic} at {t} is before the previous one at {last[topic]} "
+                        "(outputs of one topic must be in log-time order)"
+                    )
+                last[topic] = t
+                new.append((t, topic, p, d))
+        self.last_out = last
+        out.extend(new)
+
+    def _encode(self, msg: Any, typename: str) -> bytes:
+        if isinstance(msg, (bytes, bytearray, memoryview)):
+            return bytes(msg)
+        return encode(msg, typename)
+
+
+# -- provenance --------------------------------------------------------------------------
+@cache
+def code_version() -> str:
+    """``git describe`` of the source tree when there is one, else the package version."""
+    here = Path(__file__).resolve().parent
+    try:
+        res = subprocess.run(
+            ["git", "-C", str(here), "describe", "--always", "--dirty", "--tags"],
+            capture_output=True,
+            text=True,
+            timeout=5,
+        )
+        if res.returncode == 0 and res.stdout.strip():
+            return "git " + res.stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        pass
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return "motionlog " + version("motionlog")
+    except PackageNotFoundError:
+        return "unknown"
+
+
+def jsonable(params: Mapping[str, Any]) -> dict[str, Any]:
+    def one(v: Any) -> Any:
+        if isinstance(v, (int, float, str, bool)) or v is None:
+            return v
+        if isinstance(v, (list, tuple)):
+            return [one(x) for x in v]
+        return str(v)
+
+    return {k: one(v) for k, v in params.items()}
+
+
+def provenance(name: str, proc: Processor, binding: Binding, ctx: Context) -> dict[str, Any]:
+    """The ``motionlog.processor.<name>`` record of an output file."""
+    cls = type(proc)
+    doc: dict[str, Any] = {
+        "name": name,
+        "class": f"{cls.__module__}:{cls.__qualname__}",
+        "version": cls.version,
+        "parameters": jsonable(proc.params),
+        "inputs": [p.topic for p in binding.inputs],
+        "outputs": [p.topic for p in binding.outputs],
+        "code_version": code_version(),
+    }
+    if ctx.model_path is not None:
+        doc["model"] = {"file": ctx.model_path.name, "sha256": ctx.model_sha256}
+    if cls.max_delay:
+        doc["max_delay_s"] = float(cls.max_delay)
+    return doc
+
+
+# -- in-process runs ---------------------------------------------------------------------
+ChainItem = str | tuple[str, Mapping[str, Any]] | Processor
+
+
+@dataclass
+class Stage:
+    """One processor of a chain, bound, with its own ordered merge of inputs."""
+
+    name: str
+    proc: Processor
+    binding: Binding
+    ctx: Context
+    runner: StreamRunner | None = None
+    merge: OrderedMerge | None = None
+
+    @property
+    def input_topics(self) -> list[str]:
+        return [p.topic for p in self.binding.inputs]
+
+    @property
+    def output_topics(self) -> list[str]:
+        return [p.topic for p in self.binding.outputs]
+
+
+@dataclass
+class RunResult:
+    """What :func:`run_log` produced: every output message, per topic, in order."""
+
+    outputs: dict[str, list[tuple[int, int, bytes]]]  # topic -> (log_time, publish_time, data)
+    types: dict[str, str]
+    errors: dict[str, int]  # processor name -> messages that raised
+    processed: dict[str, int]  # processor name -> input messages processed
+    read: int = 0  # messages read from the log
+    out: Path | None = None
+    stages: list[Stage] = field(default_factory=list)
+
+    def columns(self, topic: str) -> dict[str, np.ndarray]:
+        """An output topic as numpy columns, with ``log_time`` and ``publish_time``."""
+        from motionlog.schemas.log import payloads_to_columns
+
+        if topic not in self.outputs:
+            raise MotionlogError(f"no output topic {topic} (have {', '.join(self.outputs)})")
+        msgs = self.outputs[topic]
+        cols = payloads_to_columns([m[2] for m in msgs], self.types[topic])
+        cols["log_time"] = np.array([m[0] for m in msgs], dtype=np.int64)
+        cols["publish_time"] = np.array([m[1] for m in msgs], dtype=np.int64)
+        return cols
+
+    def messages(self, topic: str) -> list[Any]:
+        """An output topic as decoded message objects."""
+        return [decode(d, self.types[topic]) for _, _, d in self.outputs[topic]]
+
+
+def select(topics: Sequence[str], include: Sequence[str], exclude: Sequence[str], where: str):
+    """Topics matching any ``include`` pattern (all if none) and no ``exclude`` pattern."""
+    for pat in list(include) + list(exclude):
+        if not any(fnmatch.fnmatchcase(t, pat) for t in topics):
+            raise MotionlogError(f"{where}: no channel matches {pat!r}")
+    out = [t for t in topics if not include or any(fnmatch.fnmatchcase(t, p) for p in include)]
+    return [t for t in out if not any(fnmatch.fnmatchcase(t, p) for p in exclude)]
+
+
+def _instantiate(item: ChainItem) -> tuple[str, Processor]:
+    from .registry import lookup, node_name
+
+    if isinstance(item, Processor):
+        return type(item).name or type(item).__name__, item
+    spec, params = (item, {}) if isinstance(item, str) else item
+    return node_name(spec), lookup(spec)(dict(params))
+
+
+def plan_chain(
+    chain: Sequence[ChainItem], available: Mapping[str, str], existing: Iterable[str], where: str
+) -> list[Stage]:
+    """Bind a chain: each processor sees the log's topics plus earlier outputs."""
+    avail = dict(available)
+    existing = set(existing)
+    stages: list[Stage] = []
+    seen: set[str] = set()
+    for item in chain:
+        name, proc = _instantiate(item)
+        if name in seen:
+            raise MotionlogError(f"processor {name} given twice")
+        seen.add(name)
+        binding = bind(proc, avail, where)
+        for port in binding.outputs:
+            if port.topic in avail or port.topic in existing:
+                raise MotionlogError(
+                    f"processor {name}: output {port.topic} already exists in {where} "
+                    "(--exclude it or use the original log)"
+                )
+            avail[port.topic] = port.type
+        stages.append(Stage(name, proc, binding, make_context(proc, avail)))
+    if not stages:
+        raise MotionlogError("no processors given")
+    return stages
+
+
+class _Sink:
+    """Writes inputs and outputs to a new log in the collector's order (and records)."""
+
+    def __init__(self, out: Path, channels: list[tuple[str, str, dict[str, str]]]) -> None:
+        from motionlog.schemas.log import LogWriter
+
+        self.writer = LogWriter(out, atomic=True, flush_interval_s=float("inf"))
+        self.cids = {t: self.writer.add_channel(t, ty, meta) for t, ty, meta in channels}
+        self.merge = OrderedMerge(list(self.cids))
+        self.counts = dict.fromkeys(self.cids, 0)
+
+    def write_ready(self) -> None:
+        write, cids, counts = self.writer.write, self.cids, self.counts
+        for t, tp, (pt, d) in self.merge.ready():
+            write(cids[tp], t, pt, d)
+            counts[tp] += 1
+
+
+def session_context(reader: Any, wanted: Iterable[str]) -> tuple[dict[str, bytes], dict]:
+    """The attachments and metadata records of a log named in ``wanted``."""
+    wanted = set(wanted)
+    if not wanted:
+        return {}, {}
+    metadata = {k: v for k, v in reader.metadata().items() if k in wanted}
+    attachments = {k: v for k, (_m, v) in reader.attachments().items() if k in wanted}
+    return attachments, metadata
+
+
+def run_log(
+    log: str | Path,
+    chain: Sequence[ChainItem],
+    out: str | Path | None = None,
+    *,
+    batch_size: int = MAX_BATCH,
+    include: Sequence[str] = (),
+    exclude: Sequence[str] = (),
+    derived_only: bool = False,
+    fail_fast: bool = False,
+    report: Callable[[str, str, int, BaseException], None] | None = None,
+    progress: Callable[[int], None] | None = None,
+) -> RunResult:
+    """Run a chain of processors over a log in this process; later processors see earlier
+    outputs. With ``out``, writes the same file ``motionlog replay -o`` writes (inputs +
+    derived channels, or derived only). ``batch_size`` caps how many merged input
+    messages are released at once (results must not depend on it)."""
+    from motionlog.schemas.log import LogReader, check_writable
+
+    log = Path(log)
+    if out is not None:
+        out = check_writable(out)
+        if out.resolve() == log.resolve():
+            raise MotionlogError(f"{out}: output would overwrite the input")
+    with LogReader(log) as reader:
+        selected = select(reader.topics, include, exclude, str(log))
+        file_types = {t: reader.channels[t].type for t in reader.topics}
+        available = {t: file_types[t] for t in selected if not catalogue.is_truth(t)}
+        stages = plan_chain(chain, available, file_types, f"{log} (after --include/--exclude)")
+        wanted = {w for s in stages for w in type(s.proc).context}
+        if wanted:
+            attachments, metadata = session_context(reader, wanted)
+            for s in stages:
+                s.ctx.update(attachments, metadata, type(s.proc).context)
+        consumed = {t for s in stages for t in s.input_topics if t in available}
+        played = [t for t in selected if t in consumed] if derived_only else list(selected)
+        types = {p.topic: p.type for s in stages for p in s.binding.outputs}
+        result = RunResult({t: [] for t in types}, types, {}, {}, out=out, stages=stages)
+        sink = None
+        if out is not None:
+            channels = (
+                []
+                if derived_only
+                else [(t, file_types[t], dict(reader.channels[t].metadata)) for t in played]
+            )
+            channels += [(p.topic, p.type, {"processor": s.name}) for s in stages
+                         for p in s.binding.outputs]  # fmt: skip
+            sink = _Sink(out, channels)
+        try:
+            _drive(reader, stages, sink, played if sink else [], consumed, result, batch_size,
+                   fail_fast, report, progress)  # fmt: skip
+            if sink is not None:
+                _close_sink(sink, reader, stages, log, derived_only)
+        except BaseException:
+            if sink is not None:
+                sink.writer.abort()
+            raise
+    return result
+
+
+def _drive(
+    reader: Any,
+    stages: list[Stage],
+    sink: _Sink | None,
+    played: list[str],
+    consumed: set[str],
+    result: RunResult,
+    batch_size: int,
+    fail_fast: bool,
+    report: Any,
+    progress: Any,
+) -> None:
+    """Read the log once; release and run in slices of ``batch_size`` messages."""
+    log_topics = set(reader.topics)
+    routes: dict[str, list[OrderedMerge]] = {}
+    for s in stages:
+        s.merge = OrderedMerge(s.input_topics)
+
+        def rep(topic, log_time, exc, name=s.name):
+            if report is not None:
+                report(name, topic, log_time, exc)
+
+        s.runner = StreamRunner(
+            s.proc, s.binding, batch_size=batch_size, fail_fast=fail_fast, report=rep
+        )
+        begin_stream(s.proc, s.ctx, first=True)
+        for t in s.input_topics:
+            routes.setdefault(t, []).append(s.merge)
+    if sink is not None:
+        for t in sink.cids:
+            if t in log_topics and t not in played:
+                continue
+            routes.setdefault(t, []).append(sink.merge)
+    sink_log = [t for t in played if t in sink.cids] if sink is not None else []
+    stage_log = [[t for t in s.input_topics if t in log_topics] for s in stages]
+    read_topics = [t for t in reader.topics if t in consumed or t in set(played)]
+    outputs = result.outputs
+
+    def route(items: list[Item]) -> None:
+        for lt, tp, pt, d in items:
+            outputs[tp].append((lt, pt, d))
+            for m in routes.get(tp, ()):
+                m.push(tp, lt, (pt, d))
+
+    def pump(now: int | None) -> None:
+        """Release what every stage may run now (``now``: the log's read position;
+        None: the log has ended)."""
+        for s, logs in zip(stages, stage_log, strict=True):
+            m = s.merge
+            for t in logs:
+                if now is None:
+                    if t not in m.ends:
+                        m.end(t, StreamEnd(True, "", 0))
+                else:
+                    m.advance(t, now)
+            rel = [(t, tp, pt, d) for t, tp, (pt, d) in m.ready()]
+            if rel and not s.runner.failed:
+                route(s.runner.process(rel))
+            done = now is None and m.done
+            if done and not s.runner.failed:
+                route(s.runner.end())
+            info = StreamEnd(not s.runner.failed, _stop_reason(s), s.runner.errors)
+            bound = s.runner.bound(m.low())
+            for t in s.output_topics:
+                for dst in routes.get(t, ()):
+                    if done or s.runner.failed:
+                        if t not in dst.ends:
+                            dst.end(t, info)
+                    else:
+                        dst.advance(t, bound)
+        if sink is not None:
+            for t in sink_log:
+                if now is None:
+                    if t not in sink.merge.ends:
+                        sink.merge.end(t, StreamEnd(True, "", 0))
+                else:
+                    sink.merge.advance(t, now)
+            sink.write_ready()
+
+    n = 0
+    now = None
+    for m in reader.raw_messages(read_topics):
+        now = m.log_time
+        for dst in routes.get(m.topic, ()):
+            dst.push(m.topic, now, (m.publish_time, m.data))
+        n += 1
+        if n % batch_size == 0:
+            pump(now)
+            if progress is not None:
+                progress(batch_size)
+    if now is not None:
+        pump(now)
+    pump(None)
+    if progress is not None:
+        progress(n % batch_size)
+    result.read = n
+    for s in stages:
+        result.errors[s.name] = s.runner.errors
+        result.processed[s.name] = s.runner.processed
+
+
+def _stop_reason(s: Stage) -> str:
+    return f"processor {s.name} stopped on an error (--fail-fast)" if s.runner.failed else ""
+
+
+def _close_sink(sink: _Sink, reader: Any, stages: list[Stage], log: Path, derived_only: bool):
+    """Drain, then write records the way the collector does (same bytes as a bus replay)."""
+    merge = sink.merge
+    for t, tp, (pt, d) in merge.drain():
+        sink.writer.write(sink.cids[tp], t, pt, d)
+        sink.counts[tp] += 1
+    records = {f"motionlog.processor.{s.name}": provenance(s.name, s.proc, s.binding, s.ctx)
+               for s in stages}  # fmt: skip
+    for doc in records.values():
+        doc["attached"] = False
+    reasons, errors = [], {}
+    for topic in merge.bound:
+        info = merge.ends.get(topic)
+        if info is None:
+            reasons.append(f"{topic}: no end of stream")
+        elif not info.complete:
+            reasons.append(info.reason or f"{topic}: ended early")
+        if info is not None and info.errors:
+            errors[topic] = info.errors
+    record = {
+        "source": log.name,
+        "processors": [s.name for s in stages],
+        "derived_only": derived_only,
+        "start": reader.start_time,
+        "end": reader.end_time,
+        "partial": bool(reasons),
+        "reasons": list(dict.fromkeys(reasons)),
+        "message_errors": errors,
+        "counts": sink.counts,
+    }
+    w = sink.writer
+    for name, doc in reader.metadata().items():
+        if name != REPLAY_RECORD and name not in records:
+            w.add_metadata(name, doc)
+    for name, (media_type, data) in reader.attachments().items():
+        w.add_attachment(name, media_type, data)
+    for name, doc in records.items():
+        w.add_metadata(name, doc)
+    w.add_metadata(REPLAY_RECORD, record)
+    w.close()
