@@ -21,7 +21,6 @@ import sys
 import time
 from pathlib import Path
 
-MODEL_FORMAT = "motionlog.classify/1"
 BANDAI_LICENCE = "CC BY-NC 4.0"
 BANDAI_CREDIT = (
     "Bandai Namco Research Motion Dataset (github.com/BandaiNamcoResearchInc/"
@@ -96,6 +95,7 @@ def train_classify(args: argparse.Namespace) -> int:
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     from motionlog import classify_eval as ev
     from motionlog.classify_data import load_clips
+    from motionlog.processors.motion_classifier import MODEL_FORMAT
     from motionlog.processors.motion_features import MotionFeatureExtractor
     from motionlog.schemas.errors import MotionlogError
     from motionlog.schemas.log import check_writable
@@ -188,6 +188,7 @@ def train_classify(args: argparse.Namespace) -> int:
         },
         "fingers": use_fingers,
         "classes": clf.classes_,
+        "skeleton": clips[0].skeleton,
         "metadata": {
             "licence": licence,
             "credit": credit,
@@ -247,20 +248,3 @@ def _bandai_licence_file(inputs: list[str]) -> Path | None:
             if found:
                 return found[-1]
     return None
-
-
-def load_model(path: str | Path) -> dict:
-    """A model file written by ``train classify``; one clear line if it is not one."""
-    from motionlog.schemas.errors import MotionlogError
-
-    path = Path(path)
-    try:
-        with open(path, "rb") as f:
-            model = pickle.load(f)
-    except OSError as exc:
-        raise MotionlogError(f"{path}: cannot read model ({exc.strerror})") from None
-    except Exception:  # noqa: BLE001 - unpickling raises many kinds
-        raise MotionlogError(f"{path}: not a motionlog classify model") from None
-    if not isinstance(model, dict) or model.get("format") != MODEL_FORMAT:
-        raise MotionlogError(f"{path}: not a motionlog classify model ({MODEL_FORMAT})")
-    return model

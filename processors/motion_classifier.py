@@ -231,25 +231,30 @@ class MotionClassifier:
         return model
 
     # -- inference ------------------------------------------------------------------------
-    def log_likelihoods(self, x: np.ndarray, transformed: bool = False) -> np.ndarray:
-        """log p(x | class HMM) for every class (forward algorithm), nats, (n_classes,)."""
+    def log_likelihoods(
+        self, x: np.ndarray, transformed: bool = False, anywhere: bool = False
+    ) -> np.ndarray:
+        """log p(x | class HMM) for every class (forward algorithm), nats, (n_classes,).
+
+        ``anywhere``: the sequence may start and end in any state (a window cut out of a
+        longer motion) instead of the model's start and, for left-right, its last state."""
         if not hasattr(self, "models_"):
             raise MotionlogError("classifier: not trained")
         z = np.asarray(x, float) if transformed else self.transform(x)
-        return np.array([self._score(m, z) for m in self.models_])
+        return np.array([self._score(m, z, anywhere) for m in self.models_])
 
-    def _score(self, model, z: np.ndarray) -> float:
-        """Forward algorithm in log space; a left-right model must end in its last state
-        (a clip that only begins a motion is not that motion)."""
+    def _score(self, model, z: np.ndarray, anywhere: bool = False) -> float:
+        """Forward algorithm in log space; a whole clip must end in a left-right model's
+        last state (a clip that only begins a motion is not that motion)."""
         logb = model._compute_log_likelihood(z)
+        k = model.n_components
+        start = np.full(k, 1.0 / k) if anywhere else model.startprob_
         with np.errstate(divide="ignore"):
-            log_a = np.log(model.transmat_)
-            alpha = np.log(model.startprob_) + logb[0]
+            alpha = np.log(start) + logb[0]
         for t in range(1, len(logb)):
             m = alpha.max()
             alpha = np.log(np.exp(alpha - m) @ model.transmat_ + 1e-300) + m + logb[t]
-        del log_a
-        if self.topology == "left-right" and self.end_state:
+        if self.topology == "left-right" and self.end_state and not anywhere:
             return float(alpha[-1])
         m = alpha.max()
         return float(m + np.log(np.exp(alpha - m).sum()))
@@ -257,3 +262,24 @@ class MotionClassifier:
     def predict(self, sequences: Sequence[np.ndarray]) -> list[str]:
         """The most likely class of each sequence."""
         return [self.classes_[int(np.argmax(self.log_likelihoods(s)))] for s in sequences]
+
+
+MODEL_FORMAT = "motionlog.classify/1"
+
+
+def load_model(path) -> dict:
+    """A model file written by ``motionlog train classify``; one clear line if it is not."""
+    import pickle
+    from pathlib import Path
+
+    path = Path(path)
+    try:
+        with open(path, "rb") as f:
+            model = pickle.load(f)
+    except OSError as exc:
+        raise MotionlogError(f"{path}: cannot read model ({exc.strerror})") from None
+    except Exception:  # noqa: BLE001 - unpickling raises many kinds
+        raise MotionlogError(f"{path}: not a motionlog classify model") from None
+    if not isinstance(model, dict) or model.get("format") != MODEL_FORMAT:
+        raise MotionlogError(f"{path}: not a motionlog classify model ({MODEL_FORMAT})")
+    return model
