@@ -92,7 +92,9 @@ def make_classifier(args) -> object:
 
 
 def train_classify(args: argparse.Namespace) -> int:
-    os.environ.setdefault("OMP_NUM_THREADS", "1")
+    from threadpoolctl import threadpool_limits
+
+    threadpool_limits(int(os.environ.get("OMP_NUM_THREADS", "1")))  # BLAS: share the machine
     from motionlog import classify_eval as ev
     from motionlog.classify_data import load_clips
     from motionlog.processors.motion_classifier import MODEL_FORMAT

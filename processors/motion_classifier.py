@@ -152,25 +152,33 @@ class MotionClassifier:
                 m.covars_ = np.broadcast_to(pooled, (m.n_components, len(pooled))).copy()
         return self
 
-    def _lda(self, z: np.ndarray, sequences, labels: list[str]) -> np.ndarray:
+    def _lda(self, z: np.ndarray, sequences, labels: list[str]) -> np.ndarray | None:
         """Discriminant directions of frames labelled by class and time slice of the clip:
-        within-class scatter (style, subject, trial) is what they suppress."""
-        from sklearn.discriminant_analysis import LinearDiscriminantAnalysis
+        within-class scatter (style, subject, trial) is what they suppress. Fisher's
+        generalised eigenproblem S_b v = l S_w v, S_w shrunk 10 % towards its diagonal."""
+        from scipy.linalg import eigh
 
         k = max(1, self.lda_slices)
         sub = []
         for s, lab in zip(sequences, labels, strict=True):
             n = len(s)
-            sub += [f"{lab}#{i}" for i in np.minimum((np.arange(n) * k) // max(n, 1), k - 1)]
-        sub = np.array(sub)
-        n_sub = len(set(sub.tolist()))
-        dims = min(n_sub - 1, z.shape[1], self.n_components or z.shape[1])
+            sub.append(np.char.add(f"{lab}#", np.minimum((np.arange(n) * k) // n, k - 1).astype(str)))
+        sub = np.concatenate(sub)
+        names, inv = np.unique(sub, return_inverse=True)
+        dims = min(len(names) - 1, z.shape[1], self.n_components or z.shape[1])
         if dims < 1:
             return None
-        step = max(1, len(z) // 40000)
-        lda = LinearDiscriminantAnalysis(solver="eigen", shrinkage="auto", n_components=dims)
-        lda.fit(z[::step], sub[::step])
-        return lda.scalings_[:, :dims].T
+        counts = np.bincount(inv, minlength=len(names)).astype(float)
+        means = np.zeros((len(names), z.shape[1]))
+        np.add.at(means, inv, z)
+        means /= counts[:, None]
+        resid = z - means[inv]
+        s_w = resid.T @ resid / len(z)
+        s_w = 0.9 * s_w + 0.1 * np.diag(np.diag(s_w)) + 1e-6 * np.eye(len(s_w))
+        centred = means - z.mean(0)
+        s_b = (centred * counts[:, None]).T @ centred / len(z)
+        _, vecs = eigh(s_b, s_w)
+        return vecs[:, ::-1][:, :dims].T
 
     def _fit_one(self, hmm_cls, xs: list[np.ndarray]):
         k = self.n_states
