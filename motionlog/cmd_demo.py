@@ -72,4 +72,8 @@ def demo(args: argparse.Namespace) -> int:
     print(f"{len(report.shown)} entities, {rows} rows in {report.seconds:.1f} s")
     print(open_hint(rrd))
     print(f"or serve it to a browser: motionlog view {derived} --serve")
+
+    from motionlog.demo_classify import demo_tasks  # issue 15: hand tasks, classify.motion
+
+    demo_tasks(out, args.duration, args.seed, stage)
     return 0

@@ -215,12 +215,14 @@ class MotionFeatureExtractor:
         velocity: bool = True,
         smooth_frames: int = 5,
         energy_frames: int = 15,
+        pose_velocity: bool = True,
     ) -> None:
         self.rate_hz = rate_hz
         self.representation = representation
         self.velocity = velocity
         self.smooth_frames = smooth_frames
         self.energy_frames = energy_frames
+        self.pose_velocity = pose_velocity
 
     def check(self) -> None:
         if self.representation not in REPRESENTATIONS:
@@ -277,7 +279,8 @@ class MotionFeatureExtractor:
         yaw = np.unwrap(np.arctan2(fwd[:, (skel.up_axis + 2) % 3], fwd[:, (skel.up_axis + 1) % 3]))
         yaw_rate = np.gradient(yaw, dt)[:, None]
         dpose = np.gradient(pose, dt, axis=0)
-        vel_all = _smooth(np.concatenate([vel_h, yaw_rate, dpose], axis=1), self.smooth_frames)
+        moving = [vel_h, yaw_rate, dpose] if self.pose_velocity else [vel_h, yaw_rate]
+        vel_all = _smooth(np.concatenate(moving, axis=1), self.smooth_frames)
         # per-joint motion energy: RMS speed of each joint's block over ~0.5 s, so that a
         # waving hand (fast, sign-changing velocity) differs from a still one in the mean
         block = 3 if self.representation == "positions" else 6

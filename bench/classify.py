@@ -1,0 +1,193 @@
+"""Benchmark of motion classification (issue 15): HMM per class vs a small CNN.
+
+Default run (the issue's figures, all on data the models never saw):
+
+* ``bandai2``: Bandai-Namco dataset-2 (700 clips, 10 contents x 7 styles), leave-one-style-
+  out folds: accuracy of the HMM classifier and of the CNN baseline on the same features;
+* ``bandai1``: dataset-1, the 10 contents recorded in every style (165 clips, 15 styles;
+  the six contents with only 'normal' clips cannot be held out by style), the same folds;
+* ``sim_tasks``: simulated standing hand tasks (6 subjects x 60 s, 3 task pairs), leave-
+  one-subject-out, HMM on body-only vs body + finger features;
+* ``realtime_factor``: seconds of motion classified per second of compute (features +
+  forward algorithm over every class) on dataset-2's held-out clips.
+
+``--data DIR [--model FILE]`` instead evaluates a trained model (default: the shipped one)
+on a folder of BVH clips labelled by file name (``--labels``, default the Bandai pattern).
+``--json`` prints one JSON line last with exactly the issue's keys.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+
+import numpy as np  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+SHARED = (ROOT / "../shared/data/bvh/bandai").resolve()
+BANDAI1_CONTENTS = ("walk", "run", "dash", "walk-back", "walk-left", "walk-right", "bow", "bye",
+                    "guide", "byebye")  # fmt: skip
+
+
+def log(msg: str) -> None:
+    print(msg, file=sys.stderr, flush=True)
+
+
+def features(clips, fingers=False):
+    from motionlog.processors.motion_features import MotionFeatureExtractor
+
+    fx = MotionFeatureExtractor()
+    return [c.features(fx, fingers) for c in clips]
+
+
+def evaluate(name: str, clips, group: str, nn: bool, epochs: int) -> dict:
+    from motionlog.classify_eval import cross_validate
+    from motionlog.processors.motion_classifier import MotionClassifier
+    from motionlog.processors.motion_nn import SequenceCNNClassifier
+
+    xs = features(clips)
+    ys = [c.label for c in clips]
+    gs = [c.groups[group] for c in clips]
+    timing = {"predict_s": 0.0, "fit_s": 0.0}
+
+    def hmm(trx, tr_y, tex):
+        t0 = time.perf_counter()
+        clf = MotionClassifier().fit(trx, tr_y)
+        t1 = time.perf_counter()
+        out = clf.predict(tex)
+        timing["fit_s"] += t1 - t0
+        timing["predict_s"] += time.perf_counter() - t1
+        return out
+
+    t0 = time.perf_counter()
+    res = {"hmm": cross_validate(xs, ys, gs, hmm, progress=f"{name} hmm")}
+    log(f"{name}: HMM accuracy {res['hmm']['accuracy']:.3f} on {res['hmm']['n']} held-out clips "
+        f"({res['hmm']['folds']} folds by {group}), {time.perf_counter() - t0:.0f} s")  # fmt: skip
+    if nn:
+        t0 = time.perf_counter()
+
+        def cnn(trx, tr_y, tex):
+            return SequenceCNNClassifier(epochs=epochs).fit(trx, tr_y).predict(tex)
+
+        res["nn"] = cross_validate(xs, ys, gs, cnn, progress=f"{name} nn")
+        log(f"{name}: CNN accuracy {res['nn']['accuracy']:.3f}, {time.perf_counter() - t0:.0f} s")
+    frames = sum(len(x) for x in xs)
+    res["motion_s"] = frames / 30.0
+    res["timing"] = timing
+    worst = sorted(res["hmm"]["recall"].items(), key=lambda kv: kv[1])[:4]
+    log(f"{name}: lowest HMM recall " + ", ".join(f"{c} {v:.2f}" for c, v in worst))
+    return res
+
+
+def sim_task_clips(n_subjects: int, duration: float, tmp: Path):
+    from motionlog.capture.recorder import record_session
+    from motionlog.capture.sim.tasks import simulate_tasks
+    from motionlog.classify_data import load_clips
+
+    paths = []
+    for s in range(1, n_subjects + 1):
+        p = tmp / f"tasks_{s}.mcap"
+        record_session(simulate_tasks(duration, s), p, progress=False)
+        paths.append(str(p))
+    return load_clips(paths, "annotation:/annotations/task")
+
+
+def sim_tasks(n_subjects: int, duration: float) -> dict:
+    from motionlog.classify_eval import cross_validate
+    from motionlog.processors.motion_classifier import MotionClassifier
+
+    with tempfile.TemporaryDirectory() as tmp:
+        clips = sim_task_clips(n_subjects, duration, Path(tmp))
+    ys = [c.label for c in clips]
+    gs = [c.groups["subject"] for c in clips]
+    out = {}
+    for key, fingers in (("body_acc", False), ("body_fingers_acc", True)):
+        r = cross_validate(features(clips, fingers), ys, gs,
+                           lambda a, b, c: MotionClassifier().fit(a, b).predict(c))  # fmt: skip
+        out[key] = r["accuracy"]
+        log(f"sim tasks ({'body + fingers' if fingers else 'body only'}): accuracy "
+            f"{r['accuracy']:.3f} on {r['n']} held-out trials, {r['folds']} subjects")  # fmt: skip
+    out["n"] = len(clips)
+    return out
+
+
+def eval_data(folder: Path, model_path: Path | None, labels: str) -> dict:
+    from motionlog.classify_data import load_clips
+    from motionlog.processors.classify_motion import MotionClassProcessor
+    from motionlog.processors.motion_classifier import load_model
+    from motionlog.processors.motion_features import MotionFeatureExtractor
+
+    path = model_path or MotionClassProcessor().model()
+    model = load_model(path)
+    clips = load_clips([str(folder)], labels)
+    fx = MotionFeatureExtractor(**model["features"])
+    clf = model["classifier"]
+    pred = clf.predict([c.features(fx, model["fingers"]) for c in clips])
+    acc = float(np.mean([p == c.label for p, c in zip(pred, clips, strict=True)]))
+    log(f"{folder}: accuracy {acc:.3f} on {len(clips)} clips with {path}")
+    return {"acc": acc, "n": len(clips)}
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--json", action="store_true", help="one JSON line last")
+    ap.add_argument("--data", type=Path, help="evaluate a model on this folder of BVH clips")
+    ap.add_argument("--model", type=Path, help="with --data: model file (default: shipped)")
+    ap.add_argument("--labels", default="bandai", help="with --data: label source")
+    ap.add_argument("--no-nn", action="store_true", help="skip the CNN baseline")
+    ap.add_argument("--epochs", type=int, default=20, help="CNN epochs (default 20)")
+    ap.add_argument("--subjects", type=int, default=6, help="simulated task subjects")
+    args = ap.parse_args()
+    from threadpoolctl import threadpool_limits
+
+    import torch
+
+    torch.set_num_threads(1)
+    threadpool_limits(1)
+    from motionlog.classify_data import load_clips
+    from motionlog.schemas.errors import MotionlogError
+
+    try:
+        if args.data:
+            result = {"data": eval_data(args.data, args.model, args.labels)}
+        else:
+            t_all = time.perf_counter()
+            d2 = load_clips([str(SHARED / "dataset-2")], "bandai")
+            b2 = evaluate("bandai2", d2, "style", not args.no_nn, args.epochs)
+            d1 = [c for c in load_clips([str(SHARED / "dataset-1")], "bandai")
+                  if c.label in BANDAI1_CONTENTS]  # fmt: skip
+            b1 = evaluate("bandai1", d1, "style", not args.no_nn, args.epochs)
+            st = sim_tasks(args.subjects, 60.0)
+            rtf = b2["motion_s"] / max(b2["timing"]["predict_s"], 1e-9)
+            log(f"classification speed: {rtf:.0f}x real time ({b2['motion_s']:.0f} s of motion "
+                f"in {b2['timing']['predict_s']:.1f} s, 10 class HMMs); training "
+                f"{b2['motion_s'] * 6 / 7 / (b2['timing']['fit_s'] / 7):.0f}x real time")  # fmt: skip
+            log(f"whole run: {time.perf_counter() - t_all:.0f} s")
+            result = {
+                "bandai2": {"hmm_acc": b2["hmm"]["accuracy"],
+                            "nn_acc": b2["nn"]["accuracy"] if "nn" in b2 else None},
+                "bandai1": {"hmm_acc": b1["hmm"]["accuracy"],
+                            "nn_acc": b1["nn"]["accuracy"] if "nn" in b1 else None},
+                "sim_tasks": {"body_acc": st["body_acc"],
+                              "body_fingers_acc": st["body_fingers_acc"]},
+                "realtime_factor": rtf,
+            }  # fmt: skip
+    except MotionlogError as exc:
+        print(f"bench/classify: {exc}", file=sys.stderr)
+        return 2
+    if args.json:
+        print(json.dumps(result))
+    else:
+        print(json.dumps(result, indent=1))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
