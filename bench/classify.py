@@ -32,8 +32,18 @@ import numpy as np  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 SHARED = (ROOT / "../shared/data/bvh/bandai").resolve()
-BANDAI1_CONTENTS = ("walk", "run", "dash", "walk-back", "walk-left", "walk-right", "bow", "bye",
-                    "guide", "byebye")  # fmt: skip
+BANDAI1_CONTENTS = (
+    "walk",
+    "run",
+    "dash",
+    "walk-back",
+    "walk-left",
+    "walk-right",
+    "bow",
+    "bye",
+    "guide",
+    "byebye",
+)
 
 
 def log(msg: str) -> None:
@@ -68,8 +78,10 @@ def evaluate(name: str, clips, group: str, nn: bool, epochs: int) -> dict:
 
     t0 = time.perf_counter()
     res = {"hmm": cross_validate(xs, ys, gs, hmm, progress=f"{name} hmm")}
-    log(f"{name}: HMM accuracy {res['hmm']['accuracy']:.3f} on {res['hmm']['n']} held-out clips "
-        f"({res['hmm']['folds']} folds by {group}), {time.perf_counter() - t0:.0f} s")  # fmt: skip
+    log(
+        f"{name}: HMM accuracy {res['hmm']['accuracy']:.3f} on {res['hmm']['n']} held-out clips "
+        f"({res['hmm']['folds']} folds by {group}), {time.perf_counter() - t0:.0f} s"
+    )
     if nn:
         t0 = time.perf_counter()
 
@@ -109,11 +121,17 @@ def sim_tasks(n_subjects: int, duration: float) -> dict:
     gs = [c.groups["subject"] for c in clips]
     out = {}
     for key, fingers in (("body_acc", False), ("body_fingers_acc", True)):
-        r = cross_validate(features(clips, fingers), ys, gs,
-                           lambda a, b, c: MotionClassifier().fit(a, b).predict(c))  # fmt: skip
+        r = cross_validate(
+            features(clips, fingers),
+            ys,
+            gs,
+            lambda a, b, c: MotionClassifier().fit(a, b).predict(c),
+        )
         out[key] = r["accuracy"]
-        log(f"sim tasks ({'body + fingers' if fingers else 'body only'}): accuracy "
-            f"{r['accuracy']:.3f} on {r['n']} held-out trials, {r['folds']} subjects")  # fmt: skip
+        log(
+            f"sim tasks ({'body + fingers' if fingers else 'body only'}): accuracy "
+            f"{r['accuracy']:.3f} on {r['n']} held-out trials, {r['folds']} subjects"
+        )
     out["n"] = len(clips)
     return out
 
@@ -145,9 +163,8 @@ def main() -> int:
     ap.add_argument("--epochs", type=int, default=20, help="CNN epochs (default 20)")
     ap.add_argument("--subjects", type=int, default=6, help="simulated task subjects")
     args = ap.parse_args()
-    from threadpoolctl import threadpool_limits
-
     import torch
+    from threadpoolctl import threadpool_limits
 
     torch.set_num_threads(1)
     threadpool_limits(1)
@@ -161,24 +178,35 @@ def main() -> int:
             t_all = time.perf_counter()
             d2 = load_clips([str(SHARED / "dataset-2")], "bandai")
             b2 = evaluate("bandai2", d2, "style", not args.no_nn, args.epochs)
-            d1 = [c for c in load_clips([str(SHARED / "dataset-1")], "bandai")
-                  if c.label in BANDAI1_CONTENTS]  # fmt: skip
+            d1 = [
+                c
+                for c in load_clips([str(SHARED / "dataset-1")], "bandai")
+                if c.label in BANDAI1_CONTENTS
+            ]
             b1 = evaluate("bandai1", d1, "style", not args.no_nn, args.epochs)
             st = sim_tasks(args.subjects, 60.0)
             rtf = b2["motion_s"] / max(b2["timing"]["predict_s"], 1e-9)
-            log(f"classification speed: {rtf:.0f}x real time ({b2['motion_s']:.0f} s of motion "
+            log(
+                f"classification speed: {rtf:.0f}x real time ({b2['motion_s']:.0f} s of motion "
                 f"in {b2['timing']['predict_s']:.1f} s, 10 class HMMs); training "
-                f"{b2['motion_s'] * 6 / 7 / (b2['timing']['fit_s'] / 7):.0f}x real time")  # fmt: skip
+                f"{b2['motion_s'] * 6 / 7 / (b2['timing']['fit_s'] / 7):.0f}x real time"
+            )
             log(f"whole run: {time.perf_counter() - t_all:.0f} s")
             result = {
-                "bandai2": {"hmm_acc": b2["hmm"]["accuracy"],
-                            "nn_acc": b2["nn"]["accuracy"] if "nn" in b2 else None},
-                "bandai1": {"hmm_acc": b1["hmm"]["accuracy"],
-                            "nn_acc": b1["nn"]["accuracy"] if "nn" in b1 else None},
-                "sim_tasks": {"body_acc": st["body_acc"],
-                              "body_fingers_acc": st["body_fingers_acc"]},
+                "bandai2": {
+                    "hmm_acc": b2["hmm"]["accuracy"],
+                    "nn_acc": b2["nn"]["accuracy"] if "nn" in b2 else None,
+                },
+                "bandai1": {
+                    "hmm_acc": b1["hmm"]["accuracy"],
+                    "nn_acc": b1["nn"]["accuracy"] if "nn" in b1 else None,
+                },
+                "sim_tasks": {
+                    "body_acc": st["body_acc"],
+                    "body_fingers_acc": st["body_fingers_acc"],
+                },
                 "realtime_factor": rtf,
-            }  # fmt: skip
+            }
     except MotionlogError as exc:
         print(f"bench/classify: {exc}", file=sys.stderr)
         return 2

@@ -41,9 +41,19 @@ def demo_tasks(out: Path, duration: float, seed: int, stage) -> Path:
         p = train_dir / f"subject_{s}.mcap"
         record_session(simulate_tasks(40.0, s), p, progress=False)
         paths.append(str(p))
-    args = parser().parse_args(["train", "classify", *paths, "--labels",
-                                "annotation:/annotations/task", "--group", "subject",
-                                "-o", str(model)])  # fmt: skip
+    args = parser().parse_args(
+        [
+            "train",
+            "classify",
+            *paths,
+            "--labels",
+            "annotation:/annotations/task",
+            "--group",
+            "subject",
+            "-o",
+            str(model),
+        ]
+    )
     args.func(args)
     raw = out / "tasks.mcap"
     labelled = out / "tasks_out.mcap"
@@ -51,8 +61,10 @@ def demo_tasks(out: Path, duration: float, seed: int, stage) -> Path:
     record_session(simulate_tasks(max(duration, 20.0), seed), raw, progress=False)
     res = run_log(raw, [("classify.motion", {"model": str(model)})], out=labelled)
     acc, n = window_accuracy(labelled)
-    print(f"{len(res.columns('/classify/motion')['log_time'])} windows; {acc:.2f} of the {n} "
-          f"windows inside a task carry its label (truth from /truth/task)")  # fmt: skip
+    print(
+        f"{len(res.columns('/classify/motion')['log_time'])} windows; {acc:.2f} of the {n} "
+        f"windows inside a task carry its label (truth from /truth/task)"
+    )
     rrd = out / "tasks.rrd"
     report = convert(labelled, rrd, progress=False)
     print(f"{rrd}: {len(report.shown)} entities (class as text, likelihoods as plots)")

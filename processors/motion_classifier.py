@@ -162,7 +162,9 @@ class MotionClassifier:
         sub = []
         for s, lab in zip(sequences, labels, strict=True):
             n = len(s)
-            sub.append(np.char.add(f"{lab}#", np.minimum((np.arange(n) * k) // n, k - 1).astype(str)))
+            sub.append(
+                np.char.add(f"{lab}#", np.minimum((np.arange(n) * k) // n, k - 1).astype(str))
+            )
         sub = np.concatenate(sub)
         names, inv = np.unique(sub, return_inverse=True)
         dims = min(len(names) - 1, z.shape[1], self.n_components or z.shape[1])

@@ -55,14 +55,24 @@ def test_features_ignore_heading_and_angle_wrap():
     doc = {
         "up_axis": "y",
         "joints": [
-            {"name": "Hips", "parent": None, "offset": [0, 1, 0],
-             "channels": ["Xposition", "Yposition", "Zposition", "Yrotation", "Xrotation",
-                          "Zrotation"]},
+            {
+                "name": "Hips",
+                "parent": None,
+                "offset": [0, 1, 0],
+                "channels": [
+                    "Xposition",
+                    "Yposition",
+                    "Zposition",
+                    "Yrotation",
+                    "Xrotation",
+                    "Zrotation",
+                ],
+            },
             {"name": "Leg_L", "parent": "Hips", "offset": [0.1, 0, 0], "channels": ["Xrotation"]},
             {"name": "Leg_R", "parent": "Hips", "offset": [-0.1, 0, 0], "channels": ["Xrotation"]},
             {"name": "Spine", "parent": "Hips", "offset": [0, 0.2, 0], "channels": ["Zrotation"]},
         ],
-    }  # fmt: skip
+    }
     skel = SkeletonModel.from_hierarchy(doc)
     names = skel.channel_names()
     t = np.arange(60) / 30.0
@@ -84,7 +94,9 @@ def test_features_ignore_heading_and_angle_wrap():
 
 @needs_bandai
 def test_two_bandai_contents_are_separated():
-    files = {c: sorted(BANDAI2.glob(f"dataset-2_{c}_*_00[1-3].bvh")) for c in ("walk", "wave-both-hands")}
+    files = {
+        c: sorted(BANDAI2.glob(f"dataset-2_{c}_*_00[1-3].bvh")) for c in ("walk", "wave-both-hands")
+    }
     clips = load_clips([str(p) for v in files.values() for p in v], "bandai")
     fx = MotionFeatureExtractor()
     train = [c for c in clips if c.groups["style"] != "elderly"]
@@ -109,8 +121,13 @@ def task_logs(tmp_path_factory) -> list[Path]:
 
 def test_sim_tasks_labels_and_channels(task_logs):
     with LogReader(task_logs[0]) as log:
-        assert {"/mocap/skeleton", "/glove/left", "/glove/right", "/annotations/task",
-                "/truth/task"} <= set(log.topics)  # fmt: skip
+        assert {
+            "/mocap/skeleton",
+            "/glove/left",
+            "/glove/right",
+            "/annotations/task",
+            "/truth/task",
+        } <= set(log.topics)
         ann = list(log.channel("/annotations/task").columns["text"])
         truth = log.metadata()["motionlog.truth"]["tasks"]
     assert ann[0].startswith("begin ") and len(ann) == 2 * len(truth) >= 12
@@ -120,8 +137,11 @@ def test_sim_tasks_labels_and_channels(task_logs):
 def test_fingers_tell_a_task_pair_apart(task_logs):
     """Drinking from a mug vs from a bottle: the arm moves alike, the grasp differs."""
     pair = PAIRS[0]
-    clips = [c for c in load_clips([str(p) for p in task_logs], "annotation:/annotations/task")
-             if c.label in pair]  # fmt: skip
+    clips = [
+        c
+        for c in load_clips([str(p) for p in task_logs], "annotation:/annotations/task")
+        if c.label in pair
+    ]
     fx = MotionFeatureExtractor()
     acc = {}
     for fingers in (False, True):
@@ -146,8 +166,23 @@ def _run(*args) -> subprocess.CompletedProcess:
 
 def test_train_classify_cli_model_report_and_processor(task_logs, tmp_path):
     model = tmp_path / "tasks.pkl"
-    r = _run("train", "classify", *map(str, task_logs), "--labels", "annotation:/annotations/task",
-             "--group", "subject", "--states", "4", "--iterations", "5", "-o", str(model))  # fmt: skip
+    r = _run(
+        "train",
+        "classify",
+        *map(str, task_logs),
+        "--labels",
+        "annotation:/annotations/task",
+        "--group",
+        "subject",
+        "--states",
+        "4",
+        "--iterations",
+        "5",
+        "--folds",
+        "2",
+        "-o",
+        str(model),
+    )
     assert r.returncode == 0, r.stderr
     assert "hmm body+fingers: accuracy" in r.stderr
     m = load_model(model)
@@ -159,7 +194,8 @@ def test_train_classify_cli_model_report_and_processor(task_logs, tmp_path):
     # the processor labels another subject's session
     other = tmp_path / "s9.mcap"
     record_session(simulate_tasks(20.0, 9), other, progress=False)
-    res = run_log(other, [("classify.motion", {"model": str(model), "stride": 1.0})])
+    labelled = tmp_path / "s9_out.mcap"
+    res = run_log(other, [("classify.motion", {"model": str(model), "stride": 1.0})], out=labelled)
     cols = res.columns("/classify/motion")
     assert len(cols["log_time"]) >= 15
     assert cols["log_likelihood"].shape[1] == 6 and np.all(cols["margin"] >= 0)
@@ -173,6 +209,21 @@ def test_train_classify_cli_model_report_and_processor(task_logs, tmp_path):
                 n += 1
                 ok += lab == seg["task"]
     assert n >= 5 and ok / n >= 0.6
+    # the viewer: the class as a text track, the likelihoods and the margin as plots
+    import rerun as rr
+
+    from motionlog.replay.view import convert
+
+    rrd = tmp_path / "s9.rrd"
+    convert(labelled, rrd, progress=False)
+    rows: dict[str, int] = {}
+    for chunk in rr.chunk.RrdReader(rrd).stream():
+        if not chunk.is_static:
+            rows[chunk.entity_path] = rows.get(chunk.entity_path, 0) + chunk.num_rows
+    n_windows = len(cols["log_time"])
+    assert rows["/classify/motion/label"] == n_windows
+    assert rows["/classify/motion/log_likelihood"] >= n_windows
+    assert rows["/classify/motion/margin"] >= n_windows
 
 
 @pytest.mark.parametrize(
@@ -185,8 +236,9 @@ def test_train_classify_cli_model_report_and_processor(task_logs, tmp_path):
     ],
 )
 def test_train_refuses_bad_labels_in_one_line(task_logs, tmp_path, labels, expect):
-    r = _run("train", "classify", str(task_logs[0]), "--labels", labels, "-o",
-             str(tmp_path / "m.pkl"))  # fmt: skip
+    r = _run(
+        "train", "classify", str(task_logs[0]), "--labels", labels, "-o", str(tmp_path / "m.pkl")
+    )
     assert r.returncode == 2
     assert expect in r.stderr and len(r.stderr.strip().splitlines()) == 1, r.stderr
     assert not (tmp_path / "m.pkl").exists()
@@ -194,15 +246,31 @@ def test_train_refuses_bad_labels_in_one_line(task_logs, tmp_path, labels, expec
 
 def test_train_refuses_empty_class_in_one_line(task_logs, tmp_path):
     csv = tmp_path / "segments.csv"
-    csv.write_text(f"file,start_s,end_s,label\n{task_logs[0].name},2,5,reach\n"
-                   f"{task_logs[0].name},500,510,wave\n")  # fmt: skip
-    r = _run("train", "classify", str(task_logs[0]), "--labels", f"csv:{csv}", "-o",
-             str(tmp_path / "m.pkl"))  # fmt: skip
+    csv.write_text(
+        f"file,start_s,end_s,label\n{task_logs[0].name},2,5,reach\n"
+        f"{task_logs[0].name},500,510,wave\n"
+    )
+    r = _run(
+        "train",
+        "classify",
+        str(task_logs[0]),
+        "--labels",
+        f"csv:{csv}",
+        "-o",
+        str(tmp_path / "m.pkl"),
+    )
     assert r.returncode == 2
     assert "no body frames" in r.stderr and len(r.stderr.strip().splitlines()) == 1, r.stderr
     csv.write_text(f"file,start_s,end_s,label\n{task_logs[0].name},2,5,\n")
-    r = _run("train", "classify", str(task_logs[0]), "--labels", f"csv:{csv}", "-o",
-             str(tmp_path / "m.pkl"))  # fmt: skip
+    r = _run(
+        "train",
+        "classify",
+        str(task_logs[0]),
+        "--labels",
+        f"csv:{csv}",
+        "-o",
+        str(tmp_path / "m.pkl"),
+    )
     assert r.returncode == 2 and "empty label" in r.stderr
 
 
