@@ -4,9 +4,14 @@ Seed 002 encodes each motion pattern as a hidden Markov model trained by Baum-We
 examples and classifies a new sequence as the pattern whose HMM gives it the highest
 likelihood, computed with the forward algorithm. :class:`MotionClassifier` does that over
 feature sequences from :mod:`motionlog.processors.motion_features`: the features are
-standardised on the training frames (optionally centred per clip first), projected on a
-PCA basis fitted on the training frames, and each class gets an ergodic or left-right HMM
-(hmmlearn's ``GaussianHMM``) whose states start from equal time slices of its examples.
+standardised on the training frames (optionally centred per clip first), projected on
+Fisher discriminant directions of frames labelled by class and time slice of their clip
+(or on a PCA basis), and each class gets a left-right, cyclic or ergodic HMM (hmmlearn's
+``GaussianHMM``) whose states start from equal time slices of its examples. After
+Baum-Welch, every state of every class shares one pooled diagonal covariance: a sequence of
+a style unlike all training data then goes to the class whose state means it follows most
+closely, not to the class with the broadest states (the step that mattered most on the
+Bandai-Namco clips, docs/classify.md).
 
 References
 ----------
@@ -30,7 +35,7 @@ COVARIANCES = ("diag", "full", "spherical", "tied")
 
 
 class MotionClassifier:
-    """A Gaussian HMM per class over standardised (PCA-projected) feature frames.
+    """A Gaussian HMM per class over standardised, projected feature frames.
 
     Parameters
     ----------
@@ -39,13 +44,21 @@ class MotionClassifier:
     covariance_type
         ``"diag"``, ``"full"``, ``"spherical"`` or ``"tied"`` (hmmlearn).
     topology
-        ``"left-right"`` (each state goes to itself or the next; the last may return to the
-        first, so repeated cycles fit) or ``"ergodic"`` (all transitions).
+        ``"left-right"`` (each state goes to itself or the next), ``"cyclic"`` (left-right,
+        the last state may return to the first) or ``"ergodic"`` (all transitions).
     n_components
-        PCA dimensions after standardising (None: no PCA).
+        Projected dimensions after standardising (None: all).
+    projection
+        ``"lda"`` (Fisher directions of class x time-slice sub-classes), ``"pca"`` or
+        ``"none"``.
+    lda_slices
+        Time slices per clip that make the LDA sub-classes.
     clip_centre
-        Subtract each sequence's own mean of the pose features before standardising (a
-        subject's or style's posture offset goes away; the motion stays).
+        Subtract each sequence's own feature mean before standardising.
+    end_state
+        A whole left-right sequence must end in the last state (scoring).
+    shared_covariance
+        One pooled diagonal covariance for all states of all classes (``diag`` only).
     n_iter
         Baum-Welch iterations.
     random_state
@@ -56,7 +69,7 @@ class MotionClassifier:
     classes_ : list of str
     models_ : list of hmmlearn.hmm.GaussianHMM, one per class
     mean_, scale_ : feature standardisation
-    components_ : (n_components, D) PCA basis or None
+    components_ : (n_components, D) projection or None
     """
 
     def __init__(
@@ -104,7 +117,7 @@ class MotionClassifier:
         return x - x.mean(axis=0) if self.clip_centre else x
 
     def transform(self, x: np.ndarray) -> np.ndarray:
-        """Standardised, PCA-projected frames of one sequence (frames, d)."""
+        """Standardised, projected frames of one sequence (frames, d)."""
         z = (self._centre(np.asarray(x, float)) - self.mean_) / self.scale_
         return z @ self.components_.T if self.components_ is not None else z
 
