@@ -23,9 +23,8 @@ import json
 
 import numpy as np
 
+from motionlog.capture.importers.bvh import BvhJoint, BvhMotion, forward_kinematics
 from motionlog.capture.samples import Device, Session, StreamSamples
-from motionlog.processors.motion_features import SkeletonModel, global_transforms
-from motionlog.processors.motion_features import local_transforms as _local
 from motionlog.schemas import catalogue as cat
 
 from .protocol import smoothstep5
@@ -225,6 +224,24 @@ def skeleton_doc(scale: float = 1.0) -> dict:
     return {"format": "sim", "length_unit": "m", "up_axis": "z", "joints": joints}
 
 
+def joint_positions(doc: dict, values: np.ndarray) -> np.ndarray:
+    """Forward kinematics of the skeleton (frames, joints, 3), m, via the BVH importer's."""
+    index = {j["name"]: i for i, j in enumerate(doc["joints"])}
+    joints = [
+        BvhJoint(
+            j["name"],
+            index[j["parent"]] if j["parent"] else -1,
+            np.array(j["offset_m"]),
+            list(j["channels"]),
+        )
+        for j in doc["joints"]
+    ]
+    deg = values.copy()
+    rot = np.array(["rotation" in n for n in channel_names()])
+    deg[:, rot] = np.degrees(deg[:, rot])
+    return forward_kinematics(BvhMotion(joints, 1 / MOCAP_HZ, deg, ""))
+
+
 def channel_names() -> list[str]:
     return [f"{n}.{c}" for n, p, _ in JOINTS for c in ([*POS, *ROT] if p is None else ROT)]
 
@@ -324,10 +341,8 @@ def simulate_tasks(
     left = left + rng.normal(0, 0.02, left.shape)
 
     doc = skeleton_doc(size)
-    skel = SkeletonModel.from_hierarchy(doc)
     names = channel_names()
-    rots, trans = _local(skel, names, values)
-    _, pos = global_transforms(skel, rots, trans)
+    pos = joint_positions(doc, values)
     ns = lambda t: (start_epoch_ns + np.round(t * 1e9)).astype(np.int64)  # noqa: E731
     tm, tg = ns(t_m), ns(t_g)
     streams = [
