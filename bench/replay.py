@@ -1,13 +1,20 @@
 """Replay throughput and live latency, each next to a raw Zenoh baseline measured in this run.
 
-1. Throughput: a simulated session (default 10 min, no video) replayed ``--max`` through
-   ``echo`` into a new log (inputs + derived, and ``--derived-only``), messages/s and
-   multiple of real time; vs raw Zenoh pub/sub of the same payloads between two processes
-   (reliable, BLOCK, same hub/client topology).
-2. Live latency: samples published at 1 kHz with their send time as log_time -> ``echo``
+1. Throughput: a simulated session (default 10 min, no video) replayed ``--max`` into a new
+   log through ``echo`` (inputs + derived, and ``--derived-only``), through ``window_mean``
+   and through both; wall time of the whole ``replay`` (processes started, file closed)
+   against the session's span. Beside it, raw Zenoh pub/sub of the same payloads, one
+   message per sample, between two processes (reliable, BLOCK, same hub/client topology).
+2. In-process: ``run_log`` of ``window_mean`` over the same log (no bus, no file; and
+   with ``-o`` as ``motionlog process --in`` writes it).
+3. Live latency: samples published at 1 kHz with their send time as log_time -> ``echo``
    node -> a subscriber process, p50/p99; vs a raw Zenoh round trip between two processes.
 
     python bench/replay.py [--minutes 10] [--json]
+
+``--json`` prints one JSON line last with exactly the keys of issue 10:
+echo_x_realtime, echo_derived_only_x_realtime, window_mean_x_realtime,
+inprocess_window_mean_x_realtime, ratio_to_raw_zenoh, live_p50_us, live_p99_us.
 """
 
 from __future__ import annotations
@@ -114,7 +121,7 @@ def make_session(path: Path, minutes: float) -> None:
     record_sim(path, minutes * 60, seed=7, video=False)
 
 
-def replay_echo(src: Path, out: Path, derived_only: bool) -> dict:
+def replay_echo(src: Path, out: Path, derived_only: bool, procs: tuple = ("echo",)) -> dict:
     from motionlog.replay.orchestrator import Replay, ReplayRequest, plan
     from motionlog.replay.player import PlayOptions
     from motionlog.schemas.bus import BusConfig
@@ -122,7 +129,7 @@ def replay_echo(src: Path, out: Path, derived_only: bool) -> dict:
     req = ReplayRequest(
         str(src),
         str(out),
-        ["echo"],
+        list(procs),
         play=PlayOptions(rate=None),
         derived_only=derived_only,
         bus=BusConfig(prefix="bench/replay"),
@@ -139,6 +146,18 @@ def replay_echo(src: Path, out: Path, derived_only: bool) -> dict:
         "x_realtime": res.log_span_s / wall,
         "partial": res.partial,
     }
+
+
+def in_process(src: Path, out: Path | None) -> dict:
+    from motionlog.processors.runtime import run_log
+    from motionlog.schemas.log import LogReader
+
+    with LogReader(src) as r:
+        span = (r.end_time - r.start_time) * 1e-9
+    t = time.perf_counter()
+    res = run_log(src, ["window_mean"], out, derived_only=out is not None)
+    wall = time.perf_counter() - t
+    return {"read": res.read, "wall_s": wall, "x_realtime": span / wall}
 
 
 def read_payloads(src: Path) -> tuple[list[str], list[bytes], list[int]]:
@@ -289,52 +308,68 @@ def main() -> None:
         return role_latency(args.ep, args.n)
 
     with tempfile.TemporaryDirectory(prefix="bench-replay-") as tmp:
-        src = Path(tmp) / "session.mcap"
+        tmp = Path(tmp)
+        src = tmp / "session.mcap"
         t = time.perf_counter()
         make_session(src, args.minutes)
         sim_s = time.perf_counter() - t
-        full = replay_echo(src, Path(tmp) / "out.mcap", derived_only=False)
-        derived = replay_echo(src, Path(tmp) / "derived.mcap", derived_only=True)
+        full = replay_echo(src, tmp / "out.mcap", derived_only=False)
+        derived = replay_echo(src, tmp / "derived.mcap", derived_only=True)
+        wm = replay_echo(src, tmp / "wm.mcap", derived_only=False, procs=("window_mean",))
+        both = replay_echo(src, tmp / "both.mcap", False, procs=("echo", "window_mean"))
+        local = in_process(src, None)
+        local_file = in_process(src, tmp / "local.mcap")
         topics, data, _ = read_payloads(src)
         raw = raw_throughput(topics, data)
         imu = next(d for tp, d in zip(topics, data, strict=True) if tp == "/imu/pelvis")
         rtt = raw_round_trip(args.latency_samples, imu)
         live = live_latency(args.latency_samples, imu)
-    fig = {
-        "session_minutes": args.minutes,
-        "session_messages": len(data),
-        "simulate_and_record_s": sim_s,
-        "replay_echo": full,
-        "replay_echo_derived_only": derived,
-        "raw_zenoh": raw,
-        "ratio_echo_vs_raw": full["msgs_per_s"] / raw["recv_msgs_per_s"],
-        "ratio_echo_derived_only_vs_raw": derived["msgs_per_s"] / raw["recv_msgs_per_s"],
-        "live_latency_us": live,
-        "raw_round_trip_us": rtt,
-        "goals": {
-            "x_realtime>=100": full["x_realtime"] >= 100,
-            "ratio>=0.5": full["msgs_per_s"] / raw["recv_msgs_per_s"] >= 0.5,
-            "live_p99<5ms": live["p99_us"] < 5000,
-        },
+    ratio = full["msgs_per_s"] / raw["recv_msgs_per_s"]
+    keys = {
+        "echo_x_realtime": full["x_realtime"],
+        "echo_derived_only_x_realtime": derived["x_realtime"],
+        "window_mean_x_realtime": wm["x_realtime"],
+        "inprocess_window_mean_x_realtime": local["x_realtime"],
+        "ratio_to_raw_zenoh": ratio,
+        "live_p50_us": live["p50_us"],
+        "live_p99_us": live["p99_us"],
     }
-    print(f"session: {args.minutes:g} min, {len(data)} messages (no video)")
-    for name, r in (("echo, inputs+derived", full), ("echo, --derived-only", derived)):
+    goals = {
+        "echo >= 200x": full["x_realtime"] >= 200,
+        "echo >= 1.0x raw zenoh": ratio >= 1.0,
+        "window_mean over the bus >= 150x": wm["x_realtime"] >= 150,
+        "in-process >= 500x": local["x_realtime"] >= 500,
+        "live p99 < 5 ms": live["p99_us"] < 5000,
+    }
+    print(f"session: {args.minutes:g} min, {len(data)} messages (no video), "
+          f"simulated in {sim_s:.0f} s")  # fmt: skip
+    for name, r in (
+        ("echo, inputs+derived", full),
+        ("echo, --derived-only", derived),
+        ("window_mean, inputs+derived", wm),
+        ("echo+window_mean, inputs+derived", both),
+    ):
         print(
             f"replay --max through {name}: {r['msgs_per_s']:,.0f} msg/s played, "
             f"{r['x_realtime']:.0f}x real time ({r['wall_s']:.1f} s, {r['written']} written)"
         )
+    print(f"in-process window_mean (run_log): {local['x_realtime']:.0f}x real time "
+          f"({local['wall_s']:.2f} s, {local['read']} read); with -o --derived-only: "
+          f"{local_file['x_realtime']:.0f}x")  # fmt: skip
     print(
-        f"raw Zenoh pub/sub, same payloads, 2 processes: {raw['recv_msgs_per_s']:,.0f} msg/s "
-        f"-> ratio {fig['ratio_echo_vs_raw']:.2f} (derived-only "
-        f"{fig['ratio_echo_derived_only_vs_raw']:.2f})"
+        f"raw Zenoh pub/sub, one message per sample, same payloads, 2 processes: "
+        f"{raw['recv_msgs_per_s']:,.0f} msg/s -> echo ratio {ratio:.2f} (derived-only "
+        f"{derived['msgs_per_s'] / raw['recv_msgs_per_s']:.2f})"
     )
     print(
         f"live sample -> echo -> subscriber: p50 {live['p50_us']:.0f} us, "
         f"p99 {live['p99_us']:.0f} us; raw round trip p50 {rtt['p50_us']:.0f} us, "
         f"p99 {rtt['p99_us']:.0f} us"
     )
+    for goal, met in goals.items():
+        print(f"goal {goal}: {'met' if met else 'NOT met'}")
     if args.json:
-        print(json.dumps(fig))
+        print(json.dumps(keys))
 
 
 if __name__ == "__main__":

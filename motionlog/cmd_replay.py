@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 
 
@@ -10,8 +11,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     from motionlog.schemas.bus import add_bus_args
 
     p = sub.add_parser("replay", help="replay a log through processors, write their outputs")
-    p.add_argument("input", help="log to replay (.mcap)")
-    p.add_argument("-o", "--output", help="log to write: inputs + derived channels")
+    p.add_argument("input", nargs="+", help="log(s) to replay (.mcap); several: -o is a folder")
+    p.add_argument(
+        "-o", "--output", help="log to write: inputs + derived channels (a folder for several)"
+    )
+    p.add_argument("--jobs", type=int, help="sessions replayed at once (several inputs)")
     p.add_argument("--processors", default="", help="comma-separated processor names")
     p.add_argument(
         "--param",
@@ -72,6 +76,9 @@ def run(args: argparse.Namespace) -> int:
     from motionlog.schemas.errors import MotionlogError
     from motionlog.schemas.log import LogReader
 
+    if len(args.input) > 1 or args.jobs is not None:
+        return run_many_sessions(args)
+    args.input = args.input[0]
     names = [n.strip() for n in args.processors.split(",") if n.strip()]
     with LogReader(args.input) as reader:
         t0 = reader.start_time
@@ -107,3 +114,37 @@ def run(args: argparse.Namespace) -> int:
         file=sys.stderr,
     )
     return 1 if result.died or result.partial else 0
+
+
+def run_many_sessions(args: argparse.Namespace) -> int:
+    """Several sessions (replay/many.py): same processors, one output file each."""
+    from motionlog.replay.many import plan_many, run_many
+    from motionlog.schemas.errors import MotionlogError
+
+    if not args.output:
+        raise MotionlogError("replay: several sessions need -o OUTDIR")
+    if args.loop or args.attach or args.listen:
+        raise MotionlogError("replay: --loop, --attach and --listen take one session")
+    runs = plan_many(args.input, args.output)
+    extra = ["--processors", args.processors]
+    for item in args.param:
+        extra += ["--param", item]
+    extra += ["--max"] if args.max else ["--rate", str(args.rate)]
+    for flag, value in (("--start", args.start), ("--end", args.end)):
+        if value is not None:
+            extra += [flag, str(value)]
+    for pat in args.include:
+        extra += ["--include", pat]
+    for pat in args.exclude:
+        extra += ["--exclude", pat]
+    for flag in ("derived_only", "fail_fast", "per_message"):
+        if getattr(args, flag, False):
+            extra.append("--" + flag.replace("_", "-"))
+    for ep in args.connect:
+        extra += ["--connect", ep]
+    if args.zenoh_config:
+        extra += ["--zenoh-config", args.zenoh_config]
+    jobs = args.jobs or min(len(runs), max(1, (os.cpu_count() or 2) // 2))
+    return run_many(
+        runs, extra, args.prefix, jobs, progress=not args.no_progress and sys.stderr.isatty()
+    )

@@ -31,6 +31,12 @@ from .base import Binding, Processor, bind, make_context
 from .loop import StreamRunner, begin_stream
 
 FAIL_FAST_EXIT = 3  # a node stopped by --fail-fast (its outputs ended as incomplete)
+# Outputs go one message per sample. Batched samples published by a node (a Zenoh client
+# that is also receiving its inputs) were measured lost on the way to the collector under
+# CPU load with eclipse-zenoh 1.10 (samples of 3-16 KB, the end marker after them arriving),
+# also in a plain Zenoh script; the player's batches (published by the hub itself) never
+# were. ARCHITECTURE.md, "Batched samples".
+OUTPUT_BATCHES = False
 
 
 @dataclass
@@ -140,7 +146,9 @@ class ProcessorNode:
         types = {p.topic: p.type for p in binding.inputs}
         for port in binding.outputs:
             if port.topic not in pubs:
-                pubs[port.topic] = busmod.TopicPublisher(session, self.keys, port.topic, port.type)
+                pubs[port.topic] = busmod.TopicPublisher(
+                    session, self.keys, port.topic, port.type, batch=OUTPUT_BATCHES
+                )
             pubs[port.topic].ended = False
         out_pubs = [pubs[p.topic] for p in binding.outputs]
         seq = {p.topic: 0 for p in binding.outputs}
@@ -187,6 +195,7 @@ class ProcessorNode:
                 emit(runner.process(rel))
             if runner.processed:
                 busmod.advance_lagging(out_pubs, runner.bound(merge.low()))
+            busmod.flush_all(out_pubs)  # what this round produced leaves now
         if not runner.failed:
             emit(runner.end())
         self.processed += runner.processed

@@ -410,11 +410,20 @@ class _Sink:
         self.merge = OrderedMerge(list(self.cids))
         self.counts = dict.fromkeys(self.cids, 0)
 
-    def write_ready(self) -> None:
-        write, cids, counts = self.writer.write, self.cids, self.counts
-        for t, tp, (pt, d) in self.merge.ready():
-            write(cids[tp], t, pt, d)
+    def write(self, released: Iterable[tuple[int, str, Any]]) -> None:
+        """Released messages into the log's chunks at once (as the collector does)."""
+        cids, counts = self.cids, self.counts
+        ids, lts, pts, datas = [], [], [], []
+        for t, tp, (pt, d) in released:
+            ids.append(cids[tp])
+            lts.append(t)
+            pts.append(pt)
+            datas.append(d)
             counts[tp] += 1
+        self.writer.write_batch(ids, lts, pts, datas)
+
+    def write_ready(self) -> None:
+        self.write(self.merge.ready())
 
 
 def session_context(reader: Any, wanted: Iterable[str]) -> tuple[dict[str, bytes], dict]:
@@ -595,9 +604,7 @@ def _stop_reason(s: Stage) -> str:
 def _close_sink(sink: _Sink, reader: Any, stages: list[Stage], log: Path, derived_only: bool):
     """Drain, then write records the way the collector does (same bytes as a bus replay)."""
     merge = sink.merge
-    for t, tp, (pt, d) in merge.drain():
-        sink.writer.write(sink.cids[tp], t, pt, d)
-        sink.counts[tp] += 1
+    sink.write(merge.drain())
     records = {f"motionlog.processor.{s.name}": provenance(s.name, s.proc, s.binding, s.ctx)
                for s in stages}  # fmt: skip
     for doc in records.values():

@@ -100,8 +100,19 @@ class Collector:
             inbox = Inbox(session, keys, topics)
             token = session.liveliness().declare_token(keys.node_key("collector", "collector"))
             merge = OrderedMerge(topics)
-            write = writer.write
             counts = dict.fromkeys(topics, 0)
+
+            def write(released) -> None:
+                """One batch into the log's chunks (LogWriter.write_batch)."""
+                ids, lts, pts, datas = [], [], [], []
+                for t, tp, (pt, d) in released:
+                    ids.append(cids[tp])
+                    lts.append(t)
+                    pts.append(pt)
+                    datas.append(d)
+                    counts[tp] += 1
+                writer.write_batch(ids, lts, pts, datas)
+
             try:
                 while not merge.done:
                     batch = inbox.get_batch(timeout=0.2)
@@ -114,16 +125,12 @@ class Collector:
                             merge.advance(topic, log_time)
                         else:
                             merge.end(topic, StreamEnd.parse(data))
-                    for t, tp, (pt, d) in merge.ready():
-                        write(cids[tp], t, pt, d)
-                        counts[tp] += 1
+                    write(merge.ready())
                     if self._stop:
                         break
                 if self._abort:
                     raise _Stop
-                for t, tp, (pt, d) in merge.drain():
-                    write(cids[tp], t, pt, d)
-                    counts[tp] += 1
+                write(merge.drain())
             finally:
                 token.undeclare()
                 inbox.close()

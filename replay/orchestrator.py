@@ -194,12 +194,15 @@ class Replay:
         """(the hub's own config, the config children get)."""
         b = self.req.bus
         if b.connect or b.config_file:
-            return b, BusConfig(list(b.connect), [], b.config_file, b.prefix)
+            return b, BusConfig(list(b.connect), [], b.config_file, b.prefix, batch=b.batch)
         listen = list(b.listen) or (
             [busmod.DEFAULT_ENDPOINT] if self.req.attach else [f"tcp/127.0.0.1:{_free_port()}"]
         )
         child = [ep.replace("0.0.0.0", "127.0.0.1").replace("[::]", "[::1]") for ep in listen]
-        return BusConfig([], listen, None, b.prefix), BusConfig(child[:1], [], None, b.prefix)
+        return (
+            BusConfig([], listen, None, b.prefix, batch=b.batch),
+            BusConfig(child[:1], [], None, b.prefix, batch=b.batch),
+        )
 
     def _on_token(self, sample: Any) -> None:
         import zenoh
@@ -310,6 +313,7 @@ class Replay:
                     self.req.play,
                     announce=self.plan.types,
                     context=stream_context(reader, self.plan.processors),
+                    batch=self.req.bus.batch,
                 )
                 self.playing = True
                 stop = threading.Event()

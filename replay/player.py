@@ -62,6 +62,7 @@ class Player:
         opts: PlayOptions,
         announce: dict[str, str] | None = None,
         context: dict[str, Any] | None = None,
+        batch: bool = True,
     ) -> None:
         if opts.rate is not None and not opts.rate > 0:
             raise MotionlogError(f"replay: --rate must be positive, got {opts.rate}")
@@ -73,7 +74,9 @@ class Player:
         self.types = {t: reader.channels[t].type for t in self.topics}
         self.announce = dict(announce or self.types)  # what standalone nodes may bind to
         self.context = context  # attachments / metadata processors asked for
-        self.pubs = {t: TopicPublisher(session, keys, t, self.types[t]) for t in self.topics}
+        self.pubs = {
+            t: TopicPublisher(session, keys, t, self.types[t], batch=batch) for t in self.topics
+        }
         self.sent = 0
 
     def total(self) -> int:
@@ -135,6 +138,7 @@ class Player:
                     log0 = t
                 delay = (t - log0) * 1e-9 / rate - (time.monotonic() - wall0)
                 if delay > 0.0005:
+                    busmod.flush_all(pub_list)  # nothing waits in a buffer while we sleep
                     time.sleep(delay)
             pubs[m.topic].put(m.data, t, m.publish_time, m.sequence)
             n += 1
@@ -142,6 +146,7 @@ class Player:
                 busmod.advance_lagging(pub_list, t)
                 next_check = t + WATERMARK_INTERVAL_NS
             if n & 1023 == 0:
+                busmod.flush_stale(pub_list)
                 self.sent += 1024
                 if progress is not None:
                     progress(1024)

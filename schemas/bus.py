@@ -8,6 +8,9 @@
   empty payload) or END (end of stream on this key; payload = JSON ``{"complete", "reason",
   "errors"}``). Markers travel on the data key itself, so per-key ordering puts them after
   the data they close.
+* Batches: the player puts many messages of one topic into one sample (``kind = BATCH``;
+  framing in :mod:`motionlog.schemas.framing`); ``--per-message`` keeps one message per
+  sample for other Zenoh clients. Receivers accept both.
 * Control: ``<prefix>/@ctl/stream`` announces a stream (JSON: topics -> types, ordered,
   and the attachments / metadata records processors asked for under ``context``);
   liveliness tokens ``<prefix>/@node/<role>/<name>`` say a node has declared everything.
@@ -35,7 +38,9 @@ from collections.abc import Iterable, Iterator, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
+from . import framing
 from .errors import MotionlogError
+from .framing import BATCH
 
 DEFAULT_PREFIX = "motionlog"
 DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"
@@ -107,6 +112,7 @@ class BusConfig:
     listen: list[str] = field(default_factory=list)
     config_file: str | None = None
     prefix: str = DEFAULT_PREFIX
+    batch: bool = True  # many messages per sample (False: one, for other Zenoh clients)
 
     @property
     def keys(self) -> KeyMap:
@@ -154,6 +160,8 @@ class BusConfig:
     def args(self) -> list[str]:
         """The same configuration as command-line flags for a child process (as a client)."""
         out = ["--prefix", self.prefix]
+        if not self.batch:
+            out.append("--per-message")
         if self.config_file:
             out += ["--zenoh-config", self.config_file]
         for ep in self.connect:
@@ -176,11 +184,32 @@ def open_session(bus: BusConfig, *, hub: bool) -> Any:
 
 
 class TopicPublisher:
-    """One topic on the bus: data, watermarks and end of stream on the same key."""
+    """One topic on the bus: data, watermarks and end of stream on the same key.
 
-    __slots__ = ("topic", "type", "_put", "_pub", "last_time", "ended")
+    With ``batch`` (the default) :meth:`put` buffers and sends up to
+    ``framing.BATCH_COUNT`` messages per sample; a sample leaves when full, when its first
+    message waited ``framing.BATCH_WAIT_S``, on :meth:`flush`, and before any marker. The
+    owner calls :meth:`flush` whenever it is about to wait (the player before sleeping, a
+    node after each round), so live latency stays low.
+    """
 
-    def __init__(self, session: Any, keys: KeyMap, topic: str, typename: str) -> None:
+    __slots__ = (
+        "topic",
+        "type",
+        "_put",
+        "_pub",
+        "last_time",
+        "ended",
+        "batch",
+        "_buf",
+        "_bytes",
+        "_since",
+        "_first",
+    )
+
+    def __init__(
+        self, session: Any, keys: KeyMap, topic: str, typename: str, batch: bool = True
+    ) -> None:
         import zenoh
 
         self.topic = topic
@@ -194,25 +223,74 @@ class TopicPublisher:
         self._put = self._pub.put
         self.last_time = -(2**63)
         self.ended = False
+        self.batch = batch
+        self._buf: list[bytes] = []
+        self._bytes = 0
+        self._since = 0.0
+        self._first = 0
 
     def put(self, data: bytes, log_time: int, publish_time: int, sequence: int) -> None:
-        self._put(data, attachment=STAMP.pack(log_time, publish_time, sequence, DATA))
+        if not self.batch:
+            self._put(data, attachment=STAMP.pack(log_time, publish_time, sequence, DATA))
+            self.last_time = log_time
+            return
+        buf = self._buf
+        if not buf:
+            self._since = time.monotonic()
+            self._first = log_time
+        buf.append(framing.RECORD.pack(log_time, publish_time, sequence, len(data)))
+        buf.append(data)
+        self._bytes += len(data) + framing.RECORD.size
         self.last_time = log_time
+        if (
+            len(buf) >= 2 * framing.BATCH_COUNT
+            or self._bytes >= framing.BATCH_BYTES
+            or time.monotonic() - self._since >= framing.BATCH_WAIT_S
+        ):
+            self.flush()
+
+    def flush(self) -> None:
+        """Send the buffered messages as one sample (nothing when empty)."""
+        buf = self._buf
+        if not buf:
+            return
+        att = STAMP.pack(self.last_time, self._first, len(buf) // 2, BATCH)
+        self._put(b"".join(buf), attachment=att)
+        self._buf = []
+        self._bytes = 0
 
     def watermark(self, log_time: int) -> None:
         if log_time > self.last_time:
+            self.flush()
             self._put(b"", attachment=STAMP.pack(log_time, 0, 0, WATERMARK))
             self.last_time = log_time
 
     def end(self, complete: bool = True, reason: str = "", errors: int = 0) -> None:
         if self.ended:
             return
+        self.flush()
         doc = json.dumps({"complete": complete, "reason": reason, "errors": errors})
         self._put(doc.encode(), attachment=STAMP.pack(self.last_time, 0, 0, END))
         self.ended = True
 
     def undeclare(self) -> None:
+        self.flush()
         self._pub.undeclare()
+
+
+def flush_stale(pubs: Iterable[TopicPublisher]) -> None:
+    """Send the buffers whose first message waited ``framing.BATCH_WAIT_S`` or more."""
+    now = time.monotonic()
+    for p in pubs:
+        if p._buf and now - p._since >= framing.BATCH_WAIT_S:
+            p.flush()
+
+
+def flush_all(pubs: Iterable[TopicPublisher]) -> None:
+    """Send every publisher's buffered messages (before waiting for anything)."""
+    for p in pubs:
+        if p._buf:
+            p.flush()
 
 
 def advance_lagging(pubs: Iterable[TopicPublisher], log_time: int) -> None:
@@ -252,6 +330,7 @@ class Inbox:
         self._waiting = False
         self._subs = []
         self.capacity = capacity
+        self.rejected: list[str] = []  # samples dropped as malformed (one line each)
         for topic in topics:
             self._subs.append(session.declare_subscriber(keys.key(topic), self._callback(topic)))
 
@@ -264,7 +343,15 @@ class Inbox:
                 sleep(0.0002)
             att = sample.attachment
             stamp = unpack(att.to_bytes()) if att is not None else (0, 0, 0, DATA)
-            items.append((topic, stamp, sample.payload.to_bytes()))
+            if stamp[3] == BATCH:
+                try:
+                    recs = framing.unpack_records(sample.payload.to_bytes())
+                except ValueError as exc:  # a foreign client's bad sample: say so, drop it
+                    self.rejected.append(f"{topic}: bad batch sample ({exc})")
+                    return
+                items.extend((topic, (lt, pt, seq, DATA), d) for lt, pt, seq, d in recs)
+            else:
+                items.append((topic, stamp, sample.payload.to_bytes()))
             if self._waiting:
                 ready.set()
 
@@ -474,7 +561,10 @@ class BusSink:
         self._inbox = Inbox(self.session, self.keys, self.outputs) if self.outputs else None
         self._ended: set[str] = set()
         self.timeout_s = timeout_s
-        self.pubs = {t: TopicPublisher(self.session, self.keys, t, ty) for t, ty in topics.items()}
+        self.pubs = {
+            t: TopicPublisher(self.session, self.keys, t, ty, batch=bus.batch)
+            for t, ty in topics.items()
+        }
         wait_for_nodes(self.session, self.keys, wait_for, timeout_s)
         announce_stream(self.session, self.keys, dict(topics), ordered=False)
         self.complete = False
@@ -486,6 +576,7 @@ class BusSink:
         if pub is None:
             return  # not announced: nobody waits for it
         pub.put(data, log_time, publish_time, seq)
+        pub.flush()  # live: a sample leaves at once (lowest latency)
 
     def collect(self, timeout: float = 0.0) -> list[tuple[str, str, int, int, bytes]]:
         """Processor outputs received so far: ``(topic, type, log_time, publish_time, data)``."""
@@ -536,11 +627,22 @@ def add_bus_args(p: Any) -> None:
     )
     p.add_argument("--zenoh-config", metavar="FILE", help="Zenoh JSON5 config file")
     p.add_argument("--prefix", default=DEFAULT_PREFIX, help="bus key prefix (default motionlog)")
+    p.add_argument(
+        "--per-message",
+        action="store_true",
+        help="one message per Zenoh sample (for other Zenoh clients; default: batches)",
+    )
 
 
 def bus_from_args(args: Any) -> BusConfig:
     KeyMap(args.prefix)  # validates
-    return BusConfig(list(args.connect), list(args.listen), args.zenoh_config, args.prefix)
+    return BusConfig(
+        list(args.connect),
+        list(args.listen),
+        args.zenoh_config,
+        args.prefix,
+        batch=not getattr(args, "per_message", False),
+    )
 
 
 def parse_params(items: Iterable[str], owner: str) -> dict[str, str]:

@@ -23,7 +23,7 @@ from mcap.well_known import MessageEncoding, SchemaEncoding
 from mcap.writer import CompressionType, Writer
 from rosbags.typesys import get_types_from_msg
 
-from . import catalogue
+from . import catalogue, chunkwrite
 from .chunks import ChunkError, iter_ordered, ordered_chunks
 from .columns import flatten, to_columns
 from .errors import MotionlogError
@@ -53,9 +53,14 @@ def check_writable(path: str | Path) -> Path:
 class LogWriter:
     """Writes one session log.
 
-    A chunk closes when it reaches ``chunk_size`` bytes, spans ``chunk_duration_ns`` of
-    log time, or has been open ``flush_interval_s`` of wall time; each closed chunk is
-    flushed to the OS, so a killed process loses at most the open chunk (about a second).
+    A chunk closes when it reaches ``chunk_size`` bytes, before a message that would make
+    it span ``chunk_duration_ns`` of log time (or that is earlier than its first), or when
+    it has been open ``flush_interval_s`` of wall time; each closed chunk is flushed to the
+    OS, so a killed process loses at most the open chunk (about a second).
+
+    Messages go straight into chunk records (:mod:`motionlog.schemas.chunkwrite`):
+    :meth:`write` one at a time, :meth:`write_batch` many at once with numpy; both give
+    the same bytes.
 
     With ``atomic=True`` the file is written as ``<path>.partial`` and renamed on a clean
     close; a failure removes it, so no half-written output is left looking finished.
@@ -77,8 +82,11 @@ class LogWriter:
             self._file: BinaryIO = open(self._target, "wb")  # noqa: SIM115 - closed in close()
         except OSError as exc:
             raise MotionlogError(f"{self.path}: cannot write ({exc.strerror})") from None
-        self._writer = Writer(self._file, chunk_size=chunk_size, compression=compression)
+        # the chunk policy is ours (below); mcap's own size rule never fires
+        self._writer = Writer(self._file, chunk_size=2**62, compression=compression)
+        self._fast = chunkwrite.attach(self._writer)
         self._writer.start(profile=PROFILE, library=LIBRARY)
+        self._chunk_size = chunk_size
         self._atomic = atomic
         self._schemas: dict[str, int] = {}
         self._channels: dict[str, int] = {}
@@ -132,14 +140,78 @@ class LogWriter:
         """Append already-encoded CDR bytes on a registered channel (the hot path)."""
         seq = self._sequence[channel_id]
         self._sequence[channel_id] = seq + 1
-        self._writer.add_message(channel_id, log_time, data, publish_time, seq)
         start = self._chunk_start
-        if start is None:
+        if start is not None and (log_time - start >= self._chunk_duration or log_time < start):
+            self.flush()
+        if self._chunk_start is None:
             self._chunk_start = log_time
-        elif log_time - start >= self._chunk_duration or log_time < start:
+        fast = self._fast
+        if fast is None:
+            self._writer.add_message(channel_id, log_time, data, publish_time, seq)
+            size = self._writer._Writer__chunk_builder.count  # noqa: SLF001
+        else:
+            fast.add_one(channel_id, seq, log_time, publish_time, data)
+            chunkwrite.count_one(self._writer, channel_id, log_time)
+            size = fast.count
+        if size >= self._chunk_size:
             self.flush()
         elif seq % 256 == 0 and time.monotonic() - self._last_flush >= self._flush_interval:
             self.flush()
+
+    def write_batch(
+        self,
+        channel_ids: Any,
+        log_times: Any,
+        publish_times: Any,
+        payloads: list[bytes],
+    ) -> None:
+        """Append many messages (in this order) at once: the same file as calling
+        :meth:`write` for each, without per-message Python overhead."""
+        n = len(payloads)
+        if n == 0:
+            return
+        fast = self._fast
+        cids = np.asarray(channel_ids, dtype=np.int64).reshape(-1)
+        lts = np.asarray(log_times, dtype=np.int64).reshape(-1)
+        pts = np.asarray(publish_times, dtype=np.int64).reshape(-1)
+        if fast is None or len(cids) != n or len(lts) != n or len(pts) != n:
+            if not (len(cids) == len(lts) == len(pts) == n):
+                raise MotionlogError("write_batch: columns of different lengths")
+            for c, t, p, d in zip(cids.tolist(), lts.tolist(), pts.tolist(), payloads,
+                                  strict=True):  # fmt: skip
+                self.write(c, t, p, d)
+            return
+        if time.monotonic() - self._last_flush >= self._flush_interval:
+            self.flush()
+        seqs = np.empty(n, dtype=np.int64)
+        for c in np.unique(cids).tolist():
+            sel = np.flatnonzero(cids == c)
+            base = self._sequence[c]
+            seqs[sel] = base + np.arange(len(sel))
+            self._sequence[c] = base + len(sel)
+        sizes = np.fromiter((len(d) for d in payloads), dtype=np.int64, count=n)
+        rec = np.cumsum(sizes + chunkwrite.HEAD_SIZE)  # bytes after each message
+        i = 0
+        while i < n:
+            start = self._chunk_start
+            if start is None:
+                start = self._chunk_start = int(lts[i])
+                lo = i + 1  # the first message of a chunk never closes it by time
+            else:
+                lo = i
+            seg = lts[lo:]
+            late = np.flatnonzero((seg - start >= self._chunk_duration) | (seg < start))
+            stop = lo + int(late[0]) if len(late) else n  # close before this one
+            base = fast.count - (int(rec[i - 1]) if i else 0)
+            full = np.flatnonzero(base + rec[i:stop] >= self._chunk_size)
+            end = i + int(full[0]) + 1 if len(full) else stop  # close after this one
+            if end > i:
+                sl = slice(i, end)
+                fast.add_many(cids[sl], seqs[sl], lts[sl], pts[sl], payloads[i:end], sizes[sl])
+                chunkwrite.count_messages(self._writer, cids[sl], lts[sl])
+            if end < n or len(full):
+                self.flush()
+            i = end
 
     def write_message(
         self, topic: str, typename: str, msg: Any, log_time: int, publish_time: int

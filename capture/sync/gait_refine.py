@@ -32,7 +32,7 @@ from motionlog.schemas import catalogue
 from .clock import NS, ClockModel, huber_line
 from .gait import foot_of
 from .matching import _one_to_one
-from .session import (
+from .records import (
     METHOD_GAIT_DRIFT,
     METHOD_GAIT_OFFSET,
     METHOD_HOST,

@@ -1,0 +1,225 @@
+"""The write side of :mod:`motionlog.schemas.chunks`: message records straight into chunks.
+
+``mcap``'s writer builds each message record through several Python calls (about 3-5 µs a
+message). :class:`RecordChunk` replaces its chunk builder: message records are packed with
+``struct`` (one message) or numpy (a batch: all headers in one array), message indexes are
+written from numpy arrays, and ``mcap``'s writer still does everything else (schemas,
+channels, compression, CRCs, chunk indexes, statistics, summary), so files stay exactly
+what the ``mcap`` library writes and reads.
+
+This relies on the ``mcap`` writer's chunk-builder interface (``mcap==1.6``, the locked
+version); :func:`attach` refuses a writer that does not have it, and
+:class:`~motionlog.schemas.log.LogWriter` then writes message by message.
+"""
+
+from __future__ import annotations
+
+import struct
+from typing import Any
+
+import numpy as np
+from mcap.data_stream import RecordBuilder
+from mcap.opcode import Opcode
+from mcap.records import MessageIndex
+
+_HEAD = struct.Struct("<BQHIQQ")  # opcode, record length, channel, sequence, log, publish
+HEAD_SIZE = _HEAD.size  # 31
+_HEAD_DTYPE = np.dtype(
+    [("op", "u1"), ("len", "<u8"), ("ch", "<u2"), ("seq", "<u4"), ("lt", "<u8"), ("pt", "<u8")]
+)
+assert _HEAD_DTYPE.itemsize == HEAD_SIZE
+
+
+class ArrayIndex(MessageIndex):
+    """A message index whose entries are numpy arrays, written in one go."""
+
+    def __init__(self, channel_id: int, times: np.ndarray, offsets: np.ndarray) -> None:
+        super().__init__(channel_id=channel_id, records=[])
+        self.times = times
+        self.offsets = offsets
+
+    def write(self, stream: RecordBuilder) -> None:
+        stream.start_record(Opcode.MESSAGE_INDEX)
+        stream.write2(self.channel_id)
+        stream.write4(len(self.times) * 16)
+        pairs = np.empty((len(self.times), 2), dtype="<u8")
+        pairs[:, 0] = self.times
+        pairs[:, 1] = self.offsets
+        stream.write(pairs.tobytes())
+        stream.finish_record()
+
+
+class RecordChunk:
+    """Drop-in for ``mcap``'s ChunkBuilder that takes message records as bytes."""
+
+    def __init__(self) -> None:
+        self.record_writer = RecordBuilder()
+        self._parts: list[bytes] = []  # message bytes not yet in record_writer
+        self._pending = 0
+        self._count = 0  # bytes in record_writer
+        self.num_messages = 0
+        self.message_start_time = 0
+        self.message_end_time = 0
+        self._index: dict[int, tuple[list, list]] = {}  # channel -> (times, offsets) chunks
+        self.message_indices: dict[int, MessageIndex] = {}
+
+    @property
+    def count(self) -> int:
+        return self._count + self._pending
+
+    def _sync(self) -> None:
+        if self._parts:
+            self.record_writer.write(b"".join(self._parts))
+            self._parts = []
+            self._count += self._pending
+            self._pending = 0
+
+    # -- what mcap's Writer calls --------------------------------------------------------
+    def add_channel(self, channel: Any) -> None:
+        self._sync()
+        channel.write(self.record_writer)
+        self._count = self.record_writer.count
+
+    def add_schema(self, schema: Any) -> None:
+        self._sync()
+        schema.write(self.record_writer)
+        self._count = self.record_writer.count
+
+    def add_message(self, message: Any) -> None:
+        self.add_one(
+            message.channel_id, message.sequence, message.log_time, message.publish_time,
+            message.data,
+        )  # fmt: skip
+
+    def end(self) -> bytes:
+        self._sync()
+        self.message_indices = {}
+        for cid, (times, offsets) in self._index.items():
+            t = np.concatenate([np.asarray(x, dtype=np.int64) for x in times])
+            o = np.concatenate([np.asarray(x, dtype=np.int64) for x in offsets])
+            self.message_indices[cid] = ArrayIndex(cid, t, o)  # in file order, as mcap does
+        return self.record_writer.end()
+
+    def reset(self) -> None:
+        self._parts = []
+        self._pending = 0
+        self._count = 0
+        self.num_messages = 0
+        self.message_start_time = 0
+        self.message_end_time = 0
+        self._index = {}
+        self.message_indices = {}
+        self.record_writer.end()
+
+    # -- fast paths ----------------------------------------------------------------------
+    def _times(self, lo: int, hi: int) -> None:
+        if self.num_messages == 0:
+            self.message_start_time, self.message_end_time = lo, hi
+        else:
+            self.message_start_time = min(self.message_start_time, lo)
+            self.message_end_time = max(self.message_end_time, hi)
+
+    def add_one(self, cid: int, seq: int, log_time: int, publish_time: int, data: bytes) -> None:
+        """One message record."""
+        offset = self.count
+        self._parts.append(_HEAD.pack(Opcode.MESSAGE, 22 + len(data), cid, seq, log_time,
+                                      publish_time))  # fmt: skip
+        self._parts.append(data)
+        self._pending += HEAD_SIZE + len(data)
+        self._times(log_time, log_time)
+        self.num_messages += 1
+        idx = self._index.get(cid)
+        if idx is None:
+            idx = self._index[cid] = ([], [])
+        idx[0].append([log_time])
+        idx[1].append([offset])
+
+    def add_many(
+        self,
+        cids: np.ndarray,
+        seqs: np.ndarray,
+        log_times: np.ndarray,
+        publish_times: np.ndarray,
+        payloads: list[bytes],
+        sizes: np.ndarray,
+    ) -> None:
+        """Many message records at once (all arrays of one length, ``sizes`` = len of each
+        payload)."""
+        n = len(payloads)
+        if n == 0:
+            return
+        head = np.empty(n, dtype=_HEAD_DTYPE)
+        head["op"] = Opcode.MESSAGE
+        head["len"] = sizes + 22
+        head["ch"] = cids
+        head["seq"] = seqs
+        head["lt"] = log_times
+        head["pt"] = publish_times
+        raw = head.tobytes()
+        rec = sizes + HEAD_SIZE
+        offsets = self.count + np.concatenate([[0], np.cumsum(rec[:-1])])
+        parts: list[Any] = [None] * (2 * n)
+        parts[0::2] = [raw[i : i + HEAD_SIZE] for i in range(0, n * HEAD_SIZE, HEAD_SIZE)]
+        parts[1::2] = payloads
+        self._parts.append(b"".join(parts))
+        self._pending += int(rec.sum())
+        self._times(int(log_times.min()), int(log_times.max()))
+        self.num_messages += n
+        if np.all(cids == cids[0]):
+            groups = [(int(cids[0]), slice(None))]
+        else:  # channels in order of first appearance, like mcap's own builder
+            uniq, first = np.unique(cids, return_index=True)
+            groups = [(int(c), cids == c) for c in uniq[np.argsort(first)]]
+        for c, sel in groups:
+            idx = self._index.get(c)
+            if idx is None:
+                idx = self._index[c] = ([], [])
+            idx[0].append(np.asarray(log_times[sel], dtype=np.int64))
+            idx[1].append(offsets[sel])
+
+
+def attach(writer: Any) -> RecordChunk | None:
+    """Put a :class:`RecordChunk` into an ``mcap`` Writer (before any record); None if this
+    ``mcap`` version's writer has no chunk builder where we expect one."""
+    name = "_Writer__chunk_builder"
+    if getattr(writer, name, None) is None or not hasattr(writer, "_Writer__statistics"):
+        return None
+    builder = RecordChunk()
+    setattr(writer, name, builder)
+    return builder
+
+
+def count_messages(writer: Any, cids: np.ndarray, log_times: np.ndarray) -> None:
+    """Update the writer's statistics for messages added through the fast path."""
+    stats = writer._Writer__statistics
+    lo, hi = int(log_times.min()), int(log_times.max())
+    if stats.message_count == 0:
+        stats.message_start_time = lo
+    else:
+        stats.message_start_time = min(stats.message_start_time, lo)
+    stats.message_end_time = max(stats.message_end_time, hi)
+    stats.message_count += len(log_times)
+    counts = stats.channel_message_counts
+    if len(cids) and np.all(cids == cids[0]):
+        counts[int(cids[0])] += len(cids)
+    else:  # first appearance order, as message by message would insert them
+        uniq, first, k = np.unique(cids, return_index=True, return_counts=True)
+        for j in np.argsort(first):
+            counts[int(uniq[j])] += int(k[j])
+
+
+def count_one(writer: Any, cid: int, log_time: int) -> None:
+    stats = writer._Writer__statistics
+    if stats.message_count == 0:
+        stats.message_start_time = log_time
+    elif log_time < stats.message_start_time:
+        stats.message_start_time = log_time
+    if log_time > stats.message_end_time:
+        stats.message_end_time = log_time
+    stats.message_count += 1
+    stats.channel_message_counts[cid] += 1
+
+
+def finalize_chunk(writer: Any) -> None:
+    """Close the open chunk (compress, index, write) through the writer itself."""
+    writer._Writer__finalize_chunk()

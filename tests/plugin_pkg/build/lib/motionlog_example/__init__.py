@@ -1,0 +1,1 @@
+"""An example motionlog plug-in package (found through entry points)."""
