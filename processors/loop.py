@@ -71,7 +71,7 @@ def encode_columns(typename: str, cols: Mapping[str, Any]) -> tuple[np.ndarray, 
     for k, v in fields.items():
         arr = np.asarray(v) if not isinstance(v, np.ndarray) else v
         if arr.dtype == object or arr.dtype.kind in "US":
-            if not all(_same(x, first[k]) for x in v):
+            if not _constant(arr, first[k]):
                 fixed = False
                 break
             continue  # constant: already in the template
@@ -80,6 +80,13 @@ def encode_columns(typename: str, cols: Mapping[str, Any]) -> tuple[np.ndarray, 
     if out is not None:
         return log_time, publish_time, [r.tobytes() for r in out]
     return log_time, publish_time, [encode(build(typename, r), typename) for r in rows(fields)]
+
+
+def _constant(arr: np.ndarray, first: Any) -> bool:
+    """Whether every row of a string/object column equals ``first``."""
+    if isinstance(first, (str, bytes)) and arr.ndim == 1:
+        return bool(np.all(arr == first))  # one comparison per row, in C
+    return all(_same(x, first) for x in arr)
 
 
 def _same(a: Any, b: Any) -> bool:

@@ -26,7 +26,7 @@ from pathlib import Path
 import rerun as rr
 
 from motionlog.schemas import bus as busmod
-from motionlog.schemas import catalogue
+from motionlog.schemas import catalogue, framing
 from motionlog.schemas.errors import MotionlogError
 from motionlog.schemas.log import Channel, LogReader
 from motionlog.schemas.types import typestore
@@ -133,6 +133,14 @@ class BusListener:
         stamp = busmod.unpack_stamp(att.to_bytes()) if att is not None else None
         if stamp is None:
             stamp = (now, NO_STAMP, 0, busmod.DATA)
+        if stamp[3] == framing.BATCH:  # many messages of one topic (schemas/framing.py)
+            try:
+                recs = framing.unpack_records(sample.payload.to_bytes())
+            except ValueError:
+                return
+            enc = str(sample.encoding)
+            self.inbox.extend((key, (lt, pt, seq, busmod.DATA), enc, d) for lt, pt, seq, d in recs)
+            return
         self.inbox.append((key, stamp, str(sample.encoding), sample.payload.to_bytes()))
 
     def close(self) -> None:

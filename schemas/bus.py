@@ -561,8 +561,9 @@ class BusSink:
         self._inbox = Inbox(self.session, self.keys, self.outputs) if self.outputs else None
         self._ended: set[str] = set()
         self.timeout_s = timeout_s
+        # live: one message per sample, as it is recorded (lowest latency, any Zenoh client)
         self.pubs = {
-            t: TopicPublisher(self.session, self.keys, t, ty, batch=bus.batch)
+            t: TopicPublisher(self.session, self.keys, t, ty, batch=False)
             for t, ty in topics.items()
         }
         wait_for_nodes(self.session, self.keys, wait_for, timeout_s)
@@ -576,7 +577,6 @@ class BusSink:
         if pub is None:
             return  # not announced: nobody waits for it
         pub.put(data, log_time, publish_time, seq)
-        pub.flush()  # live: a sample leaves at once (lowest latency)
 
     def collect(self, timeout: float = 0.0) -> list[tuple[str, str, int, int, bytes]]:
         """Processor outputs received so far: ``(topic, type, log_time, publish_time, data)``."""

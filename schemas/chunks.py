@@ -14,12 +14,14 @@ import zlib
 from collections.abc import Iterator
 from typing import BinaryIO
 
+import numpy as np
 import zstandard
 from mcap.records import ChunkIndex
 
 from .errors import MotionlogError
 
 MESSAGE = 0x05
+MESSAGE_INDEX = 0x07
 _U64 = struct.Struct("<Q")
 _MSG_HEAD = struct.Struct("<HIQQ")  # channel id, sequence, log time, publish time
 _CHUNK_HEAD = struct.Struct("<QQQI")  # start, end, uncompressed size, crc
@@ -44,10 +46,39 @@ def ordered_chunks(indexes: list[ChunkIndex]) -> list[ChunkIndex] | None:
     return chunks
 
 
+def _indexed_offsets(f: BinaryIO, chunk: ChunkIndex, channels: set[int]) -> np.ndarray | None:
+    """Offsets (in the uncompressed chunk) of the messages of ``channels``, from the chunk's
+    message indexes; None when the chunk has no indexes to go by."""
+    index = chunk.message_index_offsets
+    if not index:
+        return None
+    parts = []
+    for cid in channels:
+        off = index.get(cid)
+        if off is None:
+            continue  # no message of this channel in the chunk
+        f.seek(off)
+        head = f.read(15)  # opcode, length, channel id, records length
+        if len(head) < 15 or head[0] != MESSAGE_INDEX:
+            return None
+        (n,) = _U32.unpack_from(head, 11)
+        pairs = np.frombuffer(f.read(n), dtype="<u8").reshape(-1, 2)
+        parts.append(pairs[:, 1])
+    if not parts:
+        return np.zeros(0, dtype=np.int64)
+    return np.sort(np.concatenate(parts)).astype(np.int64)
+
+
 def chunk_messages(
     f: BinaryIO, chunk: ChunkIndex, channels: set[int] | None, start: int | None, end: int | None
 ) -> list[tuple[int, int, int, int, bytes]]:
-    """``(log_time, channel_id, sequence, publish_time, data)`` of one chunk, in log-time order."""
+    """``(log_time, channel_id, sequence, publish_time, data)`` of one chunk, in log-time order.
+
+    With ``channels`` and message indexes, only the records the indexes point at are parsed
+    (a processor reading 3 of 12 channels parses a quarter of the records)."""
+    offsets = _indexed_offsets(f, chunk, channels) if channels is not None else None
+    if offsets is not None and len(offsets) == 0:
+        return []
     f.seek(chunk.chunk_start_offset + 9)  # opcode + record length
     raw = f.read(chunk.chunk_length - 9)
     try:
@@ -67,6 +98,25 @@ def chunk_messages(
     out = []
     pos, total = 0, len(data)
     unpack_len, unpack_head = _U64.unpack_from, _MSG_HEAD.unpack_from
+    if offsets is not None:
+        try:
+            for pos in offsets.tolist():
+                if data[pos] != MESSAGE:
+                    raise ChunkError(chunk, "message index points at no message")
+                (length,) = unpack_len(data, pos + 1)
+                body = pos + 9
+                cid, seq, log_time, publish_time = unpack_head(data, body)
+                if cid not in channels:
+                    raise ChunkError(chunk, "message index names the wrong channel")
+                if (start is not None and log_time < start) or (
+                    end is not None and log_time >= end
+                ):
+                    continue
+                out.append((log_time, cid, seq, publish_time, data[body + 22 : body + length]))
+        except (IndexError, struct.error):
+            raise ChunkError(chunk, "message index past the chunk") from None
+        out.sort(key=lambda m: m[0])
+        return out
     while pos < total:
         opcode = data[pos]
         (length,) = unpack_len(data, pos + 1)

@@ -246,3 +246,16 @@ def test_process_in_file_errors_are_one_line(log2, tmp_path):
     res = motionlog("process", "window_mean", "--in", str(log2), "-o", str(log2))
     assert res.returncode == 2 and "would overwrite the input" in res.stderr
     assert not Path(str(log2) + ".partial").exists()
+
+
+def test_per_message_samples_give_the_same_file(log2, tmp_path):
+    """Batched samples (the default) and --per-message (for other Zenoh clients) on the bus
+    write the same file."""
+    outs = []
+    for k, extra in enumerate(([], ["--per-message"])):
+        out = tmp_path / f"pm{k}.mcap"
+        res = motionlog("replay", str(log2), "-o", str(out), "--max", "--processors",
+                        "echo,window_mean", "--prefix", f"test/pm{k}", *extra)  # fmt: skip
+        assert res.returncode == 0, res.stderr
+        outs.append(out.read_bytes())
+    assert outs[0] == outs[1]
