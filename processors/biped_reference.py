@@ -1,0 +1,195 @@
+"""What the biped tracks: a human joint-angle stream turned into a robot reference.
+
+The input is any sagittal hip/knee JointState (catalogue ``LEG_JOINTS`` names, flexion
+positive, rad) on its own time stamps, optionally with a pelvis path. It is put on a
+uniform grid (linear interpolation across gaps: a missing stretch becomes a slow blend, not
+a jump), mapped to MuJoCo hinge angles and clamped to the joint ranges. Two base
+(pelvis) references:
+
+* ``pelvis``: seed 003's, the human pelvis displacement scaled down by the leg-length ratio
+  (about 2.5 in the seed; human leg / robot leg where the subject's geometry is known);
+* ``kinematic``: the base motion the joint angles themselves imply for this robot, with the
+  lower foot planted (base height = the deeper foot's depth; the planted foot does not
+  slide). Stance is the foot within ``stance_tol`` of the lowest.
+
+Derivatives on the grid are local Savitzky-Golay estimates (a fixed window of
+``2 * half_window + 1`` samples), so a streaming simulator that lags ``half_window``
+samples gives exactly the same reference as an offline one.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.signal import savgol_coeffs
+
+from motionlog.schemas.errors import MotionlogError
+
+from .biped_model import FLEXION_SIGN, JOINTS, N_BASE, STAND_HEIGHT, foot_offsets, load_biped
+
+DEFAULT_LEG_RATIO = 2.5  # seed 003: subject leg length / robot leg length, "approximately 2.5"
+
+
+def pick_joints(names: list[str], position: np.ndarray, where: str) -> np.ndarray:
+    """The four sagittal joints (right hip, knee, left hip, knee) of a JointState's columns."""
+    idx = {n: i for i, n in enumerate(names)}
+    missing = [j for j in JOINTS if j not in idx]
+    if missing:
+        raise MotionlogError(f"{where}: JointState has no {', '.join(missing)} (names: {names})")
+    out = np.asarray(position, dtype=float)[:, [idx[j] for j in JOINTS]]
+    return out
+
+
+def resample(t: np.ndarray, y: np.ndarray, grid: np.ndarray) -> np.ndarray:
+    """Linear interpolation of rows ``y`` (N, K) at ``grid`` (held at the ends)."""
+    return np.stack([np.interp(grid, t, y[:, k]) for k in range(y.shape[1])], axis=1)
+
+
+@dataclass
+class SavgolDerivatives:
+    """Local polynomial derivative kernels on a uniform grid of step ``dt``."""
+
+    dt: float
+    half_window: int = 4
+    order: int = 3
+
+    def __post_init__(self) -> None:
+        n = 2 * self.half_window + 1
+        self.k1 = savgol_coeffs(n, self.order, deriv=1, delta=self.dt, use="dot")
+        self.k2 = savgol_coeffs(n, self.order, deriv=2, delta=self.dt, use="dot")
+
+    def at(self, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """First and second derivatives at every sample of ``y`` (N, K); ends padded by
+        repeating the end values (the robot starts and ends at rest)."""
+        h = self.half_window
+        pad = np.concatenate([np.repeat(y[:1], h, 0), y, np.repeat(y[-1:], h, 0)])
+        win = np.lib.stride_tricks.sliding_window_view(pad, 2 * h + 1, axis=0)  # (N, K, W)
+        return win @ self.k1, win @ self.k2
+
+
+@dataclass
+class RobotReference:
+    """The reference on the grid: ``q`` (N, 6) MuJoCo generalized coordinates, its
+    derivatives, per-foot reference stance (N, 2: right, left), and the human angles."""
+
+    t: np.ndarray  # (N,) s
+    q: np.ndarray
+    qd_fd: np.ndarray  # backward difference at the grid step (seed 003)
+    qd: np.ndarray  # Savitzky-Golay
+    qdd: np.ndarray
+    stance: np.ndarray
+    flexion: np.ndarray  # (N, 4) rad, catalogue convention, after clamping
+    base_pelvis: np.ndarray | None  # (N, 2) the seed's scaled pelvis reference, if any
+    base_kinematic: np.ndarray  # (N, 2)
+
+
+def kinematic_base(hinge: np.ndarray, stance_tol: float = 0.002) -> tuple[np.ndarray, np.ndarray]:
+    """Base (x, z) implied by planting the lower foot, and the stance flags (N, 2).
+
+    The base height puts the deeper foot on the floor; the planted foot keeps its x, so the
+    base advances by the stance leg's swing backwards; at a hand-over the new stance foot
+    takes over (the base x stays continuous).
+    """
+    off = foot_offsets(hinge)  # (N, 2, 2)
+    depth = -off[:, :, 1]
+    z = depth.max(axis=1)
+    planted = np.argmax(depth, axis=1)
+    dx = np.zeros(len(hinge))
+    if len(hinge) > 1:
+        rows = np.arange(1, len(hinge))
+        leg = planted[1:]
+        dx[1:] = -(off[rows, leg, 0] - off[rows - 1, leg, 0])
+    x = np.cumsum(dx)
+    stance = depth >= z[:, None] - stance_tol
+    return np.stack([x, z], axis=1), stance
+
+
+def build_reference(
+    t: np.ndarray,
+    flexion: np.ndarray,
+    *,
+    pelvis: np.ndarray | None = None,
+    leg_ratio: float = DEFAULT_LEG_RATIO,
+    rate_hz: float = 100.0,
+    half_window: int = 4,
+    stance_tol: float = 0.002,
+    grid: np.ndarray | None = None,
+) -> RobotReference:
+    """The robot's reference from a human joint-angle stream.
+
+    Parameters
+    ----------
+    t
+        (N,) sample times, s (any spacing; gaps are bridged linearly).
+    flexion
+        (N, 4) right hip, right knee, left hip, left knee flexion, rad.
+    pelvis
+        (N, 2) human pelvis forward and vertical position, m, or None.
+    leg_ratio
+        Human leg length over the robot's (seed 003: about 2.5).
+    rate_hz
+        Grid rate; the simulation is stepped in lockstep with this grid.
+    grid
+        The grid times themselves (overrides ``rate_hz``).
+    """
+    t = np.asarray(t, dtype=float)
+    flexion = np.asarray(flexion, dtype=float)
+    if len(t) < 2:
+        raise MotionlogError("reference: fewer than two joint-angle samples")
+    ok = np.isfinite(flexion).all(axis=1)
+    if ok.sum() < 2:
+        raise MotionlogError("reference: fewer than two finite joint-angle samples")
+    t, flexion = t[ok], flexion[ok]
+    if pelvis is not None:
+        pelvis = np.asarray(pelvis, dtype=float)[ok]
+    dt = 1.0 / rate_hz
+    if grid is None:
+        n = int(np.floor((t[-1] - t[0]) / dt + 1e-6)) + 1
+        grid = t[0] + dt * np.arange(n)
+    bm = load_biped()
+    hinge = np.clip(resample(t, flexion, grid) * FLEXION_SIGN, bm.q_lower, bm.q_upper)
+    base_k, stance = kinematic_base(hinge, stance_tol)
+    base_k[:, 1] += 0.0  # floor at z = 0
+    base_p = None
+    if pelvis is not None:
+        p = resample(t, pelvis, grid)
+        base_p = np.stack(
+            [(p[:, 0] - p[0, 0]) / leg_ratio, base_k[0, 1] + (p[:, 1] - p[0, 1]) / leg_ratio],
+            axis=1,
+        )
+    q = np.hstack([base_k, hinge])
+    sg = SavgolDerivatives(dt, half_window)
+    qd, qdd = sg.at(q)
+    qd_fd = np.zeros_like(q)
+    qd_fd[1:] = np.diff(q, axis=0) / dt
+    return RobotReference(
+        t=grid,
+        q=q,
+        qd_fd=qd_fd,
+        qd=qd,
+        qdd=qdd,
+        stance=stance,
+        flexion=hinge * FLEXION_SIGN,
+        base_pelvis=base_p,
+        base_kinematic=base_k,
+    )
+
+
+def standing_reference(duration_s: float, rate_hz: float = 100.0) -> RobotReference:
+    """The robot standing still, knees slightly bent (a smoke reference)."""
+    t = np.arange(0.0, duration_s + 1e-9, 1.0 / rate_hz)
+    flex = np.tile(np.radians([5.0, 10.0, 5.0, 10.0]), (len(t), 1))
+    return build_reference(t, flex, rate_hz=rate_hz)
+
+
+__all__ = [
+    "DEFAULT_LEG_RATIO",
+    "N_BASE",
+    "STAND_HEIGHT",
+    "RobotReference",
+    "build_reference",
+    "kinematic_base",
+    "pick_joints",
+    "standing_reference",
+]
