@@ -84,7 +84,7 @@ class RobotReference:
     base_kinematic: np.ndarray  # (N, 2)
 
 
-def kinematic_base(hinge: np.ndarray, stance_tol: float = 0.002) -> tuple[np.ndarray, np.ndarray]:
+def kinematic_base(hinge: np.ndarray, stance_tol: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
     """Base (x, z) implied by planting the lower foot, and the stance flags (N, 2).
 
     The base height puts the deeper foot on the floor; the planted foot keeps its x, so the
@@ -113,7 +113,7 @@ def build_reference(
     leg_ratio: float = DEFAULT_LEG_RATIO,
     rate_hz: float = 100.0,
     half_window: int = 4,
-    stance_tol: float = 0.002,
+    stance_tol: float = 0.0,
     grid: np.ndarray | None = None,
 ) -> RobotReference:
     """The robot's reference from a human joint-angle stream.
@@ -193,3 +193,90 @@ __all__ = [
     "pick_joints",
     "standing_reference",
 ]
+
+
+def forward_path(position: np.ndarray, heading: np.ndarray | None = None) -> np.ndarray:
+    """(N, 2) forward distance along the walking direction and height from a world path.
+
+    Turns (and walking back) keep adding forward distance: the planar robot walks one way.
+    """
+    position = np.asarray(position, dtype=float)
+    dxy = np.diff(position[:, :2], axis=0)
+    if heading is None:
+        step = np.hypot(dxy[:, 0], dxy[:, 1])
+    else:
+        h = np.asarray(heading, dtype=float)[1:]
+        step = dxy[:, 0] * np.cos(h) + dxy[:, 1] * np.sin(h)
+    return np.stack([np.concatenate([[0.0], np.cumsum(step)]), position[:, 2]], axis=1)
+
+
+def pelvis_from_columns(typename: str, columns: dict, topic: str) -> np.ndarray:
+    """(N, 2) pelvis forward/up path from a GaitState (pelvis position + heading), a
+    displacement stream (``/synth/pelvis_delta``: a Vector3 ``vector`` or Scalars named
+    ``dx``/``dz``, summed) or a MarkerSet-free Point/PoseStamped-like ``position``."""
+    if "pelvis_position" in columns:
+        return forward_path(columns["pelvis_position"], columns.get("heading"))
+    if "vector" in columns:
+        d = np.asarray(columns["vector"], dtype=float)
+        return np.cumsum(d[:, [0, 2]], axis=0)
+    if "values" in columns and "names" in columns:
+        names = list(columns["names"][0])
+        if "dx" in names and "dz" in names:
+            v = np.asarray(list(columns["values"]), dtype=float)
+            return np.cumsum(v[:, [names.index("dx"), names.index("dz")]], axis=0)
+    if "position" in columns and np.ndim(columns["position"]) == 2:
+        p = np.asarray(columns["position"], dtype=float)
+        if p.shape[1] == 3:
+            return forward_path(p)
+    raise MotionlogError(f"{topic}: {typename} carries no pelvis path this processor can read")
+
+
+def leg_ratio_from_markers(names: list[str], positions: np.ndarray) -> float:
+    """Human leg length over the robot's, from lower-body markers (median over frames).
+
+    Leg length = height of the ASIS midpoint above the ankle markers' (hip joint to ankle,
+    approximately); positions (N, M, 3) m, z up.
+    """
+    idx = {n: i for i, n in enumerate(names)}
+    need = ["LASI", "RASI", "LANK", "RANK"]
+    if any(n not in idx for n in need):
+        raise MotionlogError(f"markers: need {', '.join(need)} for the leg length")
+    p = np.asarray(positions, dtype=float)
+    asis = 0.5 * (p[:, idx["LASI"], 2] + p[:, idx["RASI"], 2])
+    ank = 0.5 * (p[:, idx["LANK"], 2] + p[:, idx["RANK"], 2])
+    from .biped_model import LEG_LENGTH
+
+    return float(np.nanmedian(asis - ank) / LEG_LENGTH)
+
+
+def human_reference_from_log(
+    path, topic: str = "/truth/joint_states", pelvis_topic: str | None = None
+) -> dict[str, np.ndarray]:
+    """``t`` (s, header stamps), ``flexion`` (N, 4) and optional ``pelvis`` (N, 2) from a log."""
+    from motionlog.schemas.log import LogReader
+
+    with LogReader(path) as log:
+        if topic not in log.topics():
+            raise MotionlogError(f"{path}: no channel {topic}")
+        js = log.channel(topic)
+        if len(js) < 2:
+            raise MotionlogError(f"{path}: {topic} has fewer than two messages")
+        t_ns = js["stamp"] if "stamp" in js.columns else js.log_time
+        flex = pick_joints(list(js["name"][0]), js["position"], f"{path}: {topic}")
+        out = {"t": (t_ns - t_ns[0]) / 1e9, "t0_ns": int(t_ns[0]), "flexion": flex}
+        if pelvis_topic:
+            if pelvis_topic not in log.topics():
+                raise MotionlogError(f"{path}: no channel {pelvis_topic}")
+            pc = log.channel(pelvis_topic)
+            pt = pc["stamp"] if "stamp" in pc.columns else pc.log_time
+            path2 = pelvis_from_columns(pc.type, pc.columns, pelvis_topic)
+            tp = (pt - t_ns[0]) / 1e9
+            out["pelvis"] = resample(tp, path2, out["t"])
+        if "/mocap/markers" in log.topics():
+            mk = log.channel("/mocap/markers", end=log.start_time + 2_000_000_000)
+            try:
+                pos = np.asarray(list(mk["positions"]), dtype=float).reshape(len(mk), -1, 3)
+                out["leg_ratio"] = leg_ratio_from_markers(list(mk["names"][0]), pos)
+            except (MotionlogError, ValueError):
+                pass
+    return out
