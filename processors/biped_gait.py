@@ -74,8 +74,9 @@ class GaitTemplate:
     ) -> dict[str, np.ndarray]:
         """Mode II reference: ``t``, ``phase``, ``flexion`` (N, 4) and ``pelvis`` (N, 2).
 
-        The phase is a sawtooth of period ``period_s``; the first ``ramp_s`` blend in from
-        the stride's mean pose so the robot starts at rest.
+        The phase is a sawtooth of period ``period_s``; over the first ``ramp_s`` the
+        joints, the pelvis speed and its height blend in from the stride's mean pose, so
+        the robot starts at rest.
         """
         if not period_s > 0:
             raise MotionlogError(f"period: {period_s} s is not a positive gait period")
@@ -83,6 +84,7 @@ class GaitTemplate:
         phase = np.mod(t / period_s, 1.0)
         a = _design(phase, self.n_harmonics)
         flex = a @ self.joint_coef_
+        w = np.ones(len(t))
         if ramp_s > 0:
             w = np.clip(t / ramp_s, 0.0, 1.0)
             w = w * w * (3 - 2 * w)
@@ -93,6 +95,9 @@ class GaitTemplate:
             vx = (a @ self.vx_coef_) * (speed / mean_vx if mean_vx > 0 else 1.0)
         else:
             vx = np.full(len(t), speed)
+        vx = vx * w  # the pelvis starts from rest with the legs
         x = np.concatenate([[0.0], np.cumsum(0.5 * (vx[1:] + vx[:-1]) * np.diff(t))])
-        z = a @ self.z_coef_ if self.z_coef_ is not None else np.zeros(len(t))
+        z = np.zeros(len(t))
+        if self.z_coef_ is not None:
+            z = self.z_coef_[0] + w * (a @ self.z_coef_ - self.z_coef_[0])
         return {"t": t, "phase": phase, "flexion": flex, "pelvis": np.stack([x, z], axis=1)}

@@ -82,6 +82,7 @@ class RobotReference:
     flexion: np.ndarray  # (N, 4) rad, catalogue convention, after clamping
     base_pelvis: np.ndarray | None  # (N, 2) the seed's scaled pelvis reference, if any
     base_kinematic: np.ndarray  # (N, 2)
+    leg_ratio: float | None = None  # the ratio the pelvis was scaled by
 
 
 def kinematic_base(hinge: np.ndarray, stance_tol: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
@@ -110,7 +111,7 @@ def build_reference(
     flexion: np.ndarray,
     *,
     pelvis: np.ndarray | None = None,
-    leg_ratio: float = DEFAULT_LEG_RATIO,
+    leg_ratio: float | str = DEFAULT_LEG_RATIO,
     rate_hz: float = 100.0,
     half_window: int = 4,
     stance_tol: float = 0.0,
@@ -127,7 +128,9 @@ def build_reference(
     pelvis
         (N, 2) human pelvis forward and vertical position, m, or None.
     leg_ratio
-        Human leg length over the robot's (seed 003: about 2.5).
+        Human leg length over the robot's (seed 003: about 2.5), or ``"stride"``: the human
+        pelvis' forward distance over the distance the joint angles carry the robot (so the
+        scaled pelvis keeps pace with the robot's own strides).
     rate_hz
         Grid rate; the simulation is stepped in lockstep with this grid.
     grid
@@ -154,6 +157,11 @@ def build_reference(
     base_p = None
     if pelvis is not None:
         p = resample(t, pelvis, grid)
+        if leg_ratio == "stride":
+            moved = base_k[-1, 0] - base_k[0, 0]
+            leg_ratio = (p[-1, 0] - p[0, 0]) / moved if abs(moved) > 1e-3 else DEFAULT_LEG_RATIO
+        elif not isinstance(leg_ratio, int | float) or not leg_ratio > 0:
+            raise MotionlogError(f"leg_ratio: {leg_ratio!r} is not a positive number or 'stride'")
         base_p = np.stack(
             [(p[:, 0] - p[0, 0]) / leg_ratio, base_k[0, 1] + (p[:, 1] - p[0, 1]) / leg_ratio],
             axis=1,
@@ -173,6 +181,7 @@ def build_reference(
         flexion=hinge * FLEXION_SIGN,
         base_pelvis=base_p,
         base_kinematic=base_k,
+        leg_ratio=float(leg_ratio) if pelvis is not None else None,
     )
 
 
@@ -280,3 +289,184 @@ def human_reference_from_log(
             except (MotionlogError, ValueError):
                 pass
     return out
+
+
+class ReferenceStream:
+    """:func:`build_reference` for a stream: the same reference, grown block by block.
+
+    Grid points are finalised in fixed blocks of ``block`` samples, each computed from
+    inputs that do not depend on how the stream was batched (a block is computed once
+    every input it needs has arrived), so the result is identical for any batching.
+    A block is final once the joint input has passed its last point plus
+    ``half_window`` samples (and the pelvis input, if any, its last point); the outputs
+    lag the input by at most ``(block + half_window + 1) / rate_hz`` seconds.
+    """
+
+    def __init__(
+        self,
+        rate_hz: float = 100.0,
+        half_window: int = 4,
+        leg_ratio: float = DEFAULT_LEG_RATIO,
+        pelvis: bool = False,
+        block: int = 20,
+    ) -> None:
+        self.dt = 1.0 / rate_hz
+        self.h = half_window
+        self.leg_ratio = float(leg_ratio)
+        self.use_pelvis = pelvis
+        self.block = block
+        self.sg = SavgolDerivatives(self.dt, half_window)
+        bm = load_biped()
+        self.lower, self.upper = bm.q_lower, bm.q_upper
+        self.t_in: list[np.ndarray] = []
+        self.f_in: list[np.ndarray] = []
+        self.tp_in: list[np.ndarray] = []
+        self.p_in: list[np.ndarray] = []
+        self.t0: float | None = None
+        self.ref: RobotReference | None = None
+        self.n_final = 0
+        self.ended = False
+
+    # -- inputs ---------------------------------------------------------------------------
+    def add_joints(self, t: np.ndarray, flexion: np.ndarray) -> None:
+        ok = np.isfinite(flexion).all(axis=1)
+        if not ok.any():
+            return
+        t, flexion = np.asarray(t, float)[ok], np.asarray(flexion, float)[ok]
+        if self.t_in and t[0] <= self.t_in[-1][-1]:
+            keep = t > self.t_in[-1][-1]
+            t, flexion = t[keep], flexion[keep]
+            if not len(t):
+                return
+        if self.t0 is None:
+            self.t0 = float(t[0])
+        self.t_in.append(t)
+        self.f_in.append(flexion)
+
+    def add_pelvis(self, t: np.ndarray, path: np.ndarray) -> None:
+        self.tp_in.append(np.asarray(t, float))
+        self.p_in.append(np.asarray(path, float))
+
+    def _cat(self, parts: list[np.ndarray], width: int) -> np.ndarray:
+        if len(parts) > 1:
+            parts[:] = [np.concatenate(parts)]
+        return parts[0] if parts else np.zeros((0, width) if width else 0)
+
+    # -- blocks ---------------------------------------------------------------------------
+    def update(self, end: bool = False) -> int:
+        """Finalise every block whose inputs are complete; returns ``n_final``."""
+        if self.t0 is None:
+            return 0
+        t_in = self._cat(self.t_in, 0)
+        f_in = self._cat(self.f_in, 4)
+        n_grid = int(np.floor((t_in[-1] - self.t0) / self.dt + 1e-6)) + 1
+        if not end:  # only points the samples so far bracket (later ones may move them)
+            while n_grid > 0 and self.t0 + self.dt * (n_grid - 1) > t_in[-1]:
+                n_grid -= 1
+        limit = n_grid - self.h  # points whose SG window is interpolable
+        if self.use_pelvis:
+            tp = self._cat(self.tp_in, 0)
+            if len(tp) and not end:
+                n_p = int(np.floor((tp[-1] - self.t0) / self.dt + 1e-6)) + 1
+                while n_p > 0 and self.t0 + self.dt * (n_p - 1) > tp[-1]:
+                    n_p -= 1
+                limit = min(limit, n_p)
+            elif not len(tp) and not end:
+                limit = 0
+        while True:
+            a = self.n_final
+            b = a + self.block
+            if b > limit:
+                if not end or a >= n_grid:
+                    break
+                b = n_grid
+            self._finalise(a, b, t_in, f_in, n_grid, end)
+        if end:
+            self.ended = True
+        return self.n_final
+
+    def _hinge(self, idx: np.ndarray, t_in: np.ndarray, f_in: np.ndarray) -> np.ndarray:
+        g = self.t0 + self.dt * idx
+        flex = np.stack([np.interp(g, t_in, f_in[:, j]) for j in range(4)], axis=1)
+        return np.clip(flex * FLEXION_SIGN, self.lower, self.upper)
+
+    def _finalise(self, a: int, b: int, t_in, f_in, n_grid: int, end: bool) -> None:
+        h, n = self.h, b - a
+        idx = np.clip(np.arange(a - h, b + h), 0, n_grid - 1)  # pads the start and the end
+        hinge = self._hinge(idx, t_in, f_in)  # window rows a-h .. b+h-1
+        off = foot_offsets(hinge)
+        depth = -off[:, :, 1]
+        z = depth.max(axis=1)
+        planted = np.argmax(depth, axis=1)
+        r = np.arange(h, n + 2 * h)  # rows a .. b+h-1 of the window
+        dx = -(off[r, planted[r], 0] - off[r - 1, planted[r], 0])
+        if a == 0:
+            dx[0] = 0.0
+        done = None if self.ref is None else self.ref.base_kinematic[:, 0]
+        x_prev = 0.0 if done is None else float(done[-1])
+        x_ahead = np.cumsum(np.concatenate([[x_prev], dx]))[1:]  # rows a .. b+h-1
+        before = np.clip(np.arange(a - h, a), 0, None)
+        x_before = np.zeros(h) if done is None else done[np.minimum(before, len(done) - 1)]
+        if done is None:
+            x_before[:] = x_ahead[0]
+        xs = np.concatenate([x_before, x_ahead])  # window rows a-h .. b+h-1
+        win = np.hstack([xs[:, None], z[:, None], hinge])  # (n + 2h, 6)
+        base_k = win[h : h + n, :2].copy()
+        stance = depth[h : h + n] >= z[h : h + n, None]
+        q_rows = win[h : h + n].copy()
+        qd = np.zeros((n, 6))
+        qdd = np.zeros((n, 6))
+        for w in range(2 * h + 1):  # fixed summation order: batch-independent
+            qd += win[w : w + n] * self.sg.k1[w]
+            qdd += win[w : w + n] * self.sg.k2[w]
+        q_prev = None if self.ref is None else self.ref.q[-1]
+        qd_fd = np.zeros((n, 6))
+        prev_rows = np.vstack([q_rows[:1] if q_prev is None else q_prev[None], q_rows[:-1]])
+        qd_fd[:] = (q_rows - prev_rows) / self.dt
+        t = self.t0 + self.dt * np.arange(a, b)
+        base_p = None
+        if self.use_pelvis:
+            tp = self._cat(self.tp_in, 0)
+            pp = self._cat(self.p_in, 2)
+            if len(tp):
+                p = np.stack([np.interp(t, tp, pp[:, j]) for j in range(2)], axis=1)
+                p0 = np.array([np.interp(self.t0, tp, pp[:, j]) for j in range(2)])
+                z0 = base_k[0, 1] if self.ref is None else self.ref.base_kinematic[0, 1]
+                base_p = np.stack(
+                    [(p[:, 0] - p0[0]) / self.leg_ratio, z0 + (p[:, 1] - p0[1]) / self.leg_ratio],
+                    axis=1,
+                )
+            else:
+                base_p = base_k.copy()
+        chunk = RobotReference(
+            t=t,
+            q=q_rows,
+            qd_fd=qd_fd,
+            qd=qd,
+            qdd=qdd,
+            stance=stance,
+            flexion=hinge[h : h + n] * FLEXION_SIGN,
+            base_pelvis=base_p,
+            base_kinematic=base_k,
+            leg_ratio=self.leg_ratio if self.use_pelvis else None,
+        )
+        self.ref = chunk if self.ref is None else _append(self.ref, chunk)
+        self.n_final = b
+
+
+def _append(a: RobotReference, b: RobotReference) -> RobotReference:
+    def cat(x, y):
+        return None if x is None or y is None else np.concatenate([x, y])
+
+    return RobotReference(
+        t=cat(a.t, b.t),
+        q=cat(a.q, b.q),
+        qd_fd=cat(a.qd_fd, b.qd_fd),
+        qd=cat(a.qd, b.qd),
+        qdd=cat(a.qdd, b.qdd),
+        stance=cat(a.stance, b.stance),
+        flexion=cat(a.flexion, b.flexion),
+        base_pelvis=cat(a.base_pelvis, b.base_pelvis),
+        base_kinematic=cat(a.base_kinematic, b.base_kinematic),
+        leg_ratio=a.leg_ratio,
+    )

@@ -96,7 +96,7 @@ class BipedSimulator:
         controller: str = "ours",
         base: str = "kinematic",
         stance: str = "reference",
-        control_dt: float = 0.002,
+        control_dt: float = 0.005,
         gains: Gains | None = None,
         touch_height: float = 0.005,
     ) -> None:
