@@ -99,7 +99,7 @@ class Gains:
 
 # Seed 003 tuned its gains by hand and does not print them; these reproduce its range
 # (bench/biped.py). Base gains lower, as the seed says.
-SEED_GAINS = Gains(kp_joint=900.0, kd_joint=60.0, kp_base=100.0, kd_base=20.0)
+SEED_GAINS = Gains(kp_joint=900.0, kd_joint=60.0, kp_base=400.0, kd_base=40.0)
 OUR_GAINS = Gains(kp_joint=900.0, kd_joint=60.0, kp_base=4.0, kd_base=4.0)
 
 

@@ -309,12 +309,14 @@ class ReferenceStream:
         leg_ratio: float = DEFAULT_LEG_RATIO,
         pelvis: bool = False,
         block: int = 20,
+        x0: float = 0.0,
     ) -> None:
         self.dt = 1.0 / rate_hz
         self.h = half_window
         self.leg_ratio = float(leg_ratio)
         self.use_pelvis = pelvis
         self.block = block
+        self.x0 = float(x0)  # base x where the robot starts this stream
         self.sg = SavgolDerivatives(self.dt, half_window)
         bm = load_biped()
         self.lower, self.upper = bm.q_lower, bm.q_upper
@@ -403,7 +405,7 @@ class ReferenceStream:
         if a == 0:
             dx[0] = 0.0
         done = None if self.ref is None else self.ref.base_kinematic[:, 0]
-        x_prev = 0.0 if done is None else float(done[-1])
+        x_prev = self.x0 if done is None else float(done[-1])
         x_ahead = np.cumsum(np.concatenate([[x_prev], dx]))[1:]  # rows a .. b+h-1
         before = np.clip(np.arange(a - h, a), 0, None)
         x_before = np.zeros(h) if done is None else done[np.minimum(before, len(done) - 1)]
@@ -433,7 +435,10 @@ class ReferenceStream:
                 p0 = np.array([np.interp(self.t0, tp, pp[:, j]) for j in range(2)])
                 z0 = base_k[0, 1] if self.ref is None else self.ref.base_kinematic[0, 1]
                 base_p = np.stack(
-                    [(p[:, 0] - p0[0]) / self.leg_ratio, z0 + (p[:, 1] - p0[1]) / self.leg_ratio],
+                    [
+                        self.x0 + (p[:, 0] - p0[0]) / self.leg_ratio,
+                        z0 + (p[:, 1] - p0[1]) / self.leg_ratio,
+                    ],
                     axis=1,
                 )
             else:
