@@ -5,7 +5,9 @@ Mode I: the reference is a simulated session's leg joint angles (``/truth/joint_
 used here as the robot's *reference input*, the stand-in for the decoder's output) and, for
 the seed's base reference, its pelvis path scaled by the leg-length ratio (from the markers).
 Mode II: a gait template fitted on another session (``--template-seed``) replayed at
-T = 1.0 s and 1.5 s (the phase a sawtooth of period T).
+T = 1.0 s and 1.5 s (the phase a sawtooth of period T); with no subject to measure, the
+pelvis is scaled by the stride ratio (human pelvis distance / the distance the joint angles
+carry the robot; the seed's "approximately 2.5" is such a ratio).
 
 Figures: joint tracking MAE (deg) per joint; ``x_mae_m``/``z_mae_m``: base position MAE (m)
 against the base reference the controller was given (seed: the scaled pelvis; ours: the
@@ -30,7 +32,6 @@ from motionlog.capture.sim.rig import simulate  # noqa: E402
 from motionlog.processors.biped_gait import GaitTemplate  # noqa: E402
 from motionlog.processors.biped_model import JOINTS  # noqa: E402
 from motionlog.processors.biped_reference import (  # noqa: E402
-    DEFAULT_LEG_RATIO,
     build_reference,
     forward_path,
     leg_ratio_from_markers,
@@ -158,7 +159,7 @@ def main() -> None:
     tpl = template_from(tpl_session)
     for period in (1.0, 1.5):
         g = tpl.generate(period, args.duration)
-        r = run_pair(g["t"], g["flexion"], g["pelvis"], tpl_session["leg_ratio"], timing)
+        r = run_pair(g["t"], g["flexion"], g["pelvis"], "stride", timing)
         result[f"mode2_T{period}"] = mean_of([r])
     for name in ("mode1", "mode2_T1.0", "mode2_T1.5"):
         table(name, result[name])
