@@ -9,8 +9,8 @@ a jump), mapped to MuJoCo hinge angles and clamped to the joint ranges. Two base
 * ``pelvis``: seed 003's, the human pelvis displacement scaled down by the leg-length ratio
   (about 2.5 in the seed; human leg / robot leg where the subject's geometry is known);
 * ``kinematic``: the base motion the joint angles themselves imply for this robot, with the
-  lower foot planted (base height = the deeper foot's depth; the planted foot does not
-  slide). Stance is the foot within ``stance_tol`` of the lowest.
+  lower foot planted (base height = the deeper foot's depth; the planted foot rolls on its
+  sphere without slipping). Stance is the foot within ``stance_tol`` of the lowest.
 
 Derivatives on the grid are local Savitzky-Golay estimates (a fixed window of
 ``2 * half_window + 1`` samples), so a streaming simulator that lags ``half_window``
@@ -26,7 +26,15 @@ from scipy.signal import savgol_coeffs
 
 from motionlog.schemas.errors import MotionlogError
 
-from .biped_model import FLEXION_SIGN, JOINTS, N_BASE, STAND_HEIGHT, foot_offsets, load_biped
+from .biped_model import (
+    FLEXION_SIGN,
+    FOOT_RADIUS,
+    JOINTS,
+    N_BASE,
+    STAND_HEIGHT,
+    foot_offsets,
+    load_biped,
+)
 
 DEFAULT_LEG_RATIO = 2.5  # seed 003: subject leg length / robot leg length, "approximately 2.5"
 
@@ -85,6 +93,15 @@ class RobotReference:
     leg_ratio: float | None = None  # the ratio the pelvis was scaled by
 
 
+def _base_step(hinge, off, rows, leg) -> np.ndarray:
+    """Base x increments with the planted foot rolling without slip: the foot sphere's
+    centre advances by r * (change of the shank's angle), the base by that less the change
+    of the foot's offset from the base."""
+    shank = hinge[:, 0::2] + hinge[:, 1::2]  # (N, 2) absolute shank angle per leg
+    roll = FOOT_RADIUS * (shank[rows, leg] - shank[rows - 1, leg])
+    return roll - (off[rows, leg, 0] - off[rows - 1, leg, 0])
+
+
 def kinematic_base(hinge: np.ndarray, stance_tol: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
     """Base (x, z) implied by planting the lower foot, and the stance flags (N, 2).
 
@@ -100,7 +117,7 @@ def kinematic_base(hinge: np.ndarray, stance_tol: float = 0.0) -> tuple[np.ndarr
     if len(hinge) > 1:
         rows = np.arange(1, len(hinge))
         leg = planted[1:]
-        dx[1:] = -(off[rows, leg, 0] - off[rows - 1, leg, 0])
+        dx[1:] = _base_step(hinge, off, rows, leg)
     x = np.cumsum(dx)
     stance = depth >= z[:, None] - stance_tol
     return np.stack([x, z], axis=1), stance
@@ -401,7 +418,7 @@ class ReferenceStream:
         z = depth.max(axis=1)
         planted = np.argmax(depth, axis=1)
         r = np.arange(h, n + 2 * h)  # rows a .. b+h-1 of the window
-        dx = -(off[r, planted[r], 0] - off[r - 1, planted[r], 0])
+        dx = _base_step(hinge, off, r, planted[r])
         if a == 0:
             dx[0] = 0.0
         done = None if self.ref is None else self.ref.base_kinematic[:, 0]
