@@ -31,11 +31,23 @@ from dataclasses import dataclass
 
 import mujoco
 import numpy as np
+from scipy.linalg.lapack import dposv
 from scipy.optimize import nnls
 
 from .biped_model import FOOT_RADIUS, N_BASE, BipedModel
 
 NQ = 6
+
+
+def _spd_solve(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Solve ``a x = b`` for a symmetric positive definite ``a`` (LAPACK dposv, no numpy
+    wrapper overhead on the 6x6 hot path)."""
+    _, x, info = dposv(a, b, lower=1)
+    if info != 0:
+        return np.linalg.lstsq(a, b, rcond=None)[0]
+    return x
+
+
 S_T = np.vstack([np.zeros((N_BASE, 4)), np.eye(4)])  # S^T: joint torques -> generalized forces
 
 
@@ -201,7 +213,7 @@ class ContactQPController:
         gq = -w_dyn * (mb.T @ st.h[:N_BASE]) + wq * qdd_cmd
         forces = np.zeros((2, 2))
         if not len(legs):
-            return np.linalg.solve(hqq, gq), forces
+            return _spd_solve(hqq, gq[:, None])[:, 0], forces
         c = st.contact
         jc = c.jac[legs].reshape(-1, NQ)
         rc = (-c.jdot_qd[legs] - self.k_contact * c.velocity[legs]).reshape(-1)
@@ -213,12 +225,14 @@ class ContactQPController:
         hbb = w_dyn * (bb.T @ bb)
         hbb[np.diag_indices(len(hbb))] += w_f
         gb = w_dyn * (bb.T @ st.h[:N_BASE])
-        x = np.linalg.solve(hqq, np.column_stack([hqb, gq]))
+        x = _spd_solve(hqq, np.column_stack([hqb, gq]))
         xb, xg = x[:, :-1], x[:, -1]
         hred = hbb - hqb.T @ xb
         gred = gb - hqb.T @ xg
-        low = np.linalg.cholesky(hred)
-        beta, _ = nnls(low.T, np.linalg.solve(low, gred))
+        beta = _spd_solve(hred, gred[:, None])[:, 0]  # unconstrained optimum ...
+        if np.any(beta < 0.0):  # ... unless a cone bound is active: the exact NNLS
+            low = np.linalg.cholesky(hred)
+            beta, _ = nnls(low.T, np.linalg.solve(low, gred))
         qdd = xg - xb @ beta
         for i, leg in enumerate(legs):
             forces[leg] = self._cone @ beta[2 * i : 2 * i + 2]

@@ -180,17 +180,20 @@ class BipedSimulator:
         rq[:N_BASE] = self._base_ref(ref, k)
         run.ref_q.append(rq)
 
-    def _interp(self, ref: RobotReference, k: int, s: float):
-        """Reference (q, qd, qdd) at fraction ``s`` of the interval k -> k+1."""
+    def _interp(self, ref: RobotReference, k: int, s: np.ndarray):
+        """Reference (q, qd, qdd), each (len(s), 6), at fractions ``s`` of the interval
+        k -> k+1."""
         h = ref.t[k + 1] - ref.t[k]
+        n = len(s)
         if self.controller_kind == "seed":
             q = ref.q[k].copy()
             q[:N_BASE] = self._base_ref(ref, k)
             qd = ref.qd_fd[k].copy()
             if self.base == "pelvis" and k > 0:
                 qd[:N_BASE] = (self._base_ref(ref, k) - self._base_ref(ref, k - 1)) / h
-            return q, qd, np.zeros(6)
+            return np.tile(q, (n, 1)), np.tile(qd, (n, 1)), np.zeros((n, 6))
         p0, p1, v0, v1 = ref.q[k], ref.q[k + 1], ref.qd[k], ref.qd[k + 1]
+        s = np.asarray(s, dtype=float)[:, None]
         s2, s3 = s * s, s * s * s
         h00, h10, h01, h11 = 2 * s3 - 3 * s2 + 1, s3 - 2 * s2 + s, -2 * s3 + 3 * s2, s3 - s2
         q = h00 * p0 + h10 * h * v0 + h01 * p1 + h11 * h * v1
@@ -198,9 +201,10 @@ class BipedSimulator:
         qd = (d00 * p0 + d01 * p1) / h + d10 * v0 + d11 * v1
         qdd = (1 - s) * ref.qdd[k] + s * ref.qdd[k + 1]
         if self.base == "pelvis":
-            q[:N_BASE] = (1 - s) * self._base_ref(ref, k) + s * self._base_ref(ref, k + 1)
-            qd[:N_BASE] = (self._base_ref(ref, k + 1) - self._base_ref(ref, k)) / h
-            qdd[:N_BASE] = 0.0
+            b0, b1 = self._base_ref(ref, k), self._base_ref(ref, k + 1)
+            q[:, :N_BASE] = (1 - s) * b0 + s * b1
+            qd[:, :N_BASE] = (b1 - b0) / h
+            qdd[:, :N_BASE] = 0.0
         return q, qd, qdd
 
     def advance(self, ref: RobotReference, k: int) -> None:
@@ -210,16 +214,16 @@ class BipedSimulator:
         n_ctrl = max(1, int(round(dt_ref / self.control_dt)))
         st = self.state_
         lim = self.bm_.torque_limit
+        qs, qds, qdds = self._interp(ref, k, np.arange(n_ctrl) / n_ctrl)
         for j in range(n_ctrl):
             mujoco.mj_step1(m, d)
             st.read(d)
-            q, qd, qdd = self._interp(ref, k, j / n_ctrl)
             if self.stance == "measured":
                 stance = self._measured()[1]
             else:
-                stance = ref.stance[k] if j / n_ctrl < 0.5 else ref.stance[k + 1]
+                stance = ref.stance[k] if 2 * j < n_ctrl else ref.stance[k + 1]
                 stance = stance & (self._foot_z() < self.touch_height)
-            tau = self.controller_.torque(st, q, qd, qdd, stance)
+            tau = self.controller_.torque(st, qs[j], qds[j], qdds[j], stance)
             if not np.all(np.isfinite(tau)):
                 tau = np.zeros(4)
             clipped = np.clip(tau, -lim, lim)
