@@ -5,9 +5,9 @@ Mode I: the reference is a simulated session's leg joint angles (``/truth/joint_
 used here as the robot's *reference input*, the stand-in for the decoder's output) and, for
 the seed's base reference, its pelvis path scaled by the leg-length ratio (from the markers).
 Mode II: a gait template fitted on another session (``--template-seed``) replayed at
-T = 1.0 s and 1.5 s (the phase a sawtooth of period T); with no subject to measure, the
-pelvis is scaled by the stride ratio (human pelvis distance / the distance the joint angles
-carry the robot; the seed's "approximately 2.5" is such a ratio).
+T = 1.0 s and 1.5 s (the phase a sawtooth of period T); its pelvis scaled by the template
+subject's marker leg ratio (``--mode2-ratio stride``: by the pelvis distance over the
+distance the joint angles carry the robot instead).
 
 Figures: joint tracking MAE (deg) per joint; ``x_mae_m``/``z_mae_m``: base position MAE (m)
 against the base reference the controller was given (seed: the scaled pelvis; ours: the
@@ -140,6 +140,9 @@ def main() -> None:
     ap.add_argument("--subjects", default="", help="simulated subjects (needs issue 11)")
     ap.add_argument("--template-seed", type=int, default=99, help="session the template fits")
     ap.add_argument("--duration", type=float, default=60.0, help="s per session / mode II run")
+    ap.add_argument("--mode2-ratio", choices=("markers", "stride"), default="markers",
+                    help="mode II pelvis scale: the template subject's leg ratio, or the stride "
+                    "ratio (pelvis distance / the robot's kinematic distance)")  # fmt: skip
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args()
     seeds = [int(s) for s in args.seeds.split(",") if s]
@@ -159,7 +162,8 @@ def main() -> None:
     tpl = template_from(tpl_session)
     for period in (1.0, 1.5):
         g = tpl.generate(period, args.duration)
-        r = run_pair(g["t"], g["flexion"], g["pelvis"], "stride", timing)
+        ratio = tpl_session["leg_ratio"] if args.mode2_ratio == "markers" else "stride"
+        r = run_pair(g["t"], g["flexion"], g["pelvis"], ratio, timing)
         result[f"mode2_T{period}"] = mean_of([r])
     for name in ("mode1", "mode2_T1.0", "mode2_T1.5"):
         table(name, result[name])

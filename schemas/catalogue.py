@@ -96,6 +96,21 @@ _IMPORTED = [
 ]  # fmt: skip
 CATALOGUE.update({c.topic: c for c in _IMPORTED})
 
+# robot.biped_sim (processors/robot_biped.py): seed 003's planar biped in MuJoCo.
+_BIPED = [
+    ChannelSpec("/robot/joint_states", JOINT_STATE, 100.0, "m, rad; m/s, rad/s; N m", "biped",
+                "robot.biped_sim: base_x, base_z slides and hip/knee flexion, velocity, torque"),
+    ChannelSpec("/robot/base_pose", "geometry_msgs/msg/PoseStamped", 100.0, "m", "world",
+                "robot.biped_sim: base centre (x forward, z up), upright"),
+    ChannelSpec("/robot/contacts", SCALARS, 100.0, "N, 1", "biped",
+                "robot.biped_sim: per-foot normal force and contact flag"),
+    ChannelSpec("/robot/tracking_error", SCALARS, 100.0, "rad, m", "biped",
+                "robot.biped_sim: reference minus robot per joint and base"),
+    ChannelSpec("/robot/reference_joint_states", JOINT_STATE, 100.0, "m, rad", "biped",
+                "robot.biped_sim: the reference the robot tracked (clamped to its ranges)"),
+]  # fmt: skip
+CATALOGUE.update({c.topic: c for c in _BIPED})
+
 SENSOR_TOPICS: tuple[str, ...] = tuple(c.topic for c in _SENSORS)
 
 # Derived channel namespaces: any topic under these prefixes is a known derived channel.
