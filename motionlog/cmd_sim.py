@@ -44,7 +44,7 @@ def _template(path: Path, topic: str | None):
     from motionlog.schemas.log import LogReader
 
     with LogReader(path) as log:
-        topics = log.topics()
+        topics = log.topics
         topic = topic or next((t for t in REFERENCE_TOPICS if t in topics), None)
         if topic is None or topic not in topics:
             raise MotionlogError(f"{path}: no joint-angle channel ({', '.join(REFERENCE_TOPICS)})")

@@ -282,7 +282,7 @@ def human_reference_from_log(
     from motionlog.schemas.log import LogReader
 
     with LogReader(path) as log:
-        if topic not in log.topics():
+        if topic not in log.topics:
             raise MotionlogError(f"{path}: no channel {topic}")
         js = log.channel(topic)
         if len(js) < 2:
@@ -291,14 +291,14 @@ def human_reference_from_log(
         flex = pick_joints(list(js["name"][0]), js["position"], f"{path}: {topic}")
         out = {"t": (t_ns - t_ns[0]) / 1e9, "t0_ns": int(t_ns[0]), "flexion": flex}
         if pelvis_topic:
-            if pelvis_topic not in log.topics():
+            if pelvis_topic not in log.topics:
                 raise MotionlogError(f"{path}: no channel {pelvis_topic}")
             pc = log.channel(pelvis_topic)
             pt = pc["stamp"] if "stamp" in pc.columns else pc.log_time
             path2 = pelvis_from_columns(pc.type, pc.columns, pelvis_topic)
             tp = (pt - t_ns[0]) / 1e9
             out["pelvis"] = resample(tp, path2, out["t"])
-        if "/mocap/markers" in log.topics():
+        if "/mocap/markers" in log.topics:
             mk = log.channel("/mocap/markers", end=log.start_time + 2_000_000_000)
             try:
                 pos = np.asarray(list(mk["positions"]), dtype=float).reshape(len(mk), -1, 3)

@@ -96,7 +96,7 @@ def test_output_log_carries_the_model(walk) -> None:
         record = log.metadata()["motionlog.processor.robot.biped_sim"]
         assert record["model"]["file"] == "biped.xml"
         assert record["model"]["sha256"] == load_biped().sha256
-        assert {"/robot/joint_states", "/robot/contacts"} <= set(log.topics())
+        assert {"/robot/joint_states", "/robot/contacts"} <= set(log.topics)
 
 
 def test_gaps_and_pauses(tmp_path) -> None:
