@@ -122,3 +122,30 @@ def test_missing_reference_channel(tmp_path) -> None:
     log = write_reference_log(tmp_path / "r.mcap", 1.0)
     with pytest.raises(MotionlogError, match="/synth/joint_states"):
         run_log(log, [("robot.biped_sim", {"reference": "/synth/joint_states"})])
+
+
+def test_sim_command_mode2(tmp_path) -> None:
+    import subprocess
+
+    from motionlog.cmd_record import record_sim
+    from tests.conftest import MOTIONLOG
+
+    session = tmp_path / "s.mcap"
+    record_sim(session, 15.0, 3, video=False)
+    robot = tmp_path / "robot.mcap"
+    cmd = [*MOTIONLOG, "sim", "--period", "1.2", "--duration", "4", "-o", str(robot)]
+    done = subprocess.run([*cmd, "--reference", str(session)], capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    assert "joint MAE" in done.stdout
+    with LogReader(robot) as log:
+        assert "biped.xml" in log.attachments()
+        js = log.channel("/robot/joint_states")
+        assert len(js) == 401
+        ref = log.channel("/synth/joint_states")
+        hip = np.asarray(ref["position"], dtype=float)[100:, 0]
+        f = np.fft.rfftfreq(len(hip), 0.01)[np.argmax(np.abs(np.fft.rfft(hip - hip.mean())))]
+        assert f == pytest.approx(1 / 1.2, abs=0.2)
+    bad = subprocess.run(cmd + ["-o", str(tmp_path / "x.mcap")], capture_output=True, text=True)
+    assert bad.returncode == 2
+    assert bad.stderr.count("\n") == 1 and "--reference" in bad.stderr
+    assert not (tmp_path / "x.mcap").exists()
