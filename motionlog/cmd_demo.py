@@ -65,6 +65,12 @@ def demo(args: argparse.Namespace) -> int:
         made = [t for t in log.topics if t.startswith(("/echo/", "/window_mean/"))]
     print(f"derived channels: {len(made)} ({', '.join(made[:4])}, ...)")
 
+    # -- robot.biped_sim (issue 13): seed 003's biped walking the session's gait --------
+    from motionlog.demo_biped import biped_stage
+
+    stage("biped: robot.biped_sim, seed 003's planar biped in MuJoCo")
+    robot_log = biped_stage(derived, synced, out, args.duration)
+
     rrd = out / "demo.rrd"
     stage(f"view: every stream, raw and derived, on one timeline -> {rrd}")
     report = convert(derived, rrd, progress=False)
@@ -72,4 +78,8 @@ def demo(args: argparse.Namespace) -> int:
     print(f"{len(report.shown)} entities, {rows} rows in {report.seconds:.1f} s")
     print(open_hint(rrd))
     print(f"or serve it to a browser: motionlog view {derived} --serve")
+    if robot_log is not None:  # the biped's own session (mode II)
+        robot_rrd = robot_log.with_suffix(".rrd")
+        convert(robot_log, robot_rrd, progress=False)
+        print(f"the biped: {robot_rrd}")
     return 0
