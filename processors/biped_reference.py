@@ -492,3 +492,54 @@ def _append(a: RobotReference, b: RobotReference) -> RobotReference:
         base_kinematic=cat(a.base_kinematic, b.base_kinematic),
         leg_ratio=a.leg_ratio,
     )
+
+
+# Joint-centre names of common skeletons (BVH: CMU/PyMO-style, Bandai-Namco, short forms).
+_ALIASES = {
+    "right_hip": ("RightUpLeg", "UpperLeg_R", "RightHip", "RHip", "rfemur"),
+    "right_knee": ("RightLeg", "LowerLeg_R", "RightKnee", "RKnee", "rtibia"),
+    "right_ankle": ("RightFoot", "Foot_R", "RightAnkle", "RAnkle", "rfoot"),
+    "left_hip": ("LeftUpLeg", "UpperLeg_L", "LeftHip", "LHip", "lfemur"),
+    "left_knee": ("LeftLeg", "LowerLeg_L", "LeftKnee", "LKnee", "ltibia"),
+    "left_ankle": ("LeftFoot", "Foot_L", "LeftAnkle", "LAnkle", "lfoot"),
+    "spine": ("Spine", "Spine1", "Chest", "spine", "lowerback"),
+}
+
+
+def _find(names: list[str], part: str, where: str) -> int:
+    for alias in _ALIASES[part]:
+        if alias in names:
+            return names.index(alias)
+    raise MotionlogError(f"{where}: no {part.replace('_', ' ')} joint ({'/'.join(_ALIASES[part])})")
+
+
+def flexion_from_joint_centres(names: list[str], positions: np.ndarray, where: str) -> np.ndarray:
+    """Hip and knee flexion (N, 4: right hip, knee, left hip, knee; rad) from joint centres.
+
+    ``positions`` (N, M, 3) m in any frame: the pelvis' up axis is the hips' midpoint to the
+    spine joint, lateral the right-to-left hip line, forward = lateral x up. Hip flexion is
+    the thigh's angle from "down" towards forward in the pelvis' sagittal plane; knee
+    flexion the thigh's angle minus the shank's (the catalogue's convention).
+    """
+    p = np.asarray(positions, dtype=float)
+    ix = {k: _find(names, k, where) for k in _ALIASES}
+    hip_r, hip_l = p[:, ix["right_hip"]], p[:, ix["left_hip"]]
+    mid = 0.5 * (hip_r + hip_l)
+    lateral = hip_l - hip_r
+    lateral /= np.linalg.norm(lateral, axis=1, keepdims=True)
+    up = p[:, ix["spine"]] - mid
+    up -= np.sum(up * lateral, axis=1, keepdims=True) * lateral
+    up /= np.linalg.norm(up, axis=1, keepdims=True)
+    fwd = np.cross(lateral, up)
+
+    def angle(v: np.ndarray) -> np.ndarray:  # from "down" towards forward
+        return np.arctan2(np.sum(v * fwd, axis=1), -np.sum(v * up, axis=1))
+
+    out = np.empty((len(p), 4))
+    for i, side in enumerate(("right", "left")):
+        hip, knee = p[:, ix[f"{side}_hip"]], p[:, ix[f"{side}_knee"]]
+        ankle = p[:, ix[f"{side}_ankle"]]
+        thigh = angle(knee - hip)
+        out[:, 2 * i] = thigh
+        out[:, 2 * i + 1] = thigh - angle(ankle - knee)
+    return out

@@ -2,7 +2,9 @@
 
 Input: any sagittal hip/knee JointState with the catalogue's ``LEG_JOINTS`` names (flexion
 positive, rad), chosen by the ``reference`` parameter: ``/gait/joint_angles_mocap`` (marker
-joint angles), ``/synth/joint_states`` (the learned decoder), an imported stream; optionally
+joint angles), ``/synth/joint_states`` (the learned decoder), or an imported skeleton's joint
+centres ``/mocap/joints`` (hip and knee flexion from the hip/knee/ankle/spine centres);
+optionally
 a pelvis path for seed 003's base reference (``pelvis``: a GaitState with
 ``pelvis_position``, or a displacement stream). The reference is put on a uniform grid
 (``rate``, default 100 Hz) and the simulation is stepped in lockstep with it
@@ -31,7 +33,12 @@ from motionlog.schemas.errors import MotionlogError
 
 from .biped_control import OUR_GAINS, SEED_GAINS, Gains
 from .biped_model import JOINTS, MJCF_NAME, N_BASE, hinge_to_flexion
-from .biped_reference import DEFAULT_LEG_RATIO, ReferenceStream, pick_joints
+from .biped_reference import (
+    DEFAULT_LEG_RATIO,
+    ReferenceStream,
+    flexion_from_joint_centres,
+    pick_joints,
+)
 from .biped_sim import BipedSimulator
 from .runtime import Batch, Context, Outputs, Param, Port, Processor
 
@@ -44,6 +51,7 @@ REF_TOPIC = "/robot/reference_joint_states"
 ROBOT_JOINTS = ("base_x", "base_z", *JOINTS)
 CONTACT_NAMES = ("right_normal_force", "left_normal_force", "right_contact", "left_contact")
 ERROR_NAMES = (*JOINTS, "base_x", "base_z")
+JOINT_CENTRE_TOPICS = ("/mocap/joints",)  # MarkerSet of skeleton joint centres (BVH import)
 BLOCK = 20  # grid samples finalised at once (ReferenceStream)
 HALF_WINDOW = 4
 
@@ -100,8 +108,11 @@ class BipedSimProcessor(Processor):
                 f"{self.name}: max_gap must be in (0, {self.max_delay - block_s:.2f}] s"
             )
 
+    def _reference_type(self) -> str:
+        return cat.MARKERS if self.params["reference"] in JOINT_CENTRE_TOPICS else cat.JOINT_STATE
+
     def input_ports(self) -> list[Port]:
-        ports = [Port(self.params["reference"], cat.JOINT_STATE)]
+        ports = [Port(self.params["reference"], self._reference_type())]
         if self.params["pelvis"]:
             ports.append(Port(self.params["pelvis"], cat.GAIT_STATE, optional=True))
         return ports
@@ -163,7 +174,10 @@ class BipedSimProcessor(Processor):
         if self.t0_ns is None:  # the reference's first sample is the grid's origin
             self.t0_ns = int(batch.log_time[0])
         t = (batch.log_time - self.t0_ns) / 1e9
-        flex = pick_joints(list(batch["name"][0]), batch["position"], topic)
+        if batch.type == cat.MARKERS:  # joint centres (an imported skeleton's FK)
+            flex = flexion_from_joint_centres(list(batch["names"][0]), batch["positions"], topic)
+        else:
+            flex = pick_joints(list(batch["name"][0]), batch["position"], topic)
         out: list = []
         if self.last_t is None:
             gaps = np.flatnonzero(np.diff(t) > self.params["max_gap"]) + 1

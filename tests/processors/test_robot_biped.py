@@ -149,3 +149,19 @@ def test_sim_command_mode2(tmp_path) -> None:
     assert bad.returncode == 2
     assert bad.stderr.count("\n") == 1 and "--reference" in bad.stderr
     assert not (tmp_path / "x.mcap").exists()
+
+
+def test_walks_a_real_bvh_skeleton(shared_data, tmp_path) -> None:
+    """Real optical mocap (PyMO's walking BVH, 120 Hz): the joint centres of the import drive
+    the biped; it walks the 8.9 s upright and forward."""
+    from motionlog.capture.importers import import_files
+    from motionlog.capture.recorder import record_session
+
+    log = tmp_path / "walk.mcap"
+    record_session(import_files([shared_data / "bvh" / "AV_8Walk_Meredith_HVHA_Rep1.bvh"]), log)
+    res = run_log(log, [("robot.biped_sim", {"reference": "/mocap/joints"})])
+    pos = np.asarray(res.columns("/robot/joint_states")["position"], dtype=float)
+    assert len(pos) > 800
+    assert pos[:, 1].min() > 0.75 * STAND_HEIGHT and pos[-1, 0] > 2.0
+    err = np.degrees(np.abs(np.asarray(res.columns("/robot/tracking_error")["values"])[:, :4]))
+    assert np.median(err) < 1.0 and err.mean() < 5.0
