@@ -143,6 +143,7 @@ class BipedSimProcessor(Processor):
         )  # fmt: skip
 
     def setup(self, ctx: Context) -> None:
+        self.ctx = ctx
         p = self.params
         self.sim = BipedSimulator(
             p["controller"], self._base(), p["stance"], p["control_dt"], self._gains()
@@ -151,7 +152,6 @@ class BipedSimProcessor(Processor):
     def reset(self) -> None:
         self.t0_ns: int | None = None
         self.stream: ReferenceStream | None = None
-        self.seg_t0 = 0.0  # s since t0 of the current stretch's first grid point
         self.sim_k = -1  # last grid index of the stretch simulated (and published)
         self.last_t: float | None = None
         self.p_last: np.ndarray | None = None
@@ -159,13 +159,18 @@ class BipedSimProcessor(Processor):
         self.p_t: list[np.ndarray] = []  # every pelvis sample (a new stretch takes them all)
         self.p_path: list[np.ndarray] = []
         self.started = False
+        # the pelvis path is waited for only where it is used and the stream carries it
+        topics = getattr(self, "ctx", None) and self.ctx.topics
+        self.use_pelvis = self._base() == "pelvis" and (
+            not topics or self.params["pelvis"] in topics
+        )
 
     # -- inputs -----------------------------------------------------------------------------
     def _new_stream(self) -> ReferenceStream:
         x0 = float(self.sim.data_.qpos[0]) if self.started else 0.0
         p = self.params
         return ReferenceStream(
-            p["rate"], HALF_WINDOW, p["leg_ratio"], bool(p["pelvis"]), BLOCK, x0=x0
+            p["rate"], HALF_WINDOW, p["leg_ratio"], self.use_pelvis, BLOCK, x0=x0
         )
 
     def on_batch(self, topic: str, batch: Batch) -> Outputs:
@@ -197,7 +202,7 @@ class BipedSimProcessor(Processor):
     def _feed(self, t: np.ndarray, flex: np.ndarray, out: list) -> None:
         if self.stream is None:
             self.stream = self._new_stream()
-            if self.p_t:
+            if self.p_t and self.use_pelvis:
                 p_t = (np.concatenate(self.p_t) - self.t0_ns) / 1e9
                 self.stream.add_pelvis(p_t, np.concatenate(self.p_path))
             self.sim_k = -1
@@ -217,7 +222,7 @@ class BipedSimProcessor(Processor):
         path = np.stack([x, pos[:, 2]], axis=1)
         self.p_t.append(batch.log_time.copy())
         self.p_path.append(path)
-        if self.stream is not None:
+        if self.stream is not None and self.use_pelvis:
             self.stream.add_pelvis((batch.log_time - self.t0_ns) / 1e9, path)
             self.stream.update()
             out: list = []
