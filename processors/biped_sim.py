@@ -80,7 +80,8 @@ class BipedSimulator:
         ``"ours"`` (contact-force QP with feed-forward) or ``"seed"`` (seed 003 eqs. 7-9).
     base
         Base reference: ``"kinematic"`` (implied by the joint angles) or ``"pelvis"`` (the
-        human pelvis scaled by the leg-length ratio; seed 003), which needs a pelvis path.
+        human pelvis scaled by the leg-length ratio; seed 003; the kinematic one where the
+        reference has no pelvis path).
     stance
         ``"reference"`` or ``"measured"`` (MuJoCo contacts at the previous step).
     control_dt
@@ -128,10 +129,8 @@ class BipedSimulator:
         return self
 
     def _base_ref(self, ref: RobotReference, k: int) -> np.ndarray:
-        if self.base == "pelvis":
-            if ref.base_pelvis is None:
-                raise MotionlogError("base=pelvis: the reference has no pelvis path")
-            return ref.base_pelvis[k]
+        if self.base == "pelvis" and ref.base_pelvis is not None:
+            return ref.base_pelvis[k]  # without a pelvis path: the kinematic base
         return ref.q[k, :N_BASE]
 
     def reset(self, ref: RobotReference, k: int = 0) -> None:
@@ -189,7 +188,7 @@ class BipedSimulator:
             q = ref.q[k].copy()
             q[:N_BASE] = self._base_ref(ref, k)
             qd = ref.qd_fd[k].copy()
-            if self.base == "pelvis" and k > 0:
+            if self.base == "pelvis" and ref.base_pelvis is not None and k > 0:
                 qd[:N_BASE] = (self._base_ref(ref, k) - self._base_ref(ref, k - 1)) / h
             return np.tile(q, (n, 1)), np.tile(qd, (n, 1)), np.zeros((n, 6))
         p0, p1, v0, v1 = ref.q[k], ref.q[k + 1], ref.qd[k], ref.qd[k + 1]
@@ -200,7 +199,7 @@ class BipedSimulator:
         d00, d10, d01, d11 = 6 * s2 - 6 * s, 3 * s2 - 4 * s + 1, -6 * s2 + 6 * s, 3 * s2 - 2 * s
         qd = (d00 * p0 + d01 * p1) / h + d10 * v0 + d11 * v1
         qdd = (1 - s) * ref.qdd[k] + s * ref.qdd[k + 1]
-        if self.base == "pelvis":
+        if self.base == "pelvis" and ref.base_pelvis is not None:
             b0, b1 = self._base_ref(ref, k), self._base_ref(ref, k + 1)
             q[:, :N_BASE] = (1 - s) * b0 + s * b1
             qd[:, :N_BASE] = (b1 - b0) / h
