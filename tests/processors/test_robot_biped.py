@@ -165,3 +165,23 @@ def test_walks_a_real_bvh_skeleton(shared_data, tmp_path) -> None:
     assert pos[:, 1].min() > 0.75 * STAND_HEIGHT and pos[-1, 0] > 2.0
     err = np.degrees(np.abs(np.asarray(res.columns("/robot/tracking_error")["values"])[:, :4]))
     assert np.median(err) < 1.0 and err.mean() < 5.0
+
+
+def test_bus_replay_matches_in_process(tmp_path) -> None:
+    """Over Zenoh (its own process, real loopback) paced at 3x real time: the robot's channels
+    are byte-identical to the in-process run (which the contract runs at batch sizes 1, 7
+    and 4096)."""
+    from motionlog.replay.orchestrator import ReplayRequest, replay
+    from motionlog.replay.player import PlayOptions
+
+    log = write_reference_log(tmp_path / "ref.mcap", 3.0)
+    local = run_log(log, [("robot.biped_sim", {})])
+    for rate in (3.0,):
+        out = tmp_path / f"bus_{rate}.mcap"
+        replay(ReplayRequest(source=str(log), out=str(out), processors=["robot.biped_sim"],
+                             play=PlayOptions(rate=rate), progress=False))  # fmt: skip
+        with LogReader(out) as rd:
+            for topic in ("/robot/joint_states", "/robot/contacts", "/robot/tracking_error"):
+                got = [(m.log_time, bytes(m.data)) for m in rd.raw_messages([topic])]
+                want = [(t, bytes(d)) for t, _p, d in local.outputs[topic]]
+                assert got == want, topic
