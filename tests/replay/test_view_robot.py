@@ -48,3 +48,17 @@ def test_robot_channels_draw_links(tmp_path) -> None:
     assert any(e.endswith("/robot/boxes") for e in rows)
     # the lowest capsule end is a foot sphere's centre: one foot radius above the floor
     assert abs(np.median(foot_z) - 0.02) < 0.003
+
+
+def test_the_same_drawing_serves_the_humanoid() -> None:
+    """robot.retarget's humanoid (frame_id = its profile) is posed from its own MJCF."""
+    rm = RobotModel.for_frame("humanoid25", {})
+    assert rm is not None
+    m = rm.model
+    fore = m.geom("l_forearm").id
+    straight, _ = geom_poses(rm, ["l_elbow_bend"], np.array([[np.pi]]))
+    bent, _ = geom_poses(rm, ["l_elbow_bend"], np.array([[np.pi / 2]]))
+    elbow_to_centre = 0.13 / 2
+    moved = np.linalg.norm(bent[0, fore] - straight[0, fore])
+    assert moved == pytest.approx(np.sqrt(2) * elbow_to_centre, rel=1e-6)  # a 90 deg bend
+    assert RobotModel.for_frame("no_such_robot", {}) is None
