@@ -167,6 +167,7 @@ class Processor:
     max_delay: ClassVar[float] = 0.0  # s: outputs may be stamped this much before their input
     context: ClassVar[tuple[str, ...]] = ()  # attachment / metadata record names wanted
     model_file: ClassVar[str | None] = None  # default model in processors/models/
+    attach_model: ClassVar[bool] = False  # the model file also goes into every output log
 
     def __init__(self, params: Mapping[str, Any] | None = None) -> None:
         known = {p.name: p for p in self.parameters}

@@ -282,6 +282,16 @@ def jsonable(params: Mapping[str, Any]) -> dict[str, Any]:
     return {k: one(v) for k, v in params.items()}
 
 
+def model_attachments(procs: Iterable[Processor]) -> list[tuple[str, Path]]:
+    """``(attachment name, model file)`` of every processor with ``attach_model``."""
+    out = []
+    for proc in procs:
+        path = proc.model() if type(proc).attach_model else None
+        if path is not None:
+            out.append((path.name, path))
+    return out
+
+
 def provenance(name: str, proc: Processor, binding: Binding, ctx: Context) -> dict[str, Any]:
     """The ``motionlog.processor.<name>`` record of an output file."""
     cls = type(proc)
@@ -626,8 +636,13 @@ def _close_sink(sink: _Sink, reader: Any, stages: list[Stage], log: Path, derive
     for name, doc in reader.metadata().items():
         if name != REPLAY_RECORD and name not in records:
             w.add_metadata(name, doc)
+    attached = set(reader.attachments())
     for name, (media_type, data) in reader.attachments().items():
         w.add_attachment(name, media_type, data)
+    for name, path in model_attachments(s.proc for s in stages):  # attach_model processors
+        if name not in attached:
+            attached.add(name)
+            w.add_attachment(name, "application/octet-stream", path.read_bytes())
     for name, doc in records.items():
         w.add_metadata(name, doc)
     w.add_metadata(REPLAY_RECORD, record)

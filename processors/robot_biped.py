@@ -90,6 +90,7 @@ class BipedSimProcessor(Processor):
     )  # fmt: skip
     max_delay = 2.0
     model_file = MJCF_NAME
+    attach_model = True  # the MJCF goes into every log the processor writes
 
     def check(self) -> None:
         p = self.params

@@ -38,6 +38,7 @@ class CollectorJob:
     records: dict[str, Any] = field(default_factory=dict)  # name -> JSON document
     replay: dict[str, Any] = field(default_factory=dict)  # the motionlog.replay record
     parent_pid: int | None = None
+    attach: list[tuple[str, str]] = field(default_factory=list)  # (name, file): model files
 
     def to_json(self) -> dict[str, Any]:
         b = self.bus
@@ -54,6 +55,7 @@ class CollectorJob:
             "records": self.records,
             "replay": self.replay,
             "parent_pid": self.parent_pid,
+            "attach": [list(a) for a in self.attach],
         }
 
     @staticmethod
@@ -66,6 +68,7 @@ class CollectorJob:
             doc.get("source"),
             doc.get("records", {}),
             doc.get("replay", {}),
+            attach=[(n, p) for n, p in doc.get("attach", [])],
         )
 
 
@@ -160,14 +163,19 @@ class Collector:
         return doc
 
     def _copy_source(self, writer: LogWriter) -> None:
-        if not self.job.source:
-            return
-        with LogReader(self.job.source) as reader:
-            for name, doc in reader.metadata().items():
-                if name != REPLAY_RECORD and name not in self.job.records:
-                    writer.add_metadata(name, doc)
-            for name, (media_type, data) in reader.attachments().items():
-                writer.add_attachment(name, media_type, data)
+        have: set[str] = set()
+        if self.job.source:
+            with LogReader(self.job.source) as reader:
+                for name, doc in reader.metadata().items():
+                    if name != REPLAY_RECORD and name not in self.job.records:
+                        writer.add_metadata(name, doc)
+                have = set(reader.attachments())
+                for name, (media_type, data) in reader.attachments().items():
+                    writer.add_attachment(name, media_type, data)
+        for name, path in self.job.attach:  # processors' model files (attach_model)
+            if name not in have:
+                have.add(name)
+                writer.add_attachment(name, "application/octet-stream", Path(path).read_bytes())
 
 
 def _watch_parent(pid: int, collector: Collector) -> None:

@@ -24,6 +24,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from motionlog.processors.loop import model_attachments
 from motionlog.processors.registry import lookup, node_name
 from motionlog.processors.runtime import (
     FAIL_FAST_EXIT,
@@ -156,6 +157,7 @@ def plan(req: ReplayRequest) -> Plan:
             channels=channels,
             source=str(req.source),
             records=records,
+            attach=[(n, str(p)) for n, p in model_attachments(pp.proc for pp in planned)],
             replay={
                 "source": Path(req.source).name,
                 "processors": [pp.name for pp in planned],

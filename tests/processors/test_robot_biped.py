@@ -97,6 +97,7 @@ def test_output_log_carries_the_model(walk) -> None:
         assert record["model"]["file"] == "biped.xml"
         assert record["model"]["sha256"] == load_biped().sha256
         assert {"/robot/joint_states", "/robot/contacts"} <= set(log.topics)
+        assert log.attachments()["biped.xml"][1] == load_biped().xml
 
 
 def test_gaps_and_pauses(tmp_path) -> None:
@@ -181,6 +182,7 @@ def test_bus_replay_matches_in_process(tmp_path) -> None:
         replay(ReplayRequest(source=str(log), out=str(out), processors=["robot.biped_sim"],
                              play=PlayOptions(rate=rate), progress=False))  # fmt: skip
         with LogReader(out) as rd:
+            assert rd.attachments()["biped.xml"][1] == load_biped().xml
             for topic in ("/robot/joint_states", "/robot/contacts", "/robot/tracking_error"):
                 got = [(m.log_time, bytes(m.data)) for m in rd.raw_messages([topic])]
                 want = [(t, bytes(d)) for t, _p, d in local.outputs[topic]]
