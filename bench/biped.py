@@ -22,7 +22,9 @@ import argparse
 import inspect
 import json
 import os
+import tempfile
 import time
+from pathlib import Path
 
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
@@ -134,6 +136,31 @@ def table(name: str, res: dict) -> None:
         print(f"{label:10s}" + "".join(f"{v:12.3f}" for v in vals))
 
 
+def bvh_figures(path: Path) -> None:
+    """Real optical mocap: a BVH walk's joint centres as the reference (no pelvis scaling:
+    both controllers on the kinematic base)."""
+    from motionlog.capture.importers import import_files
+    from motionlog.capture.recorder import record_session
+    from motionlog.processors.biped_reference import flexion_from_joint_centres
+    from motionlog.schemas.log import LogReader
+
+    with tempfile.TemporaryDirectory() as tmp:
+        log = Path(tmp) / "bvh.mcap"
+        record_session(import_files([path]), log)
+        with LogReader(log) as rd:
+            mj = rd.channel("/mocap/joints")
+    flex = flexion_from_joint_centres(list(mj["names"][0]), mj["positions"], str(path))
+    t = (mj.log_time - mj.log_time[0]) / 1e9
+    ref = build_reference(t, flex)
+    print(f"\nreal BVH {path.name} ({t[-1]:.1f} s): joint MAE (deg)")
+    for name in ("seed", "ours"):
+        sim = BipedSimulator(name, base="kinematic").setup()
+        a = sim.run(ref).arrays()
+        mae = tracking_mae(a)
+        print(f"  {name:5s} " + "  ".join(f"{j} {mae[j]:.2f}" for j in JOINTS)
+              + f"  (torque-clipped steps {sim.run_.saturated})")  # fmt: skip
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--seeds", default="21,22", help="simulated sessions of mode I")
@@ -143,6 +170,7 @@ def main() -> None:
     ap.add_argument("--mode2-ratio", choices=("markers", "stride"), default="markers",
                     help="mode II pelvis scale: the template subject's leg ratio, or the stride "
                     "ratio (pelvis distance / the robot's kinematic distance)")  # fmt: skip
+    ap.add_argument("--bvh", nargs="*", default=[], help="real BVH walks to track as well")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args()
     seeds = [int(s) for s in args.seeds.split(",") if s]
@@ -173,11 +201,21 @@ def main() -> None:
         print(f"  {k}: {v['wall']:.1f}x wall, {v['cpu']:.1f}x CPU time")
     print(f"benchmark wall time {time.perf_counter() - t_start:.0f} s; sessions {seeds}, "
           f"template session {args.template_seed}, {args.duration:.0f} s each")  # fmt: skip
-    result["realtime_factor"] = rtf["ours"]["wall"]
-    result["realtime_factor_cpu"] = rtf["ours"]["cpu"]
-    result["realtime_factor_seed"] = rtf["seed"]["wall"]
+    for path in args.bvh:
+        bvh_figures(Path(path))
+    # the issue's keys, exactly: joint MAE per joint and x MAE per controller, and the
+    # wall-clock real-time factor of our controller (CPU-time figures are printed above)
+    out = {
+        mode: {
+            ctrl: {"joint_mae_deg": result[mode][ctrl]["joint_mae_deg"],
+                   "x_mae_m": result[mode][ctrl]["x_mae_m"]}
+            for ctrl in ("seed", "ours")
+        }
+        for mode in ("mode1", "mode2_T1.0", "mode2_T1.5")
+    }  # fmt: skip
+    out["realtime_factor"] = rtf["ours"]["wall"]
     if args.json:
-        print(json.dumps(result))
+        print(json.dumps(out))
 
 
 if __name__ == "__main__":
