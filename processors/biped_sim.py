@@ -11,9 +11,9 @@ Between grid samples the reference is interpolated (ours: cubic Hermite on posit
 Savitzky-Golay velocities, linear accelerations; seed 003: the latest sample held, its
 velocity the backward difference at the 0.01 s step, as the seed describes).
 
-Stance for the controller comes from the reference (the foot the joint angles plant) or
-from the measured contacts (``stance="measured"``); a reference-stance foot is only
-constrained while it is within ``touch_height`` of the floor.
+Stance for the controller comes from the reference (the foot the joint angles plant; it
+is only constrained while within ``touch_height`` of the floor) or from the measured
+contacts (``stance="measured"``: the feet MuJoCo has on the floor, of two the planted one).
 """
 
 from __future__ import annotations
@@ -217,11 +217,12 @@ class BipedSimulator:
         for j in range(n_ctrl):
             mujoco.mj_step1(m, d)
             st.read(d)
-            if self.stance == "measured":
-                stance = self._measured()[1]
+            planted = ref.stance[k] if 2 * j < n_ctrl else ref.stance[k + 1]
+            if self.stance == "measured":  # feet on the floor; of two, the planted one
+                touching = self._measured()[1]
+                stance = touching & planted if (touching & planted).any() else touching
             else:
-                stance = ref.stance[k] if 2 * j < n_ctrl else ref.stance[k + 1]
-                stance = stance & (self._foot_z() < self.touch_height)
+                stance = planted & (self._foot_z() < self.touch_height)
             tau = self.controller_.torque(st, qs[j], qds[j], qdds[j], stance)
             if not np.all(np.isfinite(tau)):
                 tau = np.zeros(4)
