@@ -3,18 +3,21 @@
 A robot JointState channel (``/robot/joint_states`` of ``robot.biped_sim``,
 ``/robot/target_joint_states`` of ``robot.retarget``) names its joints; the channel's
 ``frame_id`` says which model: ``biped`` -> ``biped.xml`` (the log's attachment if present,
-else the shipped file), a humanoid profile name -> that profile's MJCF. Each frame's joint
-values are written into ``qpos`` (the biped's published flexion angles turned back into
-hinge angles), ``mj_kinematics`` poses every geom, and capsules, boxes and spheres are sent
-as Rerun ``Capsules3D``/``Boxes3D``/``Ellipsoids3D`` columns (one row per frame), so the
-viewer draws the robot's links, not points. The joint plots are kept (the usual
-JointState converter runs too).
+else the shipped file), a humanoid profile name -> that profile's MJCF (model data files
+only; nothing of the processors' code). Each frame's joint values are written into
+``qpos`` (the biped's published flexion angles turned back into hinge angles with the signs
+its MJCF declares as ``<custom>`` numerics), ``mj_kinematics`` poses every geom, and
+capsules, boxes and spheres are sent as Rerun ``Capsules3D``/``Boxes3D``/``Ellipsoids3D``
+columns (one row per frame), so the viewer draws the robot's links, not points. The joint
+plots are kept (the usual JointState converter runs too).
 """
 
 from __future__ import annotations
 
+import tomllib
 from dataclasses import dataclass
 from functools import cache
+from importlib import resources
 
 import mujoco
 import numpy as np
@@ -28,6 +31,9 @@ from .view_convert import Converter, JointStateConverter, Route, ViewContext, en
 BIPED_OFFSET = np.array([0.0, -1.0, 0.0])  # m: the biped walks beside the subject's data
 
 
+MODELS = resources.files("motionlog.processors").joinpath("models")  # data files only
+
+
 @dataclass
 class RobotModel:
     """A compiled MJCF and how a channel's joint values map onto its ``qpos``."""
@@ -38,22 +44,27 @@ class RobotModel:
 
     @classmethod
     def for_frame(cls, frame_id: str, attachments: dict) -> RobotModel | None:
+        """The model of a channel's ``frame_id``: ``biped`` (the log's ``biped.xml``
+        attachment, else the shipped file) or a humanoid profile of ``humanoid.toml``."""
         if frame_id == "biped":
-            from motionlog.processors.biped_model import FLEXION_SIGN, JOINTS, MJCF_PATH
-
             att = attachments.get("biped.xml")
-            xml = att[1].decode() if att else MJCF_PATH.read_text()
-            signs = dict(zip(JOINTS, FLEXION_SIGN.tolist(), strict=True))
-            return cls(_compile(xml), signs, BIPED_OFFSET)
-        from motionlog.processors.retarget import MODEL_DIR, load_profile
-
+            xml = att[1].decode() if att else MODELS.joinpath("biped.xml").read_text()
+            m = _compile(xml)
+            # the MJCF's own <custom> numerics: published value = sign * hinge angle
+            signs = {}
+            for i in range(m.nnumeric):
+                name = m.numeric(i).name
+                if name.startswith("flexion_sign_"):
+                    signs[name.removeprefix("flexion_sign_")] = float(m.numeric(i).data[0])
+            return cls(m, signs, BIPED_OFFSET)
         try:
-            mjcf = load_profile(frame_id)["mjcf"]
-        except Exception:
+            profiles = tomllib.loads(MODELS.joinpath("humanoid.toml").read_text())["profiles"]
+            mjcf = profiles[frame_id]["mjcf"]
+        except (KeyError, OSError, tomllib.TOMLDecodeError):
             return None
         if not mjcf:
             return None
-        return cls(_compile((MODEL_DIR / mjcf).read_text()), {}, np.zeros(3))
+        return cls(_compile(MODELS.joinpath(mjcf).read_text()), {}, np.zeros(3))
 
     def geoms(self) -> dict[int, list[int]]:
         """Drawable geoms by type (the floor plane and zero-size geoms left out)."""

@@ -47,6 +47,13 @@
       </body>
     </body>
   </worldbody>
+  <custom>
+    <!-- published joint value = sign * hinge angle (flexion positive); the viewer reads these -->
+    <numeric name="flexion_sign_right_hip" data="-1"/>
+    <numeric name="flexion_sign_right_knee" data="1"/>
+    <numeric name="flexion_sign_left_hip" data="-1"/>
+    <numeric name="flexion_sign_left_knee" data="1"/>
+  </custom>
   <actuator>
     <motor name="right_hip" joint="right_hip"/>
     <motor name="right_knee" joint="right_knee"/>
