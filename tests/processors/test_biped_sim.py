@@ -8,7 +8,7 @@ import pytest
 
 from motionlog.capture.sim.rig import simulate
 from motionlog.processors.biped_gait import GaitTemplate
-from motionlog.processors.biped_model import JOINTS, STAND_HEIGHT, load_biped
+from motionlog.processors.biped_model import FLEXION_SIGN, JOINTS, STAND_HEIGHT, load_biped
 from motionlog.processors.biped_reference import (
     build_reference,
     forward_path,
@@ -50,6 +50,8 @@ def test_model_is_seed003_biped() -> None:
     assert (m.nq, m.nv, m.nu) == (6, 6, 4)
     assert m.body_subtreemass[1] == pytest.approx(1.75)
     assert np.all(bm.torque_limit > 0)
+    signs = [m.numeric(f"flexion_sign_{j}").data[0] for j in JOINTS]  # what the viewer reads
+    assert np.array_equal(signs, FLEXION_SIGN)
 
 
 def test_walks_upright_within_limits(ours_run) -> None:
