@@ -17,6 +17,7 @@ STAMP_EVENT = "motionlog_msgs/msg/StampEvent"
 GAIT_STATE = "motionlog_msgs/msg/GaitState"
 SCALARS = "motionlog_msgs/msg/Scalars"
 TEXT_EVENT = "motionlog_msgs/msg/TextEvent"
+GAIT_EVENT = "motionlog_msgs/msg/GaitEvent"
 
 INSOLE_CELLS = ("heel_l", "heel_r", "arch", "met1", "met3", "met5", "hallux", "toes")
 
@@ -95,6 +96,19 @@ _IMPORTED = [
                 "robot.retarget: humanoid body origins from MuJoCo kinematics (z up)"),
 ]  # fmt: skip
 CATALOGUE.update({c.topic: c for c in _IMPORTED})
+
+# Gait labels (issue 11; the learned encoder/decoder of issue 12 trains on them).
+_GAIT = [
+    ChannelSpec("/gait/events", GAIT_EVENT, None, "-", "shared",
+                "gait events (heel strike, toe-off) per foot and detector, at their instant"),
+    ChannelSpec("/gait/phase", GAIT_STATE, None, "1", "world",
+                "gait phase (0 at right toe-off .. 1 at the next), stance per foot, walking"),
+    ChannelSpec("/gait/velocity_mocap", GAIT_STATE, 120.0, "m/s, rad", "walk",
+                "pelvis velocity from the pelvis markers: v_x along the walk, v_z up"),
+    ChannelSpec("/gait/joint_angles_mocap", JOINT_STATE, 120.0, "rad", "body",
+                "hip, knee, ankle flexion from the marker geometry (LEG_JOINTS names)"),
+]  # fmt: skip
+CATALOGUE.update({c.topic: c for c in _GAIT})
 
 SENSOR_TOPICS: tuple[str, ...] = tuple(c.topic for c in _SENSORS)
 

@@ -19,7 +19,7 @@ from .body import Motion, build_motion
 from .clocks import MODEL, DeviceClock, random_clock, sample_times
 from .kinematics import pose_at
 from .sensors import ImuModel, glove_columns, imu_columns, insole_columns, marker_columns
-from .skeleton import BODY, MARKER_SEGMENTS
+from .skeleton import BODY, MARKER_SEGMENTS, PELVIS_MARKERS
 from .video import FrameRenderer, SideCamera, project_frames
 
 DEFAULT_EPOCH_NS = 1_767_225_600_000_000_000  # 2026-01-01T00:00:00Z
@@ -276,12 +276,29 @@ def _truth_record(motion, segments, clocks, imus, dropped, duration_s) -> dict:
             for k, s in enumerate(stamps)
         ],
         "walks": walks,
+        "gait_events": _true_gait_events(motion, duration_s),
         "imus": {name: m.to_json() for name, m in imus.items()},
         "dropped_samples": dropped,
         "body": asdict(BODY),
         "joint_angles": "rad; hip flexion, knee flexion, ankle dorsiflexion positive",
         "world_frame": "x along the walking line (0..6 m), y left, z up; mocap frame",
     }
+
+
+def _true_gait_events(motion: Motion, duration_s: float) -> list[dict]:
+    """Walking heel strikes (heel-first landings) and toe-offs (toe-last lift-offs), true ns.
+
+    Landings and lift-offs of stamps and turning steps are not gait events (flat foot)."""
+    out = []
+    for side in ("left", "right"):
+        for fp in motion.prints[side]:
+            if fp.on_kind == "heel" and 0.0 <= fp.t_on <= duration_s:
+                out.append({"true_ns": int(round(fp.t_on * 1e9)), "foot": side,
+                            "event": "heel_strike"})  # fmt: skip
+            if fp.off_kind == "toe" and 0.0 <= fp.t_off <= duration_s:
+                out.append({"true_ns": int(round(fp.t_off * 1e9)), "foot": side,
+                            "event": "toe_off"})  # fmt: skip
+    return sorted(out, key=lambda e: e["true_ns"])
 
 
 def _attachments(camera: SideCamera) -> list[tuple[str, str, bytes]]:
@@ -291,6 +308,14 @@ def _attachments(camera: SideCamera) -> list[tuple[str, str, bytes]]:
     marker_set = {
         "names": list(cat.LOWER_BODY_MARKERS),
         "segments": [list(p) for p in MARKER_SEGMENTS],
+        # the marker protocol: where the pelvis markers sit in the pelvis frame (origin
+        # midway between the hip joint centres, x forward, y left, z up), as a lab measures
+        # and enters for its model; the gait processors fit the pelvis to it
+        "protocol": {
+            "pelvis_frame": {n: list(v) for n, v in PELVIS_MARKERS.items()},
+            "hip_half_width": BODY.hip_half_width,
+            "units": "m",
+        },
     }
     skeleton = {
         "segments": {

@@ -1,0 +1,278 @@
+"""Heel strikes and toe-offs from the heel, toe and ankle markers of each foot.
+
+The three markers make a rigid foot cluster. A walking foot lands on a point of its heel and
+leaves from a point under its toes, and each of these points stands still on the floor
+while the foot rolls over it. So the detector first finds, in the cluster's own frame, the
+point that moves least during the heel rockers (the heel contact point) and during the toe
+rockers (the toe contact point), by linear least squares on the cluster's motion, and then
+follows those two virtual points through the session:
+
+* heel strike = the heel point arriving on the floor: its distance to where it rests in
+  stance falls about linearly (it lands with a speed), so a line through the last samples
+  before it rests meets zero at the contact (between samples);
+* toe-off = the toe point leaving: it starts from rest with a finite acceleration, so its
+  distance from rest grows quadratically; the square root of that distance is a line in
+  time that meets zero at the toe-off.
+
+A foot event is a walking event when the foot travels at least ``min_travel`` between
+toe-off and heel strike (stamps, turning steps and shuffles do not). References: Zeni et al.
+(2008), "Two simple methods for determining gait events during treadmill and overground
+walking using kinematic data", Gait & Posture 27; O'Connor et al. (2007), "Automatic
+detection of gait events using kinematic data", Gait & Posture 25 (foot velocity);
+Hreljac & Marshall (2000), J. Biomech. 33 (heel/toe marker kinematics).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .events import GaitEvents
+
+NS = 1_000_000_000
+
+
+def fill_cluster(markers: list[np.ndarray], window_s: float, t: np.ndarray) -> list[np.ndarray]:
+    """Fill frames where exactly one marker of a rigid cluster of three is occluded.
+
+    The missing marker is placed by its coordinates in a frame of the two visible ones
+    (x along them, z as close to world up as the x axis allows), taken as the median of the
+    frames within ``window_s`` where all three were seen. Two or more missing: left NaN.
+    """
+    out = [m.copy() for m in markers]
+    seen = np.stack([np.isfinite(m).all(axis=1) for m in markers], axis=1)
+    if seen.all():
+        return out
+    full = np.flatnonzero(seen.all(axis=1))
+    if not len(full):
+        return out
+    up = np.array([0.0, 0.0, 1.0])
+    for miss in range(3):
+        rows = np.flatnonzero(~seen[:, miss] & (seen.sum(axis=1) == 2))
+        if not len(rows):
+            continue
+        a, b = [markers[k] for k in range(3) if k != miss]
+        c = markers[miss]
+
+        def frame(idx, a=a, b=b):
+            x = b[idx] - a[idx]
+            x /= np.linalg.norm(x, axis=1, keepdims=True)
+            z = up - (x @ up)[:, None] * x
+            z /= np.linalg.norm(z, axis=1, keepdims=True)
+            return x, np.cross(z, x), z
+
+        fx, fy, fz = frame(full)
+        rel = c[full] - a[full]
+        local = np.stack([np.sum(rel * fx, 1), np.sum(rel * fy, 1), np.sum(rel * fz, 1)], 1)
+        lo = np.searchsorted(t[full], t[rows] - window_s)
+        hi = np.searchsorted(t[full], t[rows] + window_s)
+        x, y, z = frame(rows)
+        for n, (r, i0, i1) in enumerate(zip(rows, lo, hi, strict=True)):
+            if i1 <= i0:
+                i0, i1 = max(0, i0 - 1), min(len(full), i0 + 1)
+            q = np.median(local[i0:i1], axis=0)
+            out[miss][r] = a[r] + q[0] * x[n] + q[1] * y[n] + q[2] * z[n]
+    return out
+
+
+def foot_frames(heel: np.ndarray, toe: np.ndarray, ankle: np.ndarray):
+    """Origin (N, 3) and rotation (N, 3, 3) of the foot cluster: x heel->toe, z up-ish."""
+    x = toe - heel
+    x /= np.linalg.norm(x, axis=1, keepdims=True)
+    a = ankle - heel
+    z = np.cross(x, a)
+    z /= np.linalg.norm(z, axis=1, keepdims=True)
+    y = np.cross(z, x)
+    rot = np.stack([x, y, z], axis=2)  # columns = axes
+    return heel, rot
+
+
+def pivot_point(origin, rot, t, mask) -> np.ndarray:
+    """Point in the cluster frame with the least velocity over the frames in ``mask``."""
+    do = np.gradient(origin, t, axis=0)
+    dr = np.gradient(rot, t, axis=0)
+    m = mask & np.isfinite(do).all(axis=1) & np.isfinite(dr).all(axis=(1, 2))
+    if m.sum() < 10:
+        return np.full(3, np.nan)
+    a = dr[m].reshape(-1, 3)
+    b = -do[m].reshape(-1)
+    return np.linalg.lstsq(a, b, rcond=None)[0]
+
+
+@dataclass
+class MarkerEventDetector:
+    """Gait events of one foot from its heel, toe and ankle marker trajectories (m, z up).
+
+    Parameters
+    ----------
+    rest_speed
+        m/s: a foot point slower than this rests on the floor ...
+    max_height
+        m: ... when also within this of the heel point's floor level.
+    min_travel
+        m the foot travels between toe-off and the next heel strike in a walking step.
+    fit_range
+        (m, m): samples whose distance from the rest position lies in this range time the
+        edges.
+
+    Attributes
+    ----------
+    events_ : GaitEvents
+    heel_point_, toe_point_ : np.ndarray
+        the contact points in the cluster frame (m).
+    """
+
+    rest_speed: float = 0.1
+    min_travel: float = 0.3
+    fit_range: tuple[float, float] = (0.004, 0.03)
+    min_rest_s: float = 0.08
+    max_height: float = 0.04
+    hs_speed: float = 0.2
+    to_speed: float = 0.2
+    hs_offset_s: float = -0.002
+    to_offset_s: float = 0.0
+
+    def detect(
+        self, time_ns: np.ndarray, heel: np.ndarray, toe: np.ndarray, ankle: np.ndarray, foot: str
+    ) -> MarkerEventDetector:
+        """Detect the events of one foot; marker positions (N, 3), NaN where occluded."""
+        t_ns = np.asarray(time_ns, dtype=np.int64)
+        self.events_ = GaitEvents()
+        self.heel_point_ = self.toe_point_ = np.full(3, np.nan)
+        if len(t_ns) < 50:
+            return self
+        t0 = int(t_ns[0])
+        t = (t_ns - t0) / NS
+        heel, toe, ankle = (np.asarray(x, dtype=np.float64) for x in (heel, toe, ankle))
+        heel, toe, ankle = fill_cluster([heel, toe, ankle], 0.5, t)
+        origin, rot = foot_frames(heel, toe, ankle)
+        dt = float(np.median(np.diff(t)))
+        sp = [np.linalg.norm(np.gradient(m, t, axis=0), axis=1) for m in (heel, toe)]
+        # rockers: one end of the foot (nearly) still and low, the other moving and higher
+        up = toe[:, 2] - heel[:, 2]
+        heel_mask = (sp[0] < 0.3) & (sp[1] > 0.15) & (up > 0.01)
+        toe_mask = (sp[1] < 0.3) & (sp[0] > 0.15) & (up < -0.01)
+        self.heel_point_ = self._refine(origin, rot, t, heel_mask)
+        self.toe_point_ = self._refine(origin, rot, t, toe_mask)
+        if not (np.isfinite(self.heel_point_).all() and np.isfinite(self.toe_point_).all()):
+            return self
+        ph = origin + np.einsum("nij,j->ni", rot, self.heel_point_)
+        pt = origin + np.einsum("nij,j->ni", rot, self.toe_point_)
+        k = max(1, int(round(0.02 / dt)))  # speeds over +-20 ms: marker noise averages out
+        vh, vt = (
+            np.linalg.norm(p[2 * k :] - p[: -2 * k], axis=1) / (t[2 * k :] - t[: -2 * k])
+            for p in (ph, pt)
+        )
+        vh, vt = (np.concatenate([np.full(k, np.inf), v, np.full(k, np.inf)]) for v in (vh, vt))
+        v1h, v1t = (np.linalg.norm(np.gradient(p, t, axis=0), axis=1) for p in (ph, pt))
+        contact = (vh < self.rest_speed) | (vt < self.rest_speed)
+        unknown = ~(np.isfinite(vh) | np.isfinite(vt))
+        contact = _bridge(contact, unknown)
+        floor = np.nanpercentile(ph[:, 2], 5)
+        contact &= ~(ph[:, 2] > floor + self.max_height)  # a foot at rest on the floor
+        contact = _bridge(contact, ~contact & _short_runs(~contact, int(0.06 / dt)))
+        rows = []
+        n_rest = max(2, int(round(0.05 / dt)))
+        for s, e in zip(*_runs(contact, int(self.min_rest_s / dt)), strict=True):
+            rest_h = np.nanmedian(ph[s : s + n_rest], axis=0)
+            rest_t = np.nanmedian(pt[e - n_rest : e], axis=0)
+            rest_t = pt[e - 1] if np.isfinite(pt[e - 1]).all() else rest_t
+            if not (np.isfinite(rest_h).all() and np.isfinite(rest_t).all()):
+                continue
+            hs = _crossing(t, v1h, s, -1, self.hs_speed)
+            to = _crossing(t, v1t, e - 1, +1, self.to_speed)
+            hs = None if hs is None else hs - self.hs_offset_s
+            to = None if to is None else to - self.to_offset_s
+            if hs is not None and self._travel(ph, rest_h, s, -1, t) >= self.min_travel:
+                rows.append((t0 + int(round(hs * NS)), foot, "heel_strike", 1.0))
+            if to is not None and self._travel(pt, rest_t, e - 1, +1, t) >= self.min_travel:
+                rows.append((t0 + int(round(to * NS)), foot, "toe_off", 1.0))
+        self.events_ = GaitEvents.build(rows)
+        return self
+
+    def _refine(self, origin, rot, t, mask, rounds: int = 3) -> np.ndarray:
+        """Contact point from the rocker frames, keeping those where it is (nearly) at rest."""
+        p = pivot_point(origin, rot, t, mask)
+        for _ in range(rounds):
+            if not np.isfinite(p).all():
+                break
+            q = origin + np.einsum("nij,j->ni", rot, p)
+            speed = np.linalg.norm(np.gradient(q, t, axis=0), axis=1)
+            p = pivot_point(origin, rot, t, mask & (speed < 0.5 * self.rest_speed))
+        return p
+
+    def _travel(self, p, rest, i, direction, t) -> float:
+        """Horizontal distance the point is away from rest 0.25-0.6 s from sample ``i``."""
+        m = (t * direction > t[i] * direction + 0.25) & (t * direction < t[i] * direction + 0.6)
+        d = np.linalg.norm(p[m, :2] - rest[:2], axis=1)
+        d = d[np.isfinite(d)]
+        return float(d.max()) if len(d) else 0.0
+
+    def _edge(self, t, p, rest, i, direction: int) -> float | None:
+        """Time the point leaves (``direction`` +1) or reaches (-1) its rest position."""
+        d = np.linalg.norm(p - rest, axis=1)
+        lo, hi = self.fit_range
+        # walk away from the rest run until the distance passes ``hi``
+        idx, j = [], i
+        while 0 <= j < len(t) and abs(t[j] - t[i]) < 0.15:
+            if np.isfinite(d[j]) and lo <= d[j] <= hi:
+                idx.append(j)
+            if np.isfinite(d[j]) and d[j] > hi:
+                break
+            j += direction
+        if len(idx) < 2:
+            return None
+        ts, ds = t[idx], d[idx]
+        if direction > 0:  # leaving from rest: quadratic start
+            slope, icpt = np.polyfit(ts, np.sqrt(ds), 1)
+        else:  # arriving with a speed: linear
+            slope, icpt = np.polyfit(ts, ds, 1)
+        if slope == 0:
+            return None
+        return float(-icpt / slope)
+
+
+def _crossing(t, v, i: int, direction: int, level: float, limit_s: float = 0.2) -> float | None:
+    """First time from sample ``i`` (going ``direction``) where ``v`` rises through ``level``,
+    linearly interpolated between samples."""
+    j = i
+    while 0 <= j + direction < len(t) and abs(t[j] - t[i]) < limit_s:
+        a, b = v[j], v[j + direction]
+        if not (np.isfinite(a) and np.isfinite(b)):
+            return None  # occluded at the edge
+        if a < level <= b:
+            return float(t[j] + (t[j + direction] - t[j]) * (level - a) / (b - a))
+        j += direction
+    return None
+
+
+def _bridge(mask: np.ndarray, unknown: np.ndarray) -> np.ndarray:
+    """``mask`` with runs of ``unknown`` samples set where both neighbours are True."""
+    out = mask & ~unknown
+    u = np.concatenate([[False], unknown, [False]]).astype(np.int8)
+    s, e = np.flatnonzero(np.diff(u) == 1), np.flatnonzero(np.diff(u) == -1)
+    for a, b in zip(s, e, strict=True):
+        if a > 0 and b < len(mask) and out[a - 1] and out[b]:
+            out[a:b] = True
+    return out
+
+
+def _short_runs(mask: np.ndarray, max_len: int) -> np.ndarray:
+    """Samples in runs of True no longer than ``max_len``."""
+    m = np.concatenate([[False], mask, [False]]).astype(np.int8)
+    s, e = np.flatnonzero(np.diff(m) == 1), np.flatnonzero(np.diff(m) == -1)
+    out = np.zeros(len(mask), dtype=bool)
+    for a, b in zip(s, e, strict=True):
+        if b - a <= max_len:
+            out[a:b] = True
+    return out
+
+
+def _runs(mask: np.ndarray, min_len: int) -> tuple[np.ndarray, np.ndarray]:
+    """Starts and ends (exclusive) of runs of True at least ``min_len`` long."""
+    m = np.concatenate([[False], mask, [False]]).astype(np.int8)
+    d = np.diff(m)
+    s, e = np.flatnonzero(d == 1), np.flatnonzero(d == -1)
+    keep = (e - s) >= min_len
+    return s[keep], e[keep]
