@@ -13,6 +13,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--config", help="rig config (TOML) listing live sources (docs/import.md)")
     p.add_argument("--duration", type=float, default=60.0, help="seconds (default 60)")
     p.add_argument("--seed", type=int, default=1, help="simulator seed (default 1)")
+    p.add_argument(
+        "--subject",
+        type=int,
+        default=1,
+        help="simulated subject K >= 1: body, gait style (default 1, the original subject)",
+    )
     p.add_argument("--realtime", action="store_true", help="pace to the wall clock")
     p.add_argument("--no-video", action="store_true", help="leave the camera out")
     p.add_argument("--publish", action="store_true", help="put every sample on the Zenoh bus")
@@ -73,6 +79,7 @@ def record(args: argparse.Namespace) -> int:
         publish=publish,
         wait_for=wait_for,
         record_outputs=args.record_outputs,
+        subject=args.subject,
     )
     print(
         f"{args.output}: {stats.messages} messages, {stats.bytes / 1e6:.1f} MB of payload, "
@@ -92,14 +99,18 @@ def record_sim(
     publish=None,
     wait_for=(),
     record_outputs: bool = False,
+    subject: int = 1,
 ):
-    """Simulate and record one session; returns the recorder's stats. ``publish`` (a
-    BusConfig) also puts every sample on the bus; ``record_outputs`` writes what the
-    ``wait_for`` processors publish into the same file."""
+    """Simulate and record one session of simulated subject ``subject``; returns the
+    recorder's stats. ``publish`` (a BusConfig) also puts every sample on the bus;
+    ``record_outputs`` writes what the ``wait_for`` processors publish into the same file."""
     from motionlog.capture.recorder import record_session
     from motionlog.capture.sim import simulate
+    from motionlog.schemas.errors import MotionlogError
 
-    session = simulate(duration, seed, video=video)
+    if subject < 1:
+        raise MotionlogError(f"record: --subject must be an integer >= 1, got {subject}")
+    session = simulate(duration, seed, video=video, subject=subject)
     if publish is not None:
         from motionlog.schemas.bus import BusSink
 

@@ -73,9 +73,15 @@ def _minjerk(s: np.ndarray) -> np.ndarray:
 
 
 def build_motion(
-    segments: list[Segment], duration_s: float, rng: np.random.Generator, body: Body = BODY
+    segments: list[Segment],
+    duration_s: float,
+    rng: np.random.Generator,
+    body: Body = BODY,
+    style=None,
 ) -> Motion:
-    """Render the protocol onto the grid and derive the ground reaction forces."""
+    """Render the protocol onto the grid and derive the ground reaction forces; ``style``
+    (a :class:`~.subjects.GaitStyle`) sets the subject's swing lift, stance knee and
+    left/right asymmetry."""
     t = np.arange(-GRID_PAD, duration_s + GRID_PAD + GRID_DT / 2, GRID_DT)
     n = len(t)
     z0 = body.stand_height
@@ -211,6 +217,7 @@ def build_motion(
                 step,
                 to_world,
                 body,
+                style,
             )
 
     # postural sway and small irregularities on top of the plan
@@ -246,8 +253,12 @@ def _walk(
     step,
     to_world,
     body,
+    style=None,
 ) -> None:
     plan = seg.walk
+    lift_f = 1.0 if style is None else style.lift
+    knee_f = 1.0 if style is None else style.stance_knee
+    asym = 0.0 if style is None else style.asymmetry
     phi = plan.phase_of(ts - seg.t0)
     env = plan.envelope(phi)
     vbar = plan.stride_at(phi) / plan.period_at(phi)
@@ -260,7 +271,7 @@ def _walk(
         0.004 + 0.006 * vbar + (0.006 + 0.01 * vbar) * np.cos(4 * np.pi * (phi - 0.45))
     )
     walk_env[sl] = env
-    knee_margin[sl] = env * (0.006 + 0.006 * vbar)
+    knee_margin[sl] = env * (0.006 + 0.006 * vbar) * knee_f
     ypr[sl, 0] = seg.heading + env * np.radians(2 + 3 * vbar / 1.5) * np.cos(
         2 * np.pi * (phi - 0.4)
     )
@@ -270,7 +281,15 @@ def _walk(
     n = plan.n_strides
     on = (phi >= 0) & (phi < n + 0.4)
     walking[sl] = on
-    phase[sl] = np.where(on, np.mod(phi, 1.0), 0.0)
+    # seed 003's phase: linear in time from one right toe-off (integer phase) to the next;
+    # after the last one, on at the last stride's rate
+    t_to = plan.time_of(np.arange(n + 1, dtype=float))
+    tr = ts - seg.t0
+    k = np.clip(np.floor(phi).astype(np.int64), 0, n)
+    dur = np.diff(t_to)
+    dur = np.concatenate([dur, dur[-1:]]) if len(dur) else np.ones(1)
+    lin = (tr - t_to[k]) / dur[np.minimum(k, len(dur) - 1)]
+    phase[sl] = np.where(on, np.clip(lin, 0.0, 1.0 - 1e-9), 0.0)
 
     u_end = float(plan.progress(plan.phase[-1]))
     fw = body.foot_half_width
@@ -306,7 +325,7 @@ def _walk(
                     land_vel=land,
                     impulse=6.0 * v_down,
                     swing="walk",
-                    lift=0.03 + 0.02 * v / 1.5,
+                    lift=(0.03 + 0.02 * v / 1.5) * lift_f,
                 ),
                 off_kind="toe",
                 th_off=th_off,
@@ -315,7 +334,7 @@ def _walk(
             )
 
     events("right", 0.0, n + 1)
-    events("left", 0.5, n)
+    events("left", 0.5 + asym, n)
 
 
 def _cap_pelvis_height(pelvis, ypr, feet, walk_env, knee_margin, body: Body) -> None:

@@ -39,6 +39,7 @@ class WalkPlan:
     scale: float = 1.0  # stride-length factor that makes the pelvis cover distance_m
     phase_step: float = PHASE_STEP
     stretch: float = 1.0  # the stride-length factor that would end exactly at distance_m
+    jitter: tuple[float, ...] = ()  # per-stride period factors (stride-to-stride variability)
     phase: np.ndarray = field(init=False, repr=False)
     t_rel: np.ndarray = field(init=False, repr=False)
 
@@ -63,7 +64,11 @@ class WalkPlan:
 
     def period_at(self, phi: np.ndarray) -> np.ndarray:
         b = self.blend(phi)
-        return self.period_s[0] * (1 - b) + self.period_s[1] * b
+        period = self.period_s[0] * (1 - b) + self.period_s[1] * b
+        if self.jitter:  # one factor per stride, joined smoothly at the stride centres
+            k = np.arange(len(self.jitter)) + 0.5 + PHASE_START
+            period = period * np.interp(phi, k, np.asarray(self.jitter))
+        return period
 
     def stride_at(self, phi: np.ndarray) -> np.ndarray:
         b = self.blend(phi)
@@ -124,7 +129,9 @@ class Segment:
     walk: WalkPlan | None = None
 
 
-def _walk_plan(rng: np.random.Generator, distance: float) -> WalkPlan:
+def _walk_plan(
+    rng: np.random.Generator, distance: float, style=None, leg_m: float = 0.86
+) -> WalkPlan:
     i = int(rng.integers(len(PACES)))
     j = int(rng.integers(len(PACES))) if rng.random() < 0.5 else i
     names = (PACES[i][0], PACES[j][0])
@@ -133,17 +140,24 @@ def _walk_plan(rng: np.random.Generator, distance: float) -> WalkPlan:
         _, speed, period = PACES[k]
         period *= rng.uniform(0.93, 1.07)
         speed *= rng.uniform(0.92, 1.08)
+        if style is not None:  # the subject's own speed and cadence at this pace
+            period /= style.cadence
+            speed *= style.speed
         periods.append(period)
-        # stride length varies too, up to what a 0.86 m leg manages without crouching
-        strides.append(min(speed * period * rng.uniform(0.95, 1.05), 1.45))
+        # stride length varies too, up to what the leg manages without crouching (1.45 m
+        # for a 0.86 m leg)
+        strides.append(min(speed * period * rng.uniform(0.95, 1.05), 1.45 * leg_m / 0.86))
     if j == i:
         periods[1], strides[1] = periods[0], strides[0]
     where = float(rng.random())
 
+    var = 0.0 if style is None else style.variability
+    jitter = tuple(1.0 + np.clip(rng.normal(0.0, var, 64), -3 * var, 3 * var)) if var else ()
+
     def plan(n: int, step: float) -> WalkPlan:
         change = 1.0 + where * (max(1.2, n - 2.0) - 1.0) if j != i else 1e9
         return WalkPlan(n, (periods[0], periods[1]), (strides[0], strides[1]), change, distance,
-                        names, phase_step=step)  # fmt: skip
+                        names, phase_step=step, jitter=jitter[: n + 3])  # fmt: skip
 
     # the stride count that needs the least stretching of the strides (coarse search)
     guess = int(round(distance / (0.5 * (strides[0] + strides[1])) + 0.3))
@@ -151,8 +165,11 @@ def _walk_plan(rng: np.random.Generator, distance: float) -> WalkPlan:
     return plan(n, PHASE_STEP)
 
 
-def plan_protocol(duration_s: float, rng: np.random.Generator) -> list[Segment]:
-    """Segments covering ``[0, duration_s]`` and a little beyond."""
+def plan_protocol(
+    duration_s: float, rng: np.random.Generator, style=None, leg_m: float = 0.86
+) -> list[Segment]:
+    """Segments covering ``[0, duration_s]`` and a little beyond; ``style`` (a
+    :class:`~.subjects.GaitStyle`) and ``leg_m`` shape the walks of a subject."""
     segs: list[Segment] = []
     t, x, heading = 0.0, 0.0, 0.0
     end_x = 0.0
@@ -188,7 +205,7 @@ def plan_protocol(duration_s: float, rng: np.random.Generator) -> list[Segment]:
         add("stand", rng.uniform(1.0, 1.5))
         end_x = LINE_LENGTH_M if np.cos(heading) > 0 else 0.0
         dist = abs(end_x - x) + rng.uniform(-0.1, 0.1)
-        plan = _walk_plan(rng, dist)
+        plan = _walk_plan(rng, dist, style, leg_m)
         add("walk", plan.duration_s, walk=plan)
         x += np.cos(heading) * float(plan.progress(plan.phase[-1]))
         add("stand", rng.uniform(2.0, 3.0))

@@ -19,12 +19,13 @@ from .body import Motion, build_motion
 from .clocks import MODEL, DeviceClock, random_clock, sample_times
 from .kinematics import pose_at
 from .sensors import ImuModel, glove_columns, imu_columns, insole_columns, marker_columns
-from .skeleton import BODY, MARKER_SEGMENTS, PELVIS_MARKERS
+from .skeleton import MARKER_SEGMENTS
+from .subjects import DEFAULT_SUBJECT, Subject, nominal_markers, placed_markers
+from .subjects import subject as make_subject
 from .video import FrameRenderer, SideCamera, project_frames
 
 DEFAULT_EPOCH_NS = 1_767_225_600_000_000_000  # 2026-01-01T00:00:00Z
 REFERENCE_GROUP = "mocap_sync"
-SUBJECT = "sim-subject-01"
 
 # device -> (kind, topic, rate, sync group, dropout rate per sample, bursts per second)
 DEVICES = {
@@ -77,20 +78,30 @@ def _clock_words(name: str, clock: DeviceClock) -> str:
 
 
 def simulate(
-    duration_s: float, seed: int, *, video: bool = True, start_epoch_ns: int = DEFAULT_EPOCH_NS
+    duration_s: float,
+    seed: int,
+    *,
+    video: bool = True,
+    start_epoch_ns: int = DEFAULT_EPOCH_NS,
+    subject: int = DEFAULT_SUBJECT,
 ) -> Session:
-    """A deterministic simulated session of ``duration_s`` seconds for ``seed``."""
+    """A deterministic simulated session of ``duration_s`` seconds of subject ``subject``
+    (see :mod:`.subjects`) for ``seed`` (the session's randomness)."""
     if not np.isfinite(duration_s) or duration_s <= 0:
         raise ValueError(f"duration_s must be a positive number of seconds, got {duration_s}")
-    streams_rng = np.random.SeedSequence(seed).spawn(len(DEVICES) + 4)
+    subj = make_subject(subject)
+    streams_rng = np.random.SeedSequence(seed).spawn(len(DEVICES) + 5)
     rng = {
         name: np.random.default_rng(s)
         for name, s in zip(
-            ["protocol", "body", "clocks", "truth", *DEVICES], streams_rng, strict=True
+            ["protocol", "body", "clocks", "truth", *DEVICES, "placement"], streams_rng, strict=True
         )
     }
-    segments = protocol.plan_protocol(duration_s, rng["protocol"])
-    motion = build_motion(segments, duration_s, rng["body"])
+    body = subj.body
+    style = None if subject == DEFAULT_SUBJECT else subj.style
+    segments = protocol.plan_protocol(duration_s, rng["protocol"], style, body.thigh + body.shank)
+    motion = build_motion(segments, duration_s, rng["body"], body, style)
+    placement = placed_markers(subj, rng["placement"])
     clocks = _clocks(rng["clocks"])
     imus = {
         name: ImuModel.random(name.removesuffix("_imu"), rng["clocks"])
@@ -132,7 +143,7 @@ def simulate(
             cols = insole_columns(motion, name.split("_")[0], t, r)
             static["cell_names"] = list(cat.INSOLE_CELLS)
         elif kind == "mocap":
-            cols = marker_columns(motion, t, r, rate)
+            cols = marker_columns(motion, t, r, rate, placement)
             static["names"] = list(cat.LOWER_BODY_MARKERS)
         elif kind == "glove":
             cols = glove_columns(motion, name.split("_")[0], t, r, rate)
@@ -152,16 +163,17 @@ def simulate(
     devices.append(Device("truth", "truth", TRUTH_TOPICS, 100.0, None, "true session time"))
     metadata = {
         "motionlog.session": {
-            "subject": SUBJECT,
+            "subject": subj.name,
             "source": "sim",
             "seed": int(seed),
             "duration_s": float(duration_s),
             "protocol": protocol.describe(),
             "start_epoch_ns": int(start_epoch_ns),
         },
-        "motionlog.truth": _truth_record(motion, segments, clocks, imus, dropped, duration_s),
+        "motionlog.truth": _truth_record(motion, segments, clocks, imus, dropped, duration_s)
+        | {"subject": subj.to_json(), "marker_placement": placement},
     }
-    return Session(streams, devices, metadata, _attachments(camera))
+    return Session(streams, devices, metadata, _attachments(camera, subj))
 
 
 def _truth_streams(motion: Motion, duration_s: float, epoch: int) -> list[StreamSamples]:
@@ -279,7 +291,7 @@ def _truth_record(motion, segments, clocks, imus, dropped, duration_s) -> dict:
         "gait_events": _true_gait_events(motion, duration_s),
         "imus": {name: m.to_json() for name, m in imus.items()},
         "dropped_samples": dropped,
-        "body": asdict(BODY),
+        "body": asdict(motion.body),
         "joint_angles": "rad; hip flexion, knee flexion, ankle dorsiflexion positive",
         "world_frame": "x along the walking line (0..6 m), y left, z up; mocap frame",
     }
@@ -301,7 +313,7 @@ def _true_gait_events(motion: Motion, duration_s: float) -> list[dict]:
     return sorted(out, key=lambda e: e["true_ns"])
 
 
-def _attachments(camera: SideCamera) -> list[tuple[str, str, bytes]]:
+def _attachments(camera: SideCamera, subj: Subject) -> list[tuple[str, str, bytes]]:
     def js(doc) -> bytes:
         return json.dumps(doc, indent=1).encode()
 
@@ -312,11 +324,14 @@ def _attachments(camera: SideCamera) -> list[tuple[str, str, bytes]]:
         # midway between the hip joint centres, x forward, y left, z up), as a lab measures
         # and enters for its model; the gait processors fit the pelvis to it
         "protocol": {
-            "pelvis_frame": {n: list(v) for n, v in PELVIS_MARKERS.items()},
-            "hip_half_width": BODY.hip_half_width,
+            "pelvis_frame": {
+                n: list(v) for n, v in nominal_markers(subj).items() if n[1:] in ("ASI", "PSI")
+            },
+            "hip_half_width": subj.body.hip_half_width,
             "units": "m",
         },
     }
+    BODY = subj.body  # noqa: N806 (the subject's body)
     skeleton = {
         "segments": {
             "thigh": BODY.thigh,

@@ -13,7 +13,7 @@ from scipy.signal import lfilter
 
 from motionlog.schemas.catalogue import GLOVE_JOINTS, INSOLE_CELLS, LOWER_BODY_MARKERS
 
-from .body import GRID_DT, G, Motion
+from .body import G, Motion
 from .kinematics import pose_at
 from .rotations import body_rates, quat_xyzw, rot_zyx, small_rotation
 from .skeleton import (
@@ -93,17 +93,21 @@ def imu_columns(
     """Specific force incl. gravity and angular velocity in the sensor frame, and the
     orientation an on-board filter reports (IMU world frame <- sensor), with noise and bias.
 
-    Each sample averages over its sampling interval (the sensor's anti-alias filter), so
-    integrating the acceleration reproduces the velocity change exactly, impacts included.
+    Each acceleration sample is a triangular-weighted mean over two sampling intervals
+    centred on it (the sensor's linear-phase anti-alias filter, two box filters in a row),
+    so the samples still integrate to the velocity change exactly, impacts included, and an
+    impact spreads over two samples instead of sitting in one (and clips less often).
     """
     h = 0.5 / rate_hz
     grid_t = motion.t
-    # velocity of the sensor site on the grid, then mean acceleration over [t-h, t+h]
+    # sensor-site position on the grid; the triangle of half-width 2h is the second
+    # difference of the position at +-2h
     pos_g, _ = _segment_frame(motion, model.segment, grid_t)
-    vel_g = np.gradient(pos_g, GRID_DT, axis=0)
-    i0, f0 = motion.index(t - h)
-    i1, f1 = motion.index(t + h)
-    acc = (Motion.lerp(vel_g, i1, f1) - Motion.lerp(vel_g, i0, f0)) / (2 * h)
+    i0, f0 = motion.index(t - 2 * h)
+    i1, f1 = motion.index(t + 2 * h)
+    im, fm = motion.index(t)
+    lerp = Motion.lerp
+    acc = (lerp(pos_g, i1, f1) - 2 * lerp(pos_g, im, fm) + lerp(pos_g, i0, f0)) / (2 * h) ** 2
     _, rot = _segment_frame(motion, model.segment, t)
     _, rot0 = _segment_frame(motion, model.segment, t - h)
     _, rot1 = _segment_frame(motion, model.segment, t + h)
@@ -190,12 +194,21 @@ _SOFT_TISSUE = {"THI": (0.002, 3.0), "KNE": (0.0015, 3.0), "TIB": (0.002, 3.0),
 
 
 def marker_columns(
-    motion: Motion, t: np.ndarray, rng: np.random.Generator, rate_hz: float
+    motion: Motion,
+    t: np.ndarray,
+    rng: np.random.Generator,
+    rate_hz: float,
+    placement: dict[str, tuple[float, float, float]] | None = None,
 ) -> dict[str, np.ndarray]:
-    """Marker positions from forward kinematics (+0.3 mm noise) and occlusion gaps."""
+    """Marker positions from forward kinematics (+0.3 mm noise) and occlusion gaps.
+
+    ``placement`` moves the pelvis markers (pelvis frame) and heel/toe markers (foot frame,
+    per side: ``LHEE``...) to this session's spots; None: the nominal ones."""
     pose = pose_at(motion, t)
+    place = placement or {}
     pos = {}
     for name, local in PELVIS_MARKERS.items():
+        local = place.get(name, local)
         pos[name] = pose.pelvis + np.einsum("nij,j->ni", pose.pelvis_rot, local)
     for side, p in (("left", "L"), ("right", "R")):
         leg = pose.legs[side]
@@ -213,8 +226,9 @@ def marker_columns(
         )
         sign = 1.0 if side == "left" else -1.0
         pos[p + "ANK"] = leg.ankle + ANKLE_MARKER_LATERAL * sign * frot[:, :, 1]
-        pos[p + "HEE"] = leg.ankle + np.einsum("nij,j->ni", frot, HEEL_MARKER)
-        pos[p + "TOE"] = leg.ankle + np.einsum("nij,j->ni", frot, TOE_MARKER)
+        heel_at, toe_at = place.get(p + "HEE", HEEL_MARKER), place.get(p + "TOE", TOE_MARKER)
+        pos[p + "HEE"] = leg.ankle + np.einsum("nij,j->ni", frot, heel_at)
+        pos[p + "TOE"] = leg.ankle + np.einsum("nij,j->ni", frot, toe_at)
     n, m = len(t), len(LOWER_BODY_MARKERS)
     xyz = np.stack([pos[name] for name in LOWER_BODY_MARKERS], axis=1)
     xyz += rng.normal(0.0, 0.0003, xyz.shape)

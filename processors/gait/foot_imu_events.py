@@ -107,7 +107,7 @@ class FootImuEventDetector:
         axis = sagittal_axis(gyro)
         w = gyro @ axis
         anorm = np.linalg.norm(acc, axis=1)
-        base = median_filter(anorm, size=max(3, int(round(0.07 / dt)) | 1), mode="nearest")
+        base = median_filter(anorm, size=max(5, int(round(0.07 / dt)) | 1), mode="nearest")
         excess = anorm - base
         # the sign: toes-down right after the impacts, toes-up before them
         peaks, _ = find_peaks(excess, height=self.impact_excess, distance=max(1, int(0.3 / dt)))

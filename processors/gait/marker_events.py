@@ -33,46 +33,59 @@ from .events import GaitEvents
 NS = 1_000_000_000
 
 
-def fill_cluster(markers: list[np.ndarray], window_s: float, t: np.ndarray) -> list[np.ndarray]:
-    """Fill frames where exactly one marker of a rigid cluster of three is occluded.
+def _roll_free(x: np.ndarray):
+    """Frames (x, y, z) with x given (N, 3 unit) and y horizontal (no roll)."""
+    y = np.cross(np.array([0.0, 0.0, 1.0]), x)
+    y /= np.linalg.norm(y, axis=1, keepdims=True)
+    return x, y, np.cross(x, y)
 
-    The missing marker is placed by its coordinates in a frame of the two visible ones
-    (x along them, z as close to world up as the x axis allows), taken as the median of the
-    frames within ``window_s`` where all three were seen. Two or more missing: left NaN.
+
+def fill_cluster(markers: list[np.ndarray], window_s: float, t: np.ndarray) -> list[np.ndarray]:
+    """Fill frames where exactly one of a foot's three markers (heel, toe, ankle) is occluded.
+
+    The foot is taken not to roll (its heel->toe frame keeps a horizontal lateral axis), so
+    the two visible markers fix its pitch and heading in closed form, and the missing one is
+    placed from the foot's shape in that frame (the median over the frames within
+    ``window_s`` where all three were seen). Two or more missing: left NaN.
     """
     out = [m.copy() for m in markers]
     seen = np.stack([np.isfinite(m).all(axis=1) for m in markers], axis=1)
-    if seen.all():
-        return out
     full = np.flatnonzero(seen.all(axis=1))
-    if not len(full):
+    if seen.all() or not len(full):
         return out
-    up = np.array([0.0, 0.0, 1.0])
+    heel, toe = markers[0][full], markers[1][full]
+    x = toe - heel
+    fx, fy, fz = _roll_free(x / np.linalg.norm(x, axis=1, keepdims=True))
+    shape = np.stack(
+        [np.stack([np.sum((m[full] - heel) * f, 1) for f in (fx, fy, fz)], 1) for m in markers],
+        axis=1,
+    )  # (F, 3 markers, 3) in the foot's roll-free frame, heel at the origin
     for miss in range(3):
         rows = np.flatnonzero(~seen[:, miss] & (seen.sum(axis=1) == 2))
         if not len(rows):
             continue
-        a, b = [markers[k] for k in range(3) if k != miss]
-        c = markers[miss]
-
-        def frame(idx, a=a, b=b):
-            x = b[idx] - a[idx]
-            x /= np.linalg.norm(x, axis=1, keepdims=True)
-            z = up - (x @ up)[:, None] * x
-            z /= np.linalg.norm(z, axis=1, keepdims=True)
-            return x, np.cross(z, x), z
-
-        fx, fy, fz = frame(full)
-        rel = c[full] - a[full]
-        local = np.stack([np.sum(rel * fx, 1), np.sum(rel * fy, 1), np.sum(rel * fz, 1)], 1)
+        ia, ib = [k for k in range(3) if k != miss]
         lo = np.searchsorted(t[full], t[rows] - window_s)
         hi = np.searchsorted(t[full], t[rows] + window_s)
-        x, y, z = frame(rows)
-        for n, (r, i0, i1) in enumerate(zip(rows, lo, hi, strict=True)):
-            if i1 <= i0:
-                i0, i1 = max(0, i0 - 1), min(len(full), i0 + 1)
-            q = np.median(local[i0:i1], axis=0)
-            out[miss][r] = a[r] + q[0] * x[n] + q[1] * y[n] + q[2] * z[n]
+        local = np.array([
+            np.median(shape[max(a, 0) : max(b, a + 1)], axis=0) if b > a
+            else shape[min(a, len(full) - 1)]
+            for a, b in zip(lo, hi, strict=True)
+        ])  # fmt: skip
+        dl = local[:, ib] - local[:, ia]
+        d = markers[ib][rows] - markers[ia][rows]
+        # pitch: z of R dl = d_z with R = [x y z](yaw, pitch), y horizontal
+        r = np.hypot(dl[:, 0], dl[:, 2])
+        phi = np.arctan2(dl[:, 2], dl[:, 0])
+        s_ = np.clip(d[:, 2] / np.maximum(r, 1e-9), -1, 1)
+        th = np.arcsin(s_) - phi
+        th = np.where(np.cos(th) < 0, np.pi - np.arcsin(s_) - phi, th)
+        fwd = dl[:, 0] * np.cos(th) - dl[:, 2] * np.sin(th)
+        psi = np.arctan2(d[:, 1], d[:, 0]) - np.arctan2(dl[:, 1], fwd)
+        xr = np.stack([np.cos(th) * np.cos(psi), np.cos(th) * np.sin(psi), np.sin(th)], 1)
+        ex, ey, ez = _roll_free(xr)
+        rel = local[:, miss] - local[:, ia]
+        out[miss][rows] = markers[ia][rows] + (rel[:, :1] * ex + rel[:, 1:2] * ey + rel[:, 2:] * ez)
     return out
 
 
@@ -109,7 +122,7 @@ class MarkerEventDetector:
     rest_speed
         m/s: a foot point slower than this rests on the floor ...
     max_height
-        m: ... when also within this of the heel point's floor level.
+        m: ... when also the heel or toe point is within this of its floor level.
     min_travel
         m the foot travels between toe-off and the next heel strike in a walking step.
     fit_range
@@ -130,7 +143,7 @@ class MarkerEventDetector:
     max_height: float = 0.04
     hs_speed: float = 0.2
     to_speed: float = 0.2
-    hs_offset_s: float = -0.002
+    hs_offset_s: float = -0.002  # mean lag on the tuning subjects (1-4, seeds 3-5)
     to_offset_s: float = 0.0
 
     def detect(
@@ -169,8 +182,10 @@ class MarkerEventDetector:
         contact = (vh < self.rest_speed) | (vt < self.rest_speed)
         unknown = ~(np.isfinite(vh) | np.isfinite(vt))
         contact = _bridge(contact, unknown)
-        floor = np.nanpercentile(ph[:, 2], 5)
-        contact &= ~(ph[:, 2] > floor + self.max_height)  # a foot at rest on the floor
+        low = np.fmin(
+            ph[:, 2] - np.nanpercentile(ph[:, 2], 5), pt[:, 2] - np.nanpercentile(pt[:, 2], 5)
+        )
+        contact &= ~(low > self.max_height)  # a foot resting on the floor, on heel or toe
         contact = _bridge(contact, ~contact & _short_runs(~contact, int(0.06 / dt)))
         rows = []
         n_rest = max(2, int(round(0.05 / dt)))
