@@ -50,6 +50,11 @@ class GaitEvents:
             for t, f, e, c in zip(self.time_ns, self.foot, self.event, self.confidence, strict=True)
         ]
 
+    def between(self, lo: int, hi: int) -> GaitEvents:
+        """The events with ``lo <= time_ns < hi``."""
+        m = (self.time_ns >= lo) & (self.time_ns < hi)
+        return GaitEvents(self.time_ns[m], self.foot[m], self.event[m], self.confidence[m])
+
     def select(self, foot: str | None = None, event: str | None = None) -> np.ndarray:
         """Times (ns) of the events of one foot and/or kind."""
         m = np.ones(len(self), dtype=bool)

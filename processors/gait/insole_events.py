@@ -48,6 +48,9 @@ class InsoleEventDetector:
         samples in the toe-off edge fit.
     floor_window_s
         window of the running zero-load floor (long enough to always hold a swing).
+    to_offset_s
+        s, mean lead of the square-root fit before the true toe-off (measured on the tuning
+        subjects 1-8, seeds 3-6; subtracted).
     max_gap_s
         longest dropout an edge may be extrapolated across (wireless insoles drop samples).
     min_swing_s, min_stance_s
@@ -76,6 +79,7 @@ class InsoleEventDetector:
     heel_last: float = 0.25
     share_window_s: float = 0.05
     max_gap_s: float = 0.12
+    to_offset_s: float = -0.0035  # mean lead of the toe-off fit on the tuning subjects
 
     def detect(
         self,
@@ -169,7 +173,7 @@ class InsoleEventDetector:
         slope, icpt = np.polyfit(ts, np.sqrt(ys), 1)
         if slope >= 0:
             return None
-        return float(np.clip(-icpt / slope, t[j - 1], t[j])), j - 1
+        return float(np.clip(-icpt / slope, t[j - 1], t[j])) - self.to_offset_s, j - 1
 
 
 def _contacts(y: np.ndarray, on: float, off: float) -> list[tuple[int, int]]:

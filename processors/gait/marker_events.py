@@ -123,6 +123,9 @@ class MarkerEventDetector:
         m/s: a foot point slower than this rests on the floor ...
     max_height
         m: ... when also the heel or toe point is within this of its floor level.
+    rocker_lift
+        m: at a heel strike the toe point, at a toe-off the heel point, is at least this
+        high (a heel-first landing, a toe-last lift-off: not a flat step or a stamp).
     min_travel
         m the foot travels between toe-off and the next heel strike in a walking step.
     fit_range
@@ -137,14 +140,15 @@ class MarkerEventDetector:
     """
 
     rest_speed: float = 0.1
-    min_travel: float = 0.3
+    min_travel: float = 0.2
     fit_range: tuple[float, float] = (0.004, 0.03)
     min_rest_s: float = 0.08
     max_height: float = 0.04
+    rocker_lift: float = 0.01
     hs_speed: float = 0.2
     to_speed: float = 0.2
     hs_offset_s: float = -0.002  # mean lag on the tuning subjects (1-4, seeds 3-5)
-    to_offset_s: float = 0.0
+    to_offset_s: float = 0.0015  # mean lag on the tuning subjects
 
     def detect(
         self, time_ns: np.ndarray, heel: np.ndarray, toe: np.ndarray, ankle: np.ndarray, foot: str
@@ -182,9 +186,9 @@ class MarkerEventDetector:
         contact = (vh < self.rest_speed) | (vt < self.rest_speed)
         unknown = ~(np.isfinite(vh) | np.isfinite(vt))
         contact = _bridge(contact, unknown)
-        low = np.fmin(
-            ph[:, 2] - np.nanpercentile(ph[:, 2], 5), pt[:, 2] - np.nanpercentile(pt[:, 2], 5)
-        )
+        zh = ph[:, 2] - np.nanpercentile(ph[:, 2], 5)  # heights above their floor levels
+        zt = pt[:, 2] - np.nanpercentile(pt[:, 2], 5)
+        low = np.fmin(zh, zt)
         contact &= ~(low > self.max_height)  # a foot resting on the floor, on heel or toe
         contact = _bridge(contact, ~contact & _short_runs(~contact, int(0.06 / dt)))
         rows = []
@@ -199,6 +203,11 @@ class MarkerEventDetector:
             to = _crossing(t, v1t, e - 1, +1, self.to_speed)
             hs = None if hs is None else hs - self.hs_offset_s
             to = None if to is None else to - self.to_offset_s
+            # walking: heel first (toes still up at the landing), toes last (heel up)
+            if hs is not None and not _above(t, zt, hs, self.rocker_lift):
+                hs = None
+            if to is not None and not _above(t, zh, to, self.rocker_lift):
+                to = None
             if hs is not None and self._travel(ph, rest_h, s, -1, t) >= self.min_travel:
                 rows.append((t0 + int(round(hs * NS)), foot, "heel_strike", 1.0))
             if to is not None and self._travel(pt, rest_t, e - 1, +1, t) >= self.min_travel:
@@ -271,6 +280,14 @@ def _bridge(mask: np.ndarray, unknown: np.ndarray) -> np.ndarray:
         if a > 0 and b < len(mask) and out[a - 1] and out[b]:
             out[a:b] = True
     return out
+
+
+def _above(t, z, at: float, level: float) -> bool:
+    """Whether ``z`` at time ``at`` (interpolated) is above ``level``."""
+    ok = np.isfinite(z)
+    if ok.sum() < 2:
+        return False
+    return float(np.interp(at, t[ok], z[ok])) > level
 
 
 def _short_runs(mask: np.ndarray, max_len: int) -> np.ndarray:

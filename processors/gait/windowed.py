@@ -81,14 +81,14 @@ def stamp_to_log(stamp: np.ndarray, log_time: np.ndarray):
 class TickScheduler:
     """Runs ``work(window_lo, tick, emit_lo, emit_hi)`` once per tick of ``hop_s`` log time.
 
-    Inputs are the keys of ``buffers``; a tick runs when each input that has delivered
-    anything has delivered a sample at or after it. ``finish()`` runs the last partial
-    stretch up to the end of the data.
+    Inputs are the keys of ``buffers`` (added as they first deliver); a tick runs when each
+    input that has delivered anything has delivered a sample at or after it. ``finish()``
+    runs the last partial stretch up to the end of the data.
     """
 
     def __init__(
         self,
-        keys: list[str],
+        keys: list[str] | tuple[str, ...],
         work: Callable[[int, int, int, int], None],
         window_s: float,
         hop_s: float,
@@ -105,7 +105,7 @@ class TickScheduler:
     def push(self, key: str, log_time, stamp, columns) -> None:
         if len(log_time) == 0:
             return
-        self.buffers[key].push(log_time, stamp, columns)
+        self.buffers.setdefault(key, Buffer()).push(log_time, stamp, columns)
         if self.next_tick is None:
             first = min(int(b.log_time[0][0]) for b in self.buffers.values() if b.log_time)
             self.next_tick = (first // self.hop + 1) * self.hop

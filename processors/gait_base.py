@@ -1,0 +1,63 @@
+"""The gait processors' common loop: inputs into a sliding window run every ``hop_s`` of
+log time (:mod:`motionlog.processors.gait.windowed`), outputs stamped at their own instant.
+
+A subclass names its input fields (``fields``) and implements ``emit(window, lo, hi)``,
+returning ``{topic: columns}`` for the settled stretch ``[lo, hi)`` of log time.
+"""
+
+from __future__ import annotations
+
+from typing import Any, ClassVar
+
+import numpy as np
+
+from .gait.windowed import TickScheduler
+from .runtime import Batch, Context, Outputs, Processor
+
+WINDOW_S = 30.0  # s of inputs each run sees
+HOP_S = 2.0  # s of log time between runs
+SETTLE_S = 4.0  # s the newest output stays behind the newest input
+
+
+class WindowedGaitProcessor(Processor):
+    """Base of the gait processors (abstract: no name, not registered)."""
+
+    fields: ClassVar[tuple[str, ...]] = ()
+    window_s: ClassVar[float] = WINDOW_S
+    hop_s: ClassVar[float] = HOP_S
+    settle_s: ClassVar[float] = SETTLE_S
+    max_delay = HOP_S + SETTLE_S + 2.0
+
+    def setup(self, ctx: Context) -> None:
+        self.ctx = ctx
+
+    def reset(self) -> None:
+        self.sched = TickScheduler((), self._tick, self.window_s, self.hop_s, self.settle_s)
+        self.pending: dict[str, list[dict[str, np.ndarray]]] = {}
+
+    def on_batch(self, topic: str, batch: Batch) -> Outputs:
+        cols = batch.columns
+        keep = {k: cols[k] for k in self.fields if k in cols}
+        self.sched.push(topic, batch.log_time, cols["stamp"], keep)
+        return self._flush()
+
+    def on_end(self) -> Outputs:
+        self.sched.finish()
+        return self._flush()
+
+    def _tick(self, window_lo: int, tick: int, lo: int, hi: int) -> None:
+        win = {k: b.window(window_lo, tick) for k, b in self.sched.buffers.items()}
+        for topic, cols in self.emit(win, lo, hi).items():
+            if cols is not None and len(cols["log_time"]):
+                self.pending.setdefault(topic, []).append(cols)
+
+    def _flush(self) -> list[tuple[str, dict[str, Any]]]:
+        out = []
+        for topic, parts in self.pending.items():
+            cols = {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
+            out.append((topic, cols))
+        self.pending = {}
+        return out
+
+    def emit(self, window: dict, lo: int, hi: int) -> dict[str, dict[str, np.ndarray] | None]:
+        raise NotImplementedError
