@@ -32,7 +32,10 @@ class WindowedGaitProcessor(Processor):
         self.ctx = ctx
 
     def reset(self) -> None:
-        self.sched = TickScheduler((), self._tick, self.window_s, self.hop_s, self.settle_s)
+        have = getattr(self, "ctx", None)
+        topics = have.topics if have is not None else {}
+        expected = [p.topic for p in self.input_ports() if p.topic in topics]
+        self.sched = TickScheduler(expected, self._tick, self.window_s, self.hop_s, self.settle_s)
         self.pending: dict[str, list[dict[str, np.ndarray]]] = {}
 
     def on_batch(self, topic: str, batch: Batch) -> Outputs:

@@ -104,7 +104,9 @@ class GaitPhase(WindowedGaitProcessor):
             ev_cols["log_time"] = ev_cols["stamp"] = np.array([r[0] for r in rows], np.int64)
             ev_cols["confidence"] = np.array([r[3] for r in rows], np.float32)
         # phase rows of the stretch whose next right toe-off is surely known by now
-        start = lo - lag if self.phase_to is None else self.phase_to
+        if self.phase_to is None:  # the first row: where the data starts
+            self.phase_to = min(int(b.log_time[0][0]) for b in self.sched.buffers.values())
+        start = max(self.phase_to, lo - lag)
         g0 = -(-start // GRID_NS) * GRID_NS
         grid = np.arange(g0, hi - lag, GRID_NS, dtype=np.int64)
         ph_cols = None

@@ -81,8 +81,10 @@ def stamp_to_log(stamp: np.ndarray, log_time: np.ndarray):
 class TickScheduler:
     """Runs ``work(window_lo, tick, emit_lo, emit_hi)`` once per tick of ``hop_s`` log time.
 
-    Inputs are the keys of ``buffers`` (added as they first deliver); a tick runs when each
-    input that has delivered anything has delivered a sample at or after it. ``finish()``
+    ``keys`` are the inputs the stream has (a tick waits until each has delivered a sample
+    at or after it; within one runtime batch the topics come one after the other, so an
+    input that has not started yet may still hold earlier samples); others are added as
+    they first deliver. An input that never delivers holds every tick until ``finish()``. ``finish()``
     runs the last partial stretch up to the end of the data.
     """
 
@@ -94,6 +96,7 @@ class TickScheduler:
         hop_s: float,
         settle_s: float,
     ) -> None:
+        self.expected = tuple(keys)  # inputs every tick waits for (none: whatever came)
         self.buffers = {k: Buffer() for k in keys}
         self.work = work
         self.window = int(window_s * NS)
@@ -107,9 +110,11 @@ class TickScheduler:
             return
         self.buffers.setdefault(key, Buffer()).push(log_time, stamp, columns)
         if self.next_tick is None:
-            first = min(int(b.log_time[0][0]) for b in self.buffers.values() if b.log_time)
+            first = int(log_time[0])
             self.next_tick = (first // self.hop + 1) * self.hop
             self.emitted_to = first - self.settle - self.hop  # nothing before the data
+        if any(self.buffers[k].latest is None for k in self.expected):
+            return  # an input has not started yet: its first samples may still come
         latest = [b.latest for b in self.buffers.values() if b.latest is not None]
         ready = min(latest)
         while self.next_tick <= ready:
