@@ -9,6 +9,15 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+GAIT_PROCESSORS = [
+    "gait.insole_events",
+    "gait.foot_imu_events",
+    "gait.marker_events",
+    "gait.phase",
+    "gait.pelvis_velocity",
+    "gait.joint_angles",
+]
+
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("demo", help="record a simulated session and run every stage on it")
@@ -53,6 +62,7 @@ def demo(args: argparse.Namespace) -> int:
 
     derived = out / "out.mcap"
     names = ["echo", "window_mean"]
+    names += GAIT_PROCESSORS  # gait events, phase, velocity, joint angles (issue 11)
     stage(f"replay: {synced} over Zenoh through {', '.join(names)} -> {derived}")
     req = ReplayRequest(source=str(synced), out=str(derived), processors=names,
                         play=PlayOptions(rate=None))  # fmt: skip
@@ -62,7 +72,7 @@ def demo(args: argparse.Namespace) -> int:
         f"{result.wall_s:.1f} s ({result.log_span_s / result.wall_s:.0f}x real time)"
     )
     with LogReader(derived) as log:
-        made = [t for t in log.topics if t.startswith(("/echo/", "/window_mean/"))]
+        made = [t for t in log.topics if t.startswith(("/echo/", "/window_mean/", "/gait/"))]
     print(f"derived channels: {len(made)} ({', '.join(made[:4])}, ...)")
 
     rrd = out / "demo.rrd"

@@ -106,7 +106,7 @@ def pivot_point(origin, rot, t, mask) -> np.ndarray:
     do = np.gradient(origin, t, axis=0)
     dr = np.gradient(rot, t, axis=0)
     m = mask & np.isfinite(do).all(axis=1) & np.isfinite(dr).all(axis=(1, 2))
-    if m.sum() < 10:
+    if m.sum() < 6:
         return np.full(3, np.nan)
     a = dr[m].reshape(-1, 3)
     b = -do[m].reshape(-1)
@@ -223,7 +223,10 @@ class MarkerEventDetector:
                 break
             q = origin + np.einsum("nij,j->ni", rot, p)
             speed = np.linalg.norm(np.gradient(q, t, axis=0), axis=1)
-            p = pivot_point(origin, rot, t, mask & (speed < 0.5 * self.rest_speed))
+            q = pivot_point(origin, rot, t, mask & (speed < 0.5 * self.rest_speed))
+            if not np.isfinite(q).all():
+                break  # too few frames at rest: keep the estimate so far
+            p = q
         return p
 
     def _travel(self, p, rest, i, direction, t) -> float:

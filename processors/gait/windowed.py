@@ -84,8 +84,8 @@ class TickScheduler:
     ``keys`` are the inputs the stream has (a tick waits until each has delivered a sample
     at or after it; within one runtime batch the topics come one after the other, so an
     input that has not started yet may still hold earlier samples); others are added as
-    they first deliver. An input that never delivers holds every tick until ``finish()``. ``finish()``
-    runs the last partial stretch up to the end of the data.
+    they first deliver. An input that never delivers holds every tick until ``finish()``,
+    which runs the last partial stretch up to the end of the data.
     """
 
     def __init__(

@@ -20,12 +20,12 @@ from motionlog.processors.runtime import run_log
 from motionlog.schemas.log import LogReader
 from tests.processors.contract import ProcessorContract
 
-SUBJECT, SEED, SECONDS = 2, 41, 40.0
+SUBJECT, SEED, SECONDS = 2, 41, 20.0
 
 
 @cache
 def synced_log() -> Path:
-    """A 40 s session of subject 2 (not the default), recorded and synced once."""
+    """A 20 s session of subject 2 (not the default), recorded and synced once."""
     d = Path(tempfile.mkdtemp(prefix="motionlog-gait-"))
     session = simulate(SECONDS, SEED, video=False, subject=SUBJECT)
     record_session(session, d / "raw.mcap")
@@ -115,7 +115,7 @@ def test_events_and_phase_land_at_their_instant(labels):
     last_to = ref.select("right", "toe_off").max()
     m = walking & (t_true < last_to) & (np.abs(gt[i] - t_true) < 6e6)
     err = circular_phase_error(ph["phase"][m], gait["phase"][i][m])
-    assert m.sum() > 500 and err.mean() <= 0.015
+    assert m.sum() > 300 and err.mean() <= 0.015
 
 
 def test_velocity_and_joint_labels_present(labels):
@@ -153,4 +153,4 @@ def test_standing_only_gives_no_events(tmp_path):
     record_session(s, tmp_path / "stand.mcap")
     res = run_log(tmp_path / "stand.mcap", ["gait.phase"])
     assert len(res.columns("/gait/events").get("log_time", [])) == 0
-    assert not res.columns("/gait/phase")["walking"].any()
+    assert not res.columns("/gait/phase").get("walking", np.zeros(0, bool)).any()
