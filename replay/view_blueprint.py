@@ -23,7 +23,13 @@ def _legend(series: int) -> rrb.PlotLegend:
 def default_blueprint(shown: Iterable[Shown]) -> rrb.Blueprint:
     """Views grouped by panel; tabs in :data:`TABS` order; nothing shown is left unplaced."""
     shown = list(shown)
-    markers = [s.entity for s in shown if s.kind == "markers"]
+    # markers of one tab (gait events on the insole or IMU plots) go to that tab's plots;
+    # the others (foot stamps) to every plot
+    markers = [s.entity for s in shown if s.kind == "markers" and s.tab not in TABS[:-1]]
+    tab_markers: dict[str, list[str]] = {}
+    for s in shown:
+        if s.kind == "markers" and s.tab in TABS[:-1]:
+            tab_markers.setdefault(s.tab, []).append(s.entity)
     panels: dict[tuple[str, str], list[Shown]] = {}
     for s in shown:
         if s.panel is not None:
@@ -49,7 +55,7 @@ def default_blueprint(shown: Iterable[Shown]) -> rrb.Blueprint:
         views = [
             rrb.TimeSeriesView(
                 name=panel,
-                contents=[s.entity for s in items] + markers,
+                contents=[s.entity for s in items] + markers + tab_markers.get(tab, []),
                 plot_legend=_legend(sum(s.series for s in items)),
             )
             for (t, panel), items in panels.items()

@@ -30,7 +30,22 @@ EPOCH_2000_NS = 946_684_800 * 1_000_000_000  # times after this are wall-clock t
 
 # Blueprint tabs, in display order.
 TAB_IMU, TAB_INSOLE, TAB_JOINTS, TAB_GAIT, TAB_OTHER = "IMU", "Insoles", "Joints", "Gait", "Other"
-TABS = (TAB_IMU, TAB_INSOLE, TAB_JOINTS, TAB_GAIT, TAB_OTHER)
+TAB_ORIENTATION = "Orientation"
+TABS = (TAB_IMU, TAB_INSOLE, TAB_JOINTS, TAB_GAIT, TAB_ORIENTATION, TAB_OTHER)
+
+
+def source_of(topic: str) -> tuple[str, str | None]:
+    """A derived copy of a sensor channel (``/window_mean/imu/pelvis``) and the namespace
+    that made it (``window_mean``), so it can be drawn over its source; else (topic, None)."""
+    for ns in cat.DERIVED_NAMESPACES:
+        rest = topic[len(ns) - 1 :]
+        if topic.startswith(ns) and rest.startswith(cat.SOURCE_NAMESPACES):
+            return rest, ns.strip("/")
+    return topic, None
+
+
+def _series(names, ns: str | None) -> list[str]:
+    return list(names) if ns is None else [f"{n} ({ns})" for n in names]
 
 
 @dataclass
@@ -161,15 +176,18 @@ class ImuConverter(Converter):
 
     def add(self, batch: Channel) -> None:
         ctx, t, topic = self.ctx, self.ctx.times(batch), self.topic
+        src, ns = source_of(topic)  # a derived copy shares its source's plots
         for key, label in (("linear_acceleration", "acceleration"), ("angular_velocity", "gyro")):
             entity = entity_of(topic, key)
-            _scalars(ctx, batch, entity, batch[key], "xyz", f"{topic} {label}", TAB_IMU, t)
+            _scalars(ctx, batch, entity, batch[key], _series("xyz", ns), f"{src} {label}",
+                     TAB_IMU, t)  # fmt: skip
         cov = batch.columns.get("orientation_covariance")
         quat = batch.columns.get("orientation")
         known = cov is None or (cov.ndim == 2 and cov.shape[1] and (cov[:, 0] != -1).all())
         if quat is not None and known and not _identity(quat):  # covariance[0] = -1: none
             entity = entity_of(topic, "orientation")
-            _scalars(ctx, batch, entity, quat, "xyzw", f"{topic} orientation", TAB_IMU, t)
+            _scalars(ctx, batch, entity, quat, _series("xyzw", ns), f"{src} orientation",
+                     TAB_ORIENTATION, t)  # fmt: skip
 
 
 def _identity(quat: np.ndarray) -> bool:
@@ -216,6 +234,13 @@ class InsoleConverter(Converter):
         kpa = raw.astype(np.float64)
         n, cells = kpa.shape
         names = _names(batch, "cell_names", cells)
+        src, ns = source_of(topic)
+        if ns is not None:  # a derived copy: its series over the source's plots, no map
+            _scalars(ctx, batch, entity_of(topic, "pressures"), kpa, _series(names, ns),
+                     f"{src} cells (kPa)", TAB_INSOLE, t)  # fmt: skip
+            _scalars(ctx, batch, entity_of(topic, "total"), kpa.sum(axis=1), [topic],
+                     TOTAL_PANEL, TAB_INSOLE, t)  # fmt: skip
+            return
         side = -1.0 if "left" in topic else 1.0  # left foot: mirrored, drawn on the left
         xy = np.array([CELL_XY.get(c, (0.0, 12.0 + i)) for i, c in enumerate(names)], np.float32)
         outline = FOOT_OUTLINE.copy()
@@ -329,15 +354,20 @@ class JointStateConverter(Converter):
             return
         names = _names(batch, "name", pos.shape[1])
         leg = set(names) <= set(cat.LEG_JOINTS)
-        panel = "leg joint angles (rad)" if leg else f"{self.topic} joint angles (rad)"
-        tab = TAB_GAIT if leg else TAB_JOINTS
+        if leg:  # one plot per joint: truth, marker estimate and synthesis overlay there
+            for k, joint in enumerate(names):
+                _scalars(ctx, batch, entity_of(self.topic, "position", joint), pos[:, k],
+                         [self.topic], f"{joint} flexion (rad)", TAB_JOINTS, t)  # fmt: skip
+            return
+        src, ns = source_of(self.topic)
+        panel = f"{src} joint angles (rad)"
+        tab = TAB_JOINTS
         for key in ("position", "velocity", "effort"):
             values = batch.columns.get(key)
             if values is None or values.dtype == object or values.ndim != 2 or not values.shape[1]:
                 continue
             this_panel = panel if key == "position" else f"{self.topic} {key}"
-            # leg joints of truth, measurement and synthesis share a plot: say whose
-            series = [f"{n} ({self.topic})" for n in names] if leg else names
+            series = _series(names, ns)
             _scalars(ctx, batch, entity_of(self.topic, key), values, series, this_panel, tab, t)
 
 
@@ -436,13 +466,24 @@ class GaitConverter(Converter):
         ("stance", ("left stance", "right stance", "walking"), "stance"),
     )
 
+    # labels that fill only some fields (issue 11): the others are zeros, not drawn
+    ONLY = {
+        "/gait/phase": ("phase", "stance"),
+        "/gait/velocity_mocap": ("speed", "pelvis_velocity"),
+    }
+
     def add(self, batch: Channel) -> None:
         ctx, t, e = self.ctx, self.ctx.times(batch), self.topic
         stance = np.stack([batch["left_stance"], batch["right_stance"], batch["walking"]], axis=1)
+        only = self.ONLY.get(e)
         for key, series, panel in self.PLOTS:
+            if only is not None and key not in only:
+                continue
             values = stance if key == "stance" else batch[key]
             names = [f"{e} {s}" for s in series]
             _scalars(ctx, batch, entity_of(e, key), values, names, panel, TAB_GAIT, t)
+        if e == "/gait/phase":
+            return
         pelvis = entity_of(e, "pelvis")
         ctx.static(pelvis, rr.Points3D.from_fields(radii=0.03, colors=[(255, 160, 0)]))
         positions = rr.Points3D.columns(positions=np.asarray(batch["pelvis_position"], np.float64))

@@ -154,3 +154,20 @@ def test_standing_only_gives_no_events(tmp_path):
     res = run_log(tmp_path / "stand.mcap", ["gait.phase"])
     assert len(res.columns("/gait/events").get("log_time", [])) == 0
     assert not res.columns("/gait/phase").get("walking", np.zeros(0, bool)).any()
+
+
+def test_viewer_shows_events_on_their_sensor_plots(tmp_path):
+    """Events as markers on the insole / IMU / gait plots; joint angles over the truth."""
+    from motionlog.replay.view import convert
+
+    out = tmp_path / "labels.mcap"
+    run_log(synced_log(), ["gait.phase", "gait.joint_angles"], out=out)
+    report = convert(out, tmp_path / "labels.rrd", progress=False)
+    tabs = {(s.entity, s.tab) for s in report.shown if s.kind == "markers"}
+    assert ("/gait/markers/insole/left_heel_strike", "Insoles") in tabs
+    assert ("/gait/markers/foot_imu/right_toe_off", "IMU") in tabs
+    panels = {s.panel: set() for s in report.shown}
+    for s in report.shown:
+        panels[s.panel].add(s.topic)
+    assert {"/truth/joint_states", "/gait/joint_angles_mocap"} <= panels["left_knee flexion (rad)"]
+    assert {"/truth/gait", "/gait/phase"} <= panels["gait phase"]

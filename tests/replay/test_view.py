@@ -125,7 +125,8 @@ def test_sensor_streams_are_drawn_as_their_kind(session, converted):
     assert entities["/sync/stamps/log"].rows == counts["/sync/stamps"]
     assert "TextLog:text" in entities["/truth/stamps/log"].components
     assert entities["/truth/gait/phase"].rows == counts["/truth/gait"]
-    assert entities["/truth/joint_states/position"].rows == counts["/truth/joint_states"]
+    # leg joints: one entity (and plot) per joint, where truth and estimates overlay
+    assert entities["/truth/joint_states/position/left_knee"].rows == counts["/truth/joint_states"]
     # unknown channels appear as generic scalar fields, never dropped
     assert entities[f"{UNKNOWN_ARRAY_TOPIC}/data"].rows == counts[UNKNOWN_ARRAY_TOPIC]
     assert entities[f"{UNKNOWN_SCALARS_TOPIC}/values"].rows == counts[UNKNOWN_SCALARS_TOPIC]
@@ -170,7 +171,7 @@ def test_blueprint_is_stored(converted):
     assert views["events"] == "TextLog"
     for topic in ("/imu/pelvis", "/imu/left_foot", "/imu/right_foot"):
         assert views[f"{topic} acceleration"] == views[f"{topic} gyro"] == "TimeSeries"
-    assert views["gait phase"] == views["leg joint angles (rad)"] == "TimeSeries"
+    assert views["gait phase"] == views["right_knee flexion (rad)"] == "TimeSeries"
     assert {"IMU", "Insoles", "Joints", "Gait", "Other"} <= containers
 
 
