@@ -18,6 +18,7 @@ from pathlib import Path
 
 REFERENCE_TOPICS = ("/synth/joint_states", "/gait/joint_angles_mocap", "/truth/joint_states")
 PHASE_TOPICS = ("/gait/phase", "/truth/gait")
+SPEED_TOPICS = ("/gait/velocity_mocap", "/truth/gait")
 EPOCH_NS = 1_767_225_600_000_000_000  # 2026-01-01: a wall-clock origin for the session
 
 
@@ -52,6 +53,8 @@ def _template(path: Path, topic: str | None):
         if ph_topic is None:
             raise MotionlogError(f"{path}: no gait phase channel ({', '.join(PHASE_TOPICS)})")
         js, ph = log.channel(topic), log.channel(ph_topic)
+        speed_topic = next((t for t in SPEED_TOPICS if t in topics), None)
+        sp = log.channel(speed_topic) if speed_topic else None
     if len(js) < 50 or len(ph) < 50:
         raise MotionlogError(f"{path}: {topic} or {ph_topic} is too short for a gait template")
     t = js.log_time / 1e9
@@ -65,7 +68,16 @@ def _template(path: Path, topic: str | None):
     if not len(periods):
         raise MotionlogError(f"{path}: {ph_topic} has no complete strides")
     period = float(np.median(periods))
-    speed = float(np.median(ph["speed"][walking])) if walking.any() else 1.0
+    speed = 0.0
+    for src in (sp, ph):  # the walking speed: the pelvis channel's, else the phase channel's
+        if src is not None and "speed" in src.columns and "walking" in src.columns:
+            w = src["walking"].astype(bool)
+            if w.any():
+                speed = float(np.median(src["speed"][w]))
+            if speed > 0.1:
+                break
+    if speed <= 0.1:
+        raise MotionlogError(f"{path}: no walking speed in {', '.join(SPEED_TOPICS)}, {ph_topic}")
     # the phase channel's samples on the joint angles' times (nearest earlier sample)
     i = np.clip(np.searchsorted(tp, t, side="right") - 1, 0, len(tp) - 1)
     pel = (
