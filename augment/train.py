@@ -1,0 +1,343 @@
+"""Training and sampling the seed-004 generators: the VAE (both tricks switchable) and the GAN.
+
+:class:`MotionGenerator` is the estimator: the constructor stores parameters only; ``fit``
+trains on clips of one skeleton (time-normalised to ``frames`` frames, features standardised)
+and sets ``model_``, ``losses_`` (per-epoch curves), ``latents_`` (the training clips'
+posterior means and log-variances, for sampling near samples); ``sample`` generates motions;
+``save``/``load`` keep everything, with the training files and the data licence, in one file.
+
+The two tricks of seed 004 (Sec. 3.1):
+
+* ``adversarial`` - frame-wise and sequence-wise discriminators judge reconstructions against
+  the real clips; the VAE also minimises their non-saturating loss (weight ``adv_weight``).
+* ``near_sampling`` (a sampling choice, so one trained model serves both ablation rows) -
+  ``z ~ N(mean mu, mean sigma^2)`` over ``near_n`` random training clips instead of
+  ``N(0, I)``; the generated length is the mean of theirs.
+
+References
+----------
+Seed 004: "Data Augmentation for Human Motion Prediction", Sec. 3.1 and 4.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from torch import nn
+
+from motionlog.capture.importers.bvh import parse_bvh
+from motionlog.schemas.errors import MotionlogError
+
+from .bvh_writer import bvh_text
+from .metrics import resample
+from .models import (
+    FrameDiscriminator,
+    MotionGAN,
+    MotionVAE,
+    SequenceDiscriminator,
+)
+from .motion import Clip, MotionFormat
+
+BANDAI_LICENCE = "CC BY-NC 4.0 (Bandai-Namco-Research-Motiondataset)"
+
+
+@dataclass
+class Generated:
+    """One generated motion: features at the clip rate, and where it came from."""
+
+    features: np.ndarray  # (frames, dim)
+    sources: list[str]  # training clips it was sampled near ([] for prior/noise sampling)
+    start: np.ndarray  # (translating joints, 2) x, z start, file units
+
+
+class MotionGenerator:
+    """The seed-004 generative augmenter (VAE or GAN) for one content class.
+
+    Parameters
+    ----------
+    kind : {"vae", "gan"}
+    adversarial : bool
+        VAE only: train with the frame-wise and sequence-wise discriminators.
+    near_sampling : bool
+        VAE only: default sampling near training samples (``sample`` can override).
+    epochs, batch_size, lr : training schedule (Adam).
+    frames : int
+        Time-normalised sequence length the networks see.
+    beta : float
+        KL weight (per feature element, the reconstruction being a per-element MSE).
+    adv_weight : float
+        Weight of the adversarial term in the VAE loss.
+    near_n : int
+        Training clips averaged for sampling near samples (seed: 2).
+    seed : int
+        Torch and numpy seed (training is reproducible on one machine).
+    """
+
+    def __init__(
+        self,
+        kind: str = "vae",
+        adversarial: bool = True,
+        near_sampling: bool = True,
+        epochs: int = 300,
+        batch_size: int = 16,
+        lr: float = 1e-3,
+        frames: int = 64,
+        beta: float = 0.05,
+        adv_weight: float = 0.05,
+        near_n: int = 2,
+        seed: int = 0,
+    ) -> None:
+        self.kind = kind
+        self.adversarial = adversarial
+        self.near_sampling = near_sampling
+        self.epochs = epochs
+        self.batch_size = batch_size
+        self.lr = lr
+        self.frames = frames
+        self.beta = beta
+        self.adv_weight = adv_weight
+        self.near_n = near_n
+        self.seed = seed
+
+    def params(self) -> dict[str, Any]:
+        keys = ("kind", "adversarial", "near_sampling", "epochs", "batch_size", "lr",
+                "frames", "beta", "adv_weight", "near_n", "seed")  # fmt: skip
+        return {k: getattr(self, k) for k in keys}
+
+    # ----------------------------------------------------------------------------- training
+    def _prepare(self, clips: list[Clip]) -> torch.Tensor:
+        if self.kind not in ("vae", "gan"):
+            raise MotionlogError(f"augment model: kind must be vae or gan, got {self.kind!r}")
+        if len(clips) < 2:
+            raise MotionlogError("augment training needs at least 2 clips")
+        self.format_ = MotionFormat(clips[0])
+        feats = [self.format_.features(c) for c in clips]
+        seq = np.stack([resample(f, self.frames) for f in feats])
+        self.mean_ = seq.reshape(-1, seq.shape[-1]).mean(0)
+        self.std_ = np.maximum(seq.reshape(-1, seq.shape[-1]).std(0), 1e-2)
+        self.lengths_ = np.array([len(f) for f in feats])
+        self.starts_ = np.stack([self.format_.start(c) for c in clips])
+        self.train_files_ = [c.source for c in clips]
+        self.frame_time_ = float(np.median([c.bvh.frame_time for c in clips]))
+        return torch.tensor((seq - self.mean_) / self.std_, dtype=torch.float32)
+
+    def fit(self, clips: list[Clip], progress: bool = False) -> MotionGenerator:
+        """Train on ``clips`` (one skeleton); returns self."""
+        from tqdm import tqdm
+
+        torch.manual_seed(self.seed)
+        x = self._prepare(clips)
+        dim = x.shape[-1]
+        t0 = time.perf_counter()
+        if self.kind == "vae":
+            self.model_ = MotionVAE(dim, self.frames)
+        else:
+            self.model_ = MotionGAN(dim, self.frames)
+        use_dis = self.kind == "gan" or self.adversarial
+        dis = nn.ModuleList([FrameDiscriminator(dim), SequenceDiscriminator(dim)])
+        betas = (0.5, 0.999) if self.kind == "gan" else (0.9, 0.999)
+        lr_g = self.lr if self.kind == "vae" else min(self.lr, 2e-4)
+        opt_g = torch.optim.Adam(self.model_.parameters(), lr=lr_g, betas=betas)
+        opt_d = torch.optim.Adam(dis.parameters(), lr=min(self.lr, 2e-4), betas=(0.5, 0.999))
+        bce = nn.BCEWithLogitsLoss()
+        gen = torch.Generator().manual_seed(self.seed)
+        curves: dict[str, list[float]] = {}
+        bar = tqdm(range(self.epochs), desc=f"train {self._label()}", disable=not progress,
+                   unit="epoch")  # fmt: skip
+        for _epoch in bar:
+            sums: dict[str, float] = {}
+            order = torch.randperm(len(x), generator=gen)
+            batches = [order[i : i + self.batch_size] for i in range(0, len(x), self.batch_size)]
+            for idx in batches:
+                real = x[idx]
+                if self.kind == "vae":
+                    fake, mu, logvar = self.model_(real)
+                    recon = ((fake - real) ** 2).mean()
+                    kl = -0.5 * (1 + logvar - mu**2 - logvar.exp()).sum(1).mean()
+                    kl = kl / (real.shape[1] * real.shape[2])
+                    loss = recon + self.beta * kl
+                    parts = {"recon": recon.item(), "kl": kl.item()}
+                else:
+                    z = torch.randn(len(real), self.model_.latent, generator=gen)
+                    fake = self.model_(z)
+                    loss = torch.zeros(())
+                    parts = {}
+                if use_dis:
+                    d_loss = self._dis_loss(dis, real, fake.detach(), bce)
+                    opt_d.zero_grad()
+                    d_loss.backward()
+                    opt_d.step()
+                    adv = self._gen_loss(dis, fake, bce)
+                    loss = loss + (self.adv_weight * adv if self.kind == "vae" else adv)
+                    parts.update({"adv_g": adv.item(), "dis": d_loss.item()})
+                opt_g.zero_grad()
+                loss.backward()
+                nn.utils.clip_grad_norm_(self.model_.parameters(), 5.0)
+                opt_g.step()
+                parts["loss"] = loss.item()
+                for k, v in parts.items():
+                    sums[k] = sums.get(k, 0.0) + v * len(idx)
+            for k, v in sums.items():
+                curves.setdefault(k, []).append(v / len(x))
+            bar.set_postfix(loss=f"{curves['loss'][-1]:.4f}")
+        self.losses_ = curves
+        self.train_seconds_ = time.perf_counter() - t0
+        self.model_.eval()
+        if self.kind == "vae":
+            with torch.no_grad():
+                mu, logvar = self.model_.encoder(x)
+            self.latents_ = (mu.numpy().astype(np.float64), logvar.numpy().astype(np.float64))
+        return self
+
+    @staticmethod
+    def _dis_loss(dis: nn.ModuleList, real: torch.Tensor, fake: torch.Tensor, bce) -> torch.Tensor:
+        out = torch.zeros(())
+        for d in dis:
+            lr_, lf = d(real), d(fake)
+            out = out + bce(lr_, torch.ones_like(lr_)) + bce(lf, torch.zeros_like(lf))
+        return out
+
+    @staticmethod
+    def _gen_loss(dis: nn.ModuleList, fake: torch.Tensor, bce) -> torch.Tensor:
+        out = torch.zeros(())
+        for d in dis:
+            lf = d(fake)
+            out = out + bce(lf, torch.ones_like(lf))
+        return out
+
+    def _label(self) -> str:
+        if self.kind == "gan":
+            return "gan"
+        return "vae+adv" if self.adversarial else "vae"
+
+    # ----------------------------------------------------------------------------- sampling
+    def sample(self, n: int, rng: np.random.Generator | int | None = None,
+               near_sampling: bool | None = None) -> list[Generated]:  # fmt: skip
+        """``n`` motions at the training clips' frame rate."""
+        if not hasattr(self, "model_"):
+            raise MotionlogError("augment model: sample() before fit()")
+        rng = np.random.default_rng(rng)
+        near = self.near_sampling if near_sampling is None else near_sampling
+        near = near and self.kind == "vae"
+        k_train = len(self.lengths_)
+        zs, picks = [], []
+        for _ in range(n):
+            if near:
+                pick = rng.choice(k_train, size=min(self.near_n, k_train), replace=False)
+                mu = self.latents_[0][pick].mean(0)
+                var = np.exp(self.latents_[1][pick]).mean(0)
+                zs.append(mu + np.sqrt(var) * rng.standard_normal(len(mu)))
+            else:
+                pick = rng.choice(k_train, size=1)
+                zs.append(rng.standard_normal(self.model_.latent))
+            picks.append(pick)
+        z = torch.tensor(np.stack(zs), dtype=torch.float32)
+        with torch.no_grad():
+            dec = self.model_.decoder if self.kind == "vae" else self.model_.generator
+            y = dec(z).numpy().astype(np.float64) * self.std_ + self.mean_
+        out = []
+        for yi, pick in zip(y, picks, strict=True):
+            length = max(2, int(round(self.lengths_[pick].mean())))
+            sources = [Path(self.train_files_[p]).name for p in pick] if near else []
+            out.append(Generated(resample(yi, length), sources, self.starts_[pick[0]]))
+        return out
+
+    # ----------------------------------------------------------------------------- files
+    def save(self, path: str | Path, extra: dict | None = None) -> Path:
+        """Everything needed to sample, plus provenance, in one torch file."""
+        path = Path(path)
+        meta = {
+            "params": self.params(),
+            "train_files": self.train_files_,
+            "train_seconds": self.train_seconds_,
+            "final_losses": {k: v[-1] for k, v in self.losses_.items()},
+            "licence": BANDAI_LICENCE if any("dataset-" in f for f in self.train_files_)
+            else "as the training files",  # fmt: skip
+            "created": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+        }
+        meta.update(extra or {})
+        doc = {
+            "meta": meta,
+            "state": self.model_.state_dict(),
+            "dim": int(self.mean_.shape[0]),
+            "mean": self.mean_,
+            "std": self.std_,
+            "lengths": self.lengths_,
+            "starts": self.starts_,
+            "frame_time": self.frame_time_,
+            "losses": self.losses_,
+            "latents": getattr(self, "latents_", None),
+            "template_bvh": bvh_text(self.format_.template.bvh),
+            "template_source": self.format_.template.source,
+        }
+        buf = io.BytesIO()
+        torch.save(doc, buf)
+        tmp = path.with_name(path.name + ".partial")
+        tmp.write_bytes(buf.getvalue())
+        tmp.replace(path)
+        return path
+
+    @classmethod
+    def load(cls, path: str | Path) -> MotionGenerator:
+        """A trained generator from :meth:`save`'s file."""
+        path = Path(path)
+        if not path.is_file():
+            raise MotionlogError(f"{path}: no such model file")
+        try:
+            doc = torch.load(path, weights_only=False, map_location="cpu")
+            params = doc["meta"]["params"]
+        except Exception as exc:  # torch raises many kinds for a foreign file
+            raise MotionlogError(f"{path}: not an augment model ({type(exc).__name__})") from None
+        self = cls(**params)
+        model_cls = MotionVAE if self.kind == "vae" else MotionGAN
+        self.model_ = model_cls(doc["dim"], self.frames)
+        self.model_.load_state_dict(doc["state"])
+        self.model_.eval()
+        self.mean_, self.std_ = doc["mean"], doc["std"]
+        self.lengths_, self.starts_ = doc["lengths"], doc["starts"]
+        self.frame_time_ = doc["frame_time"]
+        self.losses_ = doc["losses"]
+        self.train_files_ = doc["meta"]["train_files"]
+        self.train_seconds_ = doc["meta"]["train_seconds"]
+        if doc["latents"] is not None:
+            self.latents_ = doc["latents"]
+        src = doc["template_source"]
+        bvh = parse_bvh(Path(src), text=doc["template_bvh"])
+        self.format_ = MotionFormat(Clip(Path(src).stem, bvh, src))
+        self.meta_ = doc["meta"]
+        self.path_ = path
+        return self
+
+
+def plot_losses(losses: dict[str, list[float]], path: str | Path, title: str = "") -> Path:
+    """Loss curves per epoch as a PNG (log scale where all values are positive)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(7, 4), dpi=100)
+    for name, values in losses.items():
+        ax.plot(np.arange(1, len(values) + 1), values, label=name)
+    if all(min(v) > 0 for v in losses.values() if v):
+        ax.set_yscale("log")
+    ax.set_xlabel("epoch")
+    ax.set_ylabel("loss (per element / per logit)")
+    ax.set_title(title)
+    ax.legend()
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+    return Path(path)
+
+
+def losses_json(losses: dict[str, list[float]]) -> str:
+    return json.dumps({k: [round(x, 6) for x in v] for k, v in losses.items()})
