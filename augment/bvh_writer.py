@@ -55,9 +55,7 @@ def bvh_text(motion: BvhMotion) -> str:
     if not head.endswith("\n"):
         head += "\n"
     rows = "\n".join(" ".join(f"{v:.6f}" for v in row) for row in values)
-    return (
-        f"{head}MOTION\nFrames: {len(values)}\nFrame Time: {motion.frame_time:.8f}\n{rows}\n"
-    )
+    return f"{head}MOTION\nFrames: {len(values)}\nFrame Time: {motion.frame_time:.8f}\n{rows}\n"
 
 
 def write_bvh(motion: BvhMotion, path: str | Path) -> Path:

@@ -147,8 +147,11 @@ class MotionFormat:
             if len(rot_cols) == 3:
                 self.rot_joints.append((j, joint.rotation_order, rot_cols))
             elif rot_cols:
-                raise MotionlogError(f"{template.source}: joint {joint.name} has "
-                                     f"{len(rot_cols)} rotation channels (augment needs 3)")  # fmt: skip
+                n_rot = len(rot_cols)
+                raise MotionlogError(
+                    f"{template.source}: joint {joint.name} has {n_rot} rotation channels "
+                    "(augment needs 3)"
+                )
             if len(pos_cols) == 3:
                 vals = bvh.values[:, [pos_cols[0], pos_cols[1], pos_cols[2]]]
                 if np.ptp(vals, axis=0).max() > 1e-6 or joint.parent < 0:

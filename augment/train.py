@@ -245,9 +245,27 @@ class MotionGenerator:
         out = []
         for yi, pick in zip(y, picks, strict=True):
             length = max(2, int(round(self.lengths_[pick].mean())))
-            sources = [Path(self.train_files_[p]).name for p in pick] if near else []
+            pool = getattr(self, "pool_files_", self.train_files_)
+            sources = [Path(pool[p]).name for p in pick] if near else []
             out.append(Generated(resample(yi, length), sources, self.starts_[pick[0]]))
         return out
+
+    def use_pool(self, clips: list[Clip]) -> MotionGenerator:
+        """Sample near ``clips`` (encoded by this model) instead of the training clips."""
+        if self.kind != "vae":
+            raise MotionlogError("augment: only a VAE samples near given motions")
+        for c in clips:
+            self.format_.check(c)
+        feats = [self.format_.features(c) for c in clips]
+        seq = np.stack([resample(f, self.frames) for f in feats])
+        x = torch.tensor((seq - self.mean_) / self.std_, dtype=torch.float32)
+        with torch.no_grad():
+            mu, logvar = self.model_.encoder(x)
+        self.latents_ = (mu.numpy().astype(np.float64), logvar.numpy().astype(np.float64))
+        self.lengths_ = np.array([len(f) for f in feats])
+        self.starts_ = np.stack([self.format_.start(c) for c in clips])
+        self.pool_files_ = [c.source for c in clips]
+        return self
 
     # ----------------------------------------------------------------------------- files
     def save(self, path: str | Path, extra: dict | None = None) -> Path:
@@ -258,7 +276,8 @@ class MotionGenerator:
             "train_files": self.train_files_,
             "train_seconds": self.train_seconds_,
             "final_losses": {k: v[-1] for k, v in self.losses_.items()},
-            "licence": BANDAI_LICENCE if any("dataset-" in f for f in self.train_files_)
+            "licence": BANDAI_LICENCE
+            if any("dataset-" in f for f in self.train_files_)
             else "as the training files",  # fmt: skip
             "created": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
         }
