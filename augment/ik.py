@@ -62,6 +62,10 @@ class ChainIK:
     damping : float
         ``lambda`` in metres (larger is steadier near singularities, slower).
     tol_m, max_iter : stop when every frame is within ``tol_m`` or after ``max_iter``.
+    restarts : int
+        Frames still off after ``max_iter`` (stuck in a local minimum against a limit) are
+        solved again from up to this many random poses inside the limits (seeded); the
+        closest solution is kept.
     """
 
     def __init__(
@@ -72,6 +76,7 @@ class ChainIK:
         damping: float = 0.01,
         tol_m: float = 1e-5,
         max_iter: int = 200,
+        restarts: int = 6,
     ) -> None:
         self.effector = effector
         self.chain = chain
@@ -79,6 +84,7 @@ class ChainIK:
         self.damping = damping
         self.tol_m = tol_m
         self.max_iter = max_iter
+        self.restarts = restarts
 
     def _layout(self, bvh: BvhMotion) -> None:
         names = [j.name for j in bvh.joints]
@@ -179,6 +185,28 @@ class ChainIK:
         base = self._base(bvh, v)  # the chain's parent does not move
         cols = np.array(self.cols_)
         v[:, cols] = np.clip(v[:, cols], self.lo_, self.hi_)
+        v, err, it = self._iterate(bvh, v, targets, base)
+        rng = np.random.default_rng(0)
+        lo = np.where(np.isfinite(self.lo_), self.lo_, -180.0)
+        hi = np.where(np.isfinite(self.hi_), self.hi_, 180.0)
+        for _ in range(self.restarts):
+            bad = np.flatnonzero(err > self.tol_m * 10)
+            if not len(bad):
+                break
+            sub = (base[0][bad], base[1][bad], base[2][:, bad], base[3][bad])
+            trial = v[bad].copy()
+            trial[:, cols] = rng.uniform(lo, hi, size=(len(bad), len(cols)))
+            trial, e2, k = self._iterate(bvh, trial, targets[bad], sub)
+            it += k
+            better = e2 < err[bad]
+            v[bad[better]] = trial[better]
+            err[bad[better]] = e2[better]
+        return IKResult(v, err, it)
+
+    def _iterate(self, bvh: BvhMotion, v: np.ndarray, targets: np.ndarray, base
+                 ) -> tuple[np.ndarray, np.ndarray, int]:  # fmt: skip
+        """Projected damped least squares from ``v``; returns values, errors, iterations."""
+        cols = np.array(self.cols_)
         lam2 = self.damping**2
         it = 0
         for it in range(1, self.max_iter + 1):  # noqa: B007
@@ -203,7 +231,7 @@ class ChainIK:
             upd[:, cols] = np.clip(upd[:, cols] + np.rad2deg(d), self.lo_, self.hi_)
             v[active] = upd
         eff, _ = self._chain_fk(bvh, v, base)
-        return IKResult(v, np.linalg.norm(targets - eff, axis=1), it)
+        return v, np.linalg.norm(targets - eff, axis=1), it
 
 
 def propagate_targets(positions: np.ndarray, key: int, target: np.ndarray) -> np.ndarray:

@@ -27,7 +27,8 @@ def _train_subparsers(sub: argparse._SubParsersAction) -> argparse._SubParsersAc
 def _inputs(p: argparse.ArgumentParser, required: bool = True) -> None:
     p.add_argument("inputs", nargs="+" if required else "*", metavar="INPUT",
                    help="BVH files, sessions (.mcap) or folders of BVH files")  # fmt: skip
-    p.add_argument("--content", help="only inputs of this Bandai content (from the file name)")
+    p.add_argument("--content", help="the inputs' content class (Bandai inputs of other "
+                   "contents, by file name, are left out)")  # fmt: skip
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -93,8 +94,9 @@ def load_inputs(paths: list[str], content: str | None = None) -> list:
             files += found
         else:
             files.append(p)
-    clips = [load_clip(f) for f in files] if not content else [
-        load_clip(f) for f in files if f"_{content}_" in f.name or f.suffix == ".mcap"]  # fmt: skip
+    clips = [load_clip(f) for f in files]
+    if content:  # Bandai clips of other contents are dropped; unlabelled clips are kept
+        clips = [c for c in clips if c.content in (content, "")]
     if not clips:
         raise MotionlogError(f"no input motions{f' of content {content!r}' if content else ''}")
     if content:
