@@ -129,7 +129,10 @@ class KeyframeIKAugmenter:
             offset = np.array([rng.uniform(*e[ax]) for ax in AXES])
             world = self._body_frame(pos[key], names) @ offset
             targets = propagate_targets(eff, key, eff[key] + world)
-            ik = ChainIK(e["joint"], list(e["chain"]), self.limits_)
+            # warm start from each frame's own pose, no random restarts: neighbouring frames
+            # stay on one IK branch (a restart may jump to another), targets out of reach end
+            # at the nearest pose inside the limits
+            ik = ChainIK(e["joint"], list(e["chain"]), self.limits_, max_iter=60, restarts=0)
             current = BvhMotion(bvh.joints, bvh.frame_time, values, bvh.hierarchy_text)
             res = ik.solve(current, targets, values)
             values = res.values

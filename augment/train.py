@@ -8,8 +8,10 @@ posterior means and log-variances, for sampling near samples); ``sample`` genera
 
 The two tricks of seed 004 (Sec. 3.1):
 
-* ``adversarial`` - frame-wise and sequence-wise discriminators judge reconstructions against
-  the real clips; the VAE also minimises their non-saturating loss (weight ``adv_weight``).
+* ``adversarial`` - frame-wise and sequence-wise discriminators judge reconstructions (the
+  seed's Fig. 2) and decoded prior samples (as in VAE-GAN, Larsen et al. 2016) against the real
+  clips; the VAE also minimises their non-saturating loss, its weight ``adv_weight`` ramped
+  up linearly over the first half of the epochs (so the reconstruction is learnt first).
 * ``near_sampling`` (a sampling choice, so one trained model serves both ablation rows) -
   ``z ~ N(mean mu, mean sigma^2)`` over ``near_n`` random training clips instead of
   ``N(0, I)``; the generated length is the mean of theirs.
@@ -90,7 +92,7 @@ class MotionGenerator:
         lr: float = 1e-3,
         frames: int = 64,
         beta: float = 0.05,
-        adv_weight: float = 0.05,
+        adv_weight: float = 0.01,
         near_n: int = 2,
         seed: int = 0,
     ) -> None:
@@ -151,7 +153,7 @@ class MotionGenerator:
         curves: dict[str, list[float]] = {}
         bar = tqdm(range(self.epochs), desc=f"train {self._label()}", disable=not progress,
                    unit="epoch")  # fmt: skip
-        for _epoch in bar:
+        for epoch in bar:
             sums: dict[str, float] = {}
             order = torch.randperm(len(x), generator=gen)
             batches = [order[i : i + self.batch_size] for i in range(0, len(x), self.batch_size)]
@@ -170,12 +172,20 @@ class MotionGenerator:
                     loss = torch.zeros(())
                     parts = {}
                 if use_dis:
-                    d_loss = self._dis_loss(dis, real, fake.detach(), bce)
+                    fakes = [fake]
+                    if self.kind == "vae":  # VAE-GAN: prior samples are judged too
+                        z = torch.randn(len(real), self.model_.latent, generator=gen)
+                        fakes.append(self.model_.decoder(z))
+                    d_loss = sum(self._dis_loss(dis, real, f.detach(), bce) for f in fakes)
                     opt_d.zero_grad()
                     d_loss.backward()
                     opt_d.step()
-                    adv = self._gen_loss(dis, fake, bce)
-                    loss = loss + (self.adv_weight * adv if self.kind == "vae" else adv)
+                    adv = sum(self._gen_loss(dis, f, bce) for f in fakes)
+                    if self.kind == "vae":
+                        ramp = min(1.0, (epoch + 1) / max(1, self.epochs // 2))
+                        loss = loss + ramp * self.adv_weight * adv
+                    else:
+                        loss = loss + adv
                     parts.update({"adv_g": adv.item(), "dis": d_loss.item()})
                 opt_g.zero_grad()
                 loss.backward()

@@ -74,7 +74,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     tr.add_argument("--batch-size", type=int, default=16)
     tr.add_argument("--lr", type=float, default=1e-3)
     tr.add_argument("--beta", type=float, default=0.05, help="KL weight (default 0.05)")
-    tr.add_argument("--adv-weight", type=float, default=0.05, help="adversarial weight (0.05)")
+    tr.add_argument("--adv-weight", type=float, default=0.01, help="adversarial weight (0.01)")
     tr.add_argument("--seed", type=int, default=0)
     tr.add_argument("--plot", help="loss-curve PNG (default: MODEL with .losses.png)")
     tr.set_defaults(func=run_train)

@@ -104,6 +104,14 @@ def test_augment_time_and_ik_write_bvh_and_sessions_that_import_back(tmp_path):
         assert meta["motionlog.augment"]["sources"] == r["sources"]
         assert meta["motionlog.session"]["source"] == "augment"
         assert n == r["frames"]
+    # the viewer opens a generated session like any other
+    rrd = tmp_path / "view.rrd"
+    run_cli("view", out / rows[0]["session"], "-o", rrd)
+    import rerun as rr
+
+    rows_seen = sum(c.num_rows for c in rr.chunk.RrdReader(rrd).stream() if "mocap" in
+                    c.entity_path and not c.is_static)  # fmt: skip
+    assert rows_seen >= rows[0]["frames"]
     t = rows[0]["parameters"]["time_factor"]
     assert 0.9 <= t <= 1.1
     assert rows[0]["frames"] == round(parse_bvh(src[0]).values.shape[0] * t)
