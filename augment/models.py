@@ -70,6 +70,10 @@ class FrameDiscriminator(nn.Module):
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         return self.net(x).squeeze(-1)
 
+    def features(self, x: torch.Tensor) -> torch.Tensor:
+        """The last hidden layer, (batch, frames, hidden): what feature matching compares."""
+        return self.net[:-1](x)
+
 
 class SequenceDiscriminator(nn.Module):
     """Dis^s: real or generated, a whole sequence (an LSTM's last state, one logit)."""
@@ -81,8 +85,12 @@ class SequenceDiscriminator(nn.Module):
                                   nn.Linear(hidden, 1))  # fmt: skip
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return self.head[-1](self.features(x)).squeeze(-1)
+
+    def features(self, x: torch.Tensor) -> torch.Tensor:
+        """The last hidden layer, (batch, hidden)."""
         _, (h, _) = self.lstm(x)
-        return self.head(h[-1]).squeeze(-1)
+        return self.head[:-1](h[-1])
 
 
 class MotionVAE(nn.Module):

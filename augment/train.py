@@ -10,8 +10,10 @@ The two tricks of seed 004 (Sec. 3.1):
 
 * ``adversarial`` - frame-wise and sequence-wise discriminators judge reconstructions (the
   seed's Fig. 2) and decoded prior samples (as in VAE-GAN, Larsen et al. 2016) against the real
-  clips; the VAE also minimises their non-saturating loss, its weight ``adv_weight`` ramped
-  up linearly over the first half of the epochs (so the reconstruction is learnt first).
+  clips (binary cross-entropy); the VAE minimises the feature-matching loss on their last
+  hidden layers (Salimans et al. 2016: the non-saturating loss at small weights made every
+  sample worse in our validation runs), its weight ``adv_weight`` ramped up linearly over the
+  first half of the epochs (so the reconstruction is learnt first).
 * ``near_sampling`` (a sampling choice, so one trained model serves both ablation rows) -
   ``z ~ N(mean mu, mean sigma^2)`` over ``near_n`` random training clips instead of
   ``N(0, I)``; the generated length is the mean of theirs.
@@ -87,12 +89,12 @@ class MotionGenerator:
         kind: str = "vae",
         adversarial: bool = True,
         near_sampling: bool = True,
-        epochs: int = 300,
+        epochs: int = 60,
         batch_size: int = 16,
-        lr: float = 1e-3,
-        frames: int = 64,
+        lr: float = 2e-3,
+        frames: int = 48,
         beta: float = 0.05,
-        adv_weight: float = 0.01,
+        adv_weight: float = 0.02,
         near_n: int = 2,
         seed: int = 0,
     ) -> None:
@@ -180,11 +182,12 @@ class MotionGenerator:
                     opt_d.zero_grad()
                     d_loss.backward()
                     opt_d.step()
-                    adv = sum(self._gen_loss(dis, f, bce) for f in fakes)
                     if self.kind == "vae":
+                        adv = sum(self._feature_matching(dis, real, f) for f in fakes)
                         ramp = min(1.0, (epoch + 1) / max(1, self.epochs // 2))
                         loss = loss + ramp * self.adv_weight * adv
                     else:
+                        adv = self._gen_loss(dis, fake, bce)
                         loss = loss + adv
                     parts.update({"adv_g": adv.item(), "dis": d_loss.item()})
                 opt_g.zero_grad()
@@ -212,6 +215,18 @@ class MotionGenerator:
         for d in dis:
             lr_, lf = d(real), d(fake)
             out = out + bce(lr_, torch.ones_like(lr_)) + bce(lf, torch.zeros_like(lf))
+        return out
+
+    @staticmethod
+    def _feature_matching(dis: nn.ModuleList, real: torch.Tensor, fake: torch.Tensor
+                          ) -> torch.Tensor:  # fmt: skip
+        """Squared distance between the mean discriminator features of real and generated
+        motions (per frame for Dis^f, per sequence for Dis^s), mean over features."""
+        out = torch.zeros(())
+        for d in dis:
+            fr, ff = d.features(real), d.features(fake)
+            dims = tuple(range(fr.dim() - 1))
+            out = out + ((fr.mean(dims).detach() - ff.mean(dims)) ** 2).mean()
         return out
 
     @staticmethod

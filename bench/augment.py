@@ -19,7 +19,8 @@ motion resampled to 32 frames and flattened; Gaussian kernel, h^2 = median squar
 over the content's real clips, train + test, fixed for all methods). ``--n`` motions per method.
 
     python bench/augment.py [--contents walk,wave-both-hands,raise-up-both-hands]
-        [--epochs 120] [--n 100] [--train DIR] [--test DIR] [--plots DIR] [--json]
+        [--epochs 60] [--frames 48] [--adv-weight 0.02] [--n 100]
+        [--train DIR] [--test DIR] [--plots DIR] [--json]
 """
 
 from __future__ import annotations
@@ -87,7 +88,7 @@ def run_content(content: str, args, train: list[Clip], test: list[Clip]) -> dict
 
     common = dict(epochs=args.epochs, frames=args.frames, seed=args.seed)
     for label, kw in (("gan", dict(kind="gan")), ("vae", dict(adversarial=False)),
-                      ("vae_adv", dict(adversarial=True))):  # fmt: skip
+                      ("vae_adv", dict(adversarial=True, adv_weight=args.adv_weight))):  # fmt: skip
         model = MotionGenerator(**kw, **common).fit(train, progress=args.progress)
         train_s[label] = model.train_seconds_
         if args.plots:
@@ -133,8 +134,9 @@ def main() -> None:
     ap.add_argument("--train", type=Path, default=BANDAI, help="folder of clips to train on")
     ap.add_argument("--test", type=Path, default=BANDAI, help="folder of clips to test on")
     ap.add_argument("--test-ids", default="009,010", help="clip ids held out (same folder)")
-    ap.add_argument("--epochs", type=int, default=120)
-    ap.add_argument("--frames", type=int, default=64)
+    ap.add_argument("--epochs", type=int, default=60)
+    ap.add_argument("--frames", type=int, default=48)
+    ap.add_argument("--adv-weight", type=float, default=0.02, help="VAE adversarial weight")
     ap.add_argument("--n", type=int, default=100, help="generated motions per method")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--plots", help="folder for the loss-curve PNGs")

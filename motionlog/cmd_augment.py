@@ -44,7 +44,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     _inputs(v, required=False)
     v.add_argument("--model", help="model from `motionlog train augment` (default: train one "
                    "on the inputs and keep it in the output folder)")  # fmt: skip
-    v.add_argument("--epochs", type=int, default=200, help="epochs when training (default 200)")
+    v.add_argument("--epochs", type=int, default=60, help="epochs when training (default 60)")
     v.add_argument("--no-adversarial", action="store_true", help="train without discriminators")
     v.add_argument("--no-near-sampling", action="store_true",
                    help="sample z ~ N(0, I) instead of near the inputs")  # fmt: skip
@@ -69,12 +69,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     tr.add_argument("--no-adversarial", action="store_true", help="VAE without discriminators")
     tr.add_argument("--no-near-sampling", action="store_true",
                     help="the model samples z ~ N(0, I) by default")  # fmt: skip
-    tr.add_argument("--epochs", type=int, default=300, help="epochs (default 300)")
-    tr.add_argument("--frames", type=int, default=64, help="time-normalised length (64)")
+    tr.add_argument("--epochs", type=int, default=60, help="epochs (default 60)")
+    tr.add_argument("--frames", type=int, default=48, help="time-normalised length (48)")
     tr.add_argument("--batch-size", type=int, default=16)
-    tr.add_argument("--lr", type=float, default=1e-3)
+    tr.add_argument("--lr", type=float, default=2e-3)
     tr.add_argument("--beta", type=float, default=0.05, help="KL weight (default 0.05)")
-    tr.add_argument("--adv-weight", type=float, default=0.01, help="adversarial weight (0.01)")
+    tr.add_argument("--adv-weight", type=float, default=0.02, help="adversarial weight (0.02)")
     tr.add_argument("--seed", type=int, default=0)
     tr.add_argument("--plot", help="loss-curve PNG (default: MODEL with .losses.png)")
     tr.set_defaults(func=run_train)
