@@ -24,6 +24,7 @@ COMMAND_MODULES = (
     "motionlog.cmd_process",
     "motionlog.cmd_view",
     "motionlog.cmd_sim",
+    "motionlog.cmd_augment",
 )
 
 
