@@ -24,6 +24,7 @@ COMMAND_MODULES = (
     "motionlog.cmd_process",
     "motionlog.cmd_view",
     "motionlog.cmd_train",  # issue 14: motionlog train realism
+    "motionlog.cmd_keyframes",  # issue 14: keyframes -> /synth/keyframes
 )
 
 

@@ -13,6 +13,9 @@ REGISTRY: dict[str, str] = {
     "echo": "motionlog.processors.echo:Echo",
     "robot.retarget": "motionlog.processors.robot_retarget:RetargetProcessor",
     "window_mean": "motionlog.processors.window_mean:WindowMean",
+    # issue 14 (MEMD, realism)
+    "decompose.memd": "motionlog.processors.decompose_memd:MemdDecomposer",
+    "synth.realism": "motionlog.processors.synth_realism:RealismSynthesizer",
 }
 
 

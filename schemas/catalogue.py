@@ -17,6 +17,8 @@ STAMP_EVENT = "motionlog_msgs/msg/StampEvent"
 GAIT_STATE = "motionlog_msgs/msg/GaitState"
 SCALARS = "motionlog_msgs/msg/Scalars"
 TEXT_EVENT = "motionlog_msgs/msg/TextEvent"
+DECOMPOSITION = "motionlog_msgs/msg/Decomposition"  # decompose.memd: IMFs per frame
+HILBERT_SPECTRUM = "motionlog_msgs/msg/HilbertSpectrum"  # decompose.memd: one spectrum column
 
 INSOLE_CELLS = ("heel_l", "heel_r", "arch", "met1", "met3", "met5", "hallux", "toes")
 
@@ -95,6 +97,20 @@ _IMPORTED = [
                 "robot.retarget: humanoid body origins from MuJoCo kinematics (z up)"),
 ]  # fmt: skip
 CATALOGUE.update({c.topic: c for c in _IMPORTED})
+
+# Issue 14: realism synthesis (/memd/<input topic>/{imfs,basic,realistic,spectrum} depend on
+# the input topic: types DECOMPOSITION, JOINT_STATE, JOINT_STATE, HILBERT_SPECTRUM, 60 Hz).
+_SYNTH = [
+    ChannelSpec("/synth/keyframes", JOINT_STATE, 60.0, "rad", "humanoid",
+                "motionlog keyframes: robot keyframe motion interpolated to 60 Hz"),
+    ChannelSpec("/synth/realistic_joint_states", JOINT_STATE, 60.0, "rad", "humanoid",
+                "synth.realism: keyframes + gain x generated realistic features within speed limits"),
+    ChannelSpec("/synth/realistic_features", JOINT_STATE, 60.0, "rad", "humanoid",
+                "synth.realism: the realistic features added (after the speed-limit filter)"),
+    ChannelSpec("/synth/bodies", MARKERS, 60.0, "m", "mujoco_world",
+                "synth.realism: humanoid body origins of the result, MuJoCo kinematics (z up)"),
+]  # fmt: skip
+CATALOGUE.update({c.topic: c for c in _SYNTH})
 
 SENSOR_TOPICS: tuple[str, ...] = tuple(c.topic for c in _SENSORS)
 
