@@ -135,6 +135,7 @@ def train(
     seed: int = 0,
     dropout: float = 0.25,
     progress: Callable[[int, dict[str, float]], None] | None = None,
+    hidden: int = HIDDEN,
 ) -> TrainResult:
     """Train the autoencoder on ``windows`` with a 90/10 split by clip; the losses of
     every epoch (train = on the training windows in eval mode, test = held-out clips)."""
@@ -150,7 +151,7 @@ def train(
     b = to_network_layout(windows.basic, norm.b_mean, norm.b_std)
     r = to_network_layout(windows.realistic, None, norm.r_std)
     btr, rtr, bte, rte = b[~is_test], r[~is_test], b[is_test], r[is_test]
-    net = build_network(b.shape[1], dropout=dropout)
+    net = build_network(b.shape[1], hidden=hidden, dropout=dropout)
     opt = torch.optim.Adam(net.parameters(), lr=lr)
     rng = np.random.default_rng(seed)
     history = [{"epoch": 0, "train": _loss(net, btr, rtr), "test": _loss(net, bte, rte)}]
@@ -184,6 +185,7 @@ def save_model(path: str | Path, result: TrainResult, joint_names: Sequence[str]
         "format": "motionlog.realism/1",
         "state_dict": result.network.state_dict(),
         "dof": len(joint_names),
+        "hidden": int(result.network[1].out_channels),
         "joint_names": list(joint_names),
         "norm": result.norm.to_json(),
         "metadata": metadata,
@@ -220,7 +222,7 @@ class RealismModel:
             doc = torch.load(io.BytesIO(raw), map_location="cpu", weights_only=True)
             if doc.get("format") != "motionlog.realism/1":
                 raise ValueError("format")
-            net = build_network(int(doc["dof"]))
+            net = build_network(int(doc["dof"]), hidden=int(doc.get("hidden", HIDDEN)))
             net.load_state_dict(doc["state_dict"])
         except Exception:  # noqa: BLE001 - any unreadable file is one clear line
             raise MotionlogError(f"{path}: not a motionlog realism model") from None

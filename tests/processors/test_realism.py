@@ -1,0 +1,127 @@
+"""Realism autoencoder, speed-limit filter, streaming MEMD, keyframes (issue 14)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from motionlog.processors.memd_stream import MemdStream
+from motionlog.processors.realism_model import RealismModel, Windows, save_model, train
+from motionlog.processors.realism_synth import load_keyframes, speed_limit_filter
+from motionlog.schemas.errors import MotionlogError
+
+FS = 60.0
+
+
+def synthetic_windows(n_clips: int = 12, per_clip: int = 3, dof: int = 4, seed: int = 0):
+    """B: slow random sines; R: a fixed local function of B (its scaled velocity), so the
+    mapping B -> R is learnable and identical on held-out clips."""
+    rng = np.random.default_rng(seed)
+    t = np.arange(240) / FS
+    bs, rs, clip = [], [], []
+    for c in range(n_clips):
+        for _ in range(per_clip):
+            f = rng.uniform(0.3, 1.2, dof)
+            b = rng.uniform(0.2, 1.0, dof) * np.sin(
+                2 * np.pi * f * t[:, None] + rng.uniform(0, 6, dof)
+            )
+            bs.append(b)
+            rs.append(0.05 * np.gradient(b, axis=0) * FS)
+            clip.append(c)
+    names = [f"j{k}" for k in range(dof)]
+    return Windows(
+        np.array(bs), np.array(rs), np.array(clip), [f"c{k}" for k in range(n_clips)], names
+    )
+
+
+def test_few_epochs_lower_the_test_loss_and_model_round_trips(tmp_path):
+    import torch
+
+    torch.set_num_threads(1)
+    w = synthetic_windows()
+    res = train(w, epochs=4, lr=3e-3, batch_size=4, test_fraction=0.25, hidden=16)
+    first, last = res.history[0], res.history[-1]
+    assert res.n_test == 9 and res.n_train == 27  # 3 of 12 clips held out, whole clips
+    assert last["test"] < 0.7 * first["test"]
+    assert last["test"] < res.zero_test
+    path = tmp_path / "m.pt"
+    save_model(path, res, w.joint_names, {"licence": "test data", "test_loss": last["test"]})
+    model = RealismModel.load(path)
+    assert model.metadata["licence"] == "test data" and len(model.sha256) == 64
+    r = model.predict(w.basic[0])
+    assert r.shape == (240, 4)
+    want = w.realistic[0]
+    assert np.mean((r - want) ** 2) < np.mean(want**2)
+
+
+def test_model_file_errors_are_one_line(tmp_path):
+    bad = tmp_path / "bad.pt"
+    bad.write_bytes(b"not a model")
+    with pytest.raises(MotionlogError, match="not a motionlog realism model"):
+        RealismModel.load(bad)
+    with pytest.raises(MotionlogError, match="cannot read"):
+        RealismModel.load(tmp_path / "missing.pt")
+
+
+def test_speed_limit_removes_what_exceeds_it():
+    t = np.arange(240) / FS
+    slow = 0.2 * np.sin(2 * np.pi * 0.5 * t)[:, None] * np.array([1.0, 0.8, 0.6])  # <= 0.63 rad/s
+    fast = 0.2 * np.sin(2 * np.pi * 8.0 * t)[:, None] * np.array([1.0, 0.5, 0.7])  # ~10 rad/s
+    kept, removed = speed_limit_filter(slow + fast, FS, np.array([3.0, 3.0, 3.0]), n_directions=16)
+    assert removed.any()
+    inner = slice(20, -20)
+    assert np.abs(kept[inner] - slow[inner]).max() < 0.03
+    assert np.abs(np.gradient(kept[inner], axis=0) * FS).max() < 3.0
+    # a limit above every component's speed keeps everything
+    kept_all, removed_none = speed_limit_filter(slow + fast, FS, np.array([50.0] * 3), 16)
+    assert not removed_none.any() and np.allclose(kept_all, slow + fast)
+
+
+def test_memd_stream_is_seamless_and_exact_at_120_hz_input():
+    rng = np.random.default_rng(2)
+    t_in = np.arange(1000) / 120.0  # 8.3 s at 120 Hz -> 60 Hz grid, several windows
+    x = np.stack(
+        [
+            np.sin(2 * np.pi * f * t_in + p)
+            for f, p in zip((0.4, 1.1, 3.0), rng.uniform(0, 6, 3), strict=True)
+        ],
+        1,
+    )
+    x += 0.05 * np.sin(2 * np.pi * 7.0 * t_in)[:, None]
+    stream = MemdStream(3, n_directions=16, max_imfs=4)
+    parts = [stream.push(int(round(ti * 1e9)), xi) for ti, xi in zip(t_in, x, strict=True)]
+    parts.append(stream.finish())
+    parts = [p for p in parts if p is not None]
+    times = np.concatenate([p.time_ns for p in parts])
+    imfs = np.concatenate([p.imfs for p in parts])
+    grid = x[::2]  # the 60 Hz grid falls on every other 120 Hz sample
+    assert len(times) == len(grid) and np.allclose(np.diff(times), 1e9 / 60, atol=1)
+    res = np.concatenate([p.residue for p in parts])
+    basic = np.concatenate([p.basic for p in parts])
+    real = np.concatenate([p.realistic for p in parts])
+    assert np.abs(imfs.sum(1) + res - grid).max() < 1e-10
+    assert np.abs(basic + real - grid).max() < 1e-10
+    # no seams: the basic motion's frame-to-frame step stays that of the input
+    assert np.abs(np.diff(basic, axis=0)).max() < 1.5 * np.abs(np.diff(grid, axis=0)).max()
+    spec = np.concatenate([p.spectrum for p in parts])
+    assert spec.shape == (len(grid), 30)
+
+
+def test_keyframes_toml_and_errors(tmp_path):
+    f = tmp_path / "k.toml"
+    f.write_text(
+        'interpolation = "linear"\n[[pose]]\ntime = 0\na = 10\n[[pose]]\ntime = 1\na = 20\nb = 5\n'
+    )
+    kf = load_keyframes(f, ["a", "b"])
+    t, y = kf.sample(60.0)
+    assert (
+        len(t) == 61
+        and np.isclose(y[30, 0], np.deg2rad(15.0))
+        and np.isclose(y[-1, 1], np.deg2rad(5))
+    )
+    f.write_text("[[pose]]\ntime = 0\nzz = 1\n[[pose]]\ntime = 1\n")
+    with pytest.raises(MotionlogError, match="unknown joint 'zz'"):
+        load_keyframes(f, ["a"])
+    f.write_text("[[pose]]\ntime = 1\n[[pose]]\ntime = 0\n")
+    with pytest.raises(MotionlogError, match="times must increase"):
+        load_keyframes(f, ["a"])
