@@ -564,6 +564,16 @@ ROUTES: list[Route] = [
 ]
 
 
+def _memd_converter(ctx: ViewContext, topic: str, typename: str) -> Converter:
+    from .view_memd import converter  # issue 14: IMFs per DOF, Hilbert spectrum image
+
+    return converter(ctx, topic, typename)
+
+
+ROUTES += [Route(_memd_converter, type=cat.DECOMPOSITION),
+           Route(_memd_converter, type=cat.HILBERT_SPECTRUM)]  # fmt: skip
+
+
 def converter_for(ctx: ViewContext, topic: str, typename: str) -> Converter:
     """The converter of a channel (the generic one when no route matches)."""
     for route in ROUTES:
