@@ -273,21 +273,14 @@ def _mean_envelope(h: np.ndarray, dirs: np.ndarray) -> _Envelopes:
     amplitude = np.sqrt(n * np.mean(half**2, axis=0))
 
     # mean envelope: one sparse (T x 2S) product with [M | z] (2S, N)
-    w = 1.0 / n_seg
-    data = np.empty((t_len, n_seg, 4))
-    data[..., 0], data[..., 1], data[..., 2], data[..., 3] = c1.T, c2.T, c3.T, c4.T
-    data *= w
-    cols = np.empty((t_len, n_seg, 4), dtype=np.int64)
-    jt = j.T
-    cols[..., 0] = jt
-    cols[..., 1] = jt + 1
-    cols[..., 2] = jt + s_len
-    cols[..., 3] = jt + (s_len + 1)
-    indptr = np.arange(t_len + 1) * (4 * n_seg)
-    op = sparse.csr_matrix((data.ravel(), cols.ravel(), indptr), shape=(t_len, 2 * s_len))
+    data = np.stack([c1.T, c2.T, c3.T, c4.T], axis=-1)  # (T, 2K, 4), rows by sample
+    data *= 1.0 / n_seg
+    cols = j.T.astype(np.int32)[..., None] + np.array([0, 1, s_len, s_len + 1], dtype=np.int32)
+    indptr = np.arange(0, (t_len + 1) * 4 * n_seg, 4 * n_seg, dtype=np.int32)
     stacked = np.empty((2 * s_len, n))
     stacked[:s_len] = m2[:n].T
     stacked[s_len:] = z[:n].T
+    op = sparse.csr_matrix((data.ravel(), cols.ravel(), indptr), shape=(t_len, 2 * s_len))
     mean = op @ stacked
     return _Envelopes(mean, amplitude, k)
 
