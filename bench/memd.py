@@ -45,12 +45,18 @@ def mixture(t_len: int = 480, n: int = 25, seed: int = 0):
     return sum(parts) + 0.2 * t[:, None] * rng.uniform(-1, 1, n), parts
 
 
-def timed(fn, repeat: int) -> tuple[float, object]:
+CPU: dict[str, float] = {}
+
+
+def timed(fn, repeat: int, key: str = "") -> tuple[float, object]:
+    """Best wall time of ``repeat`` runs (process CPU time of the best run in CPU[key])."""
     best, out = np.inf, None
     for _ in range(repeat):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         out = fn()
-        best = min(best, time.perf_counter() - t0)
+        wall = time.perf_counter() - t0
+        if wall < best:
+            best, CPU[key] = wall, time.process_time() - c0
     return best, out
 
 
@@ -76,8 +82,8 @@ def main() -> None:
     speed = {}
     for dof in (25, 16):
         w = window[:, :dof]
-        ours_s, res = timed(lambda w=w: memd(w, n_directions=64), args.repeat)
-        ref_s, ref = timed(lambda w=w: pysdkit_memd(w), args.repeat)
+        ours_s, res = timed(lambda w=w: memd(w, n_directions=64), args.repeat, f"ours{dof}")
+        ref_s, ref = timed(lambda w=w: pysdkit_memd(w), args.repeat, f"ref{dof}")
         ref_err = float(np.abs(ref.sum(0) - w).max())
         speed[dof] = ref_s / ours_s
         rows.append((dof, ours_s, len(res.imfs), ref_s, len(ref) - 1, ref_s / ours_s, ref_err))
@@ -85,9 +91,11 @@ def main() -> None:
             seconds_per_window = ours_s
             recon_err = float(np.abs(res.reconstruct() - w).max())
     print(f"MEMD on {Path(args.bvh).name}, frames 0-239 at 60 Hz, 64 directions, Rilling stop")
-    print(f"{'DOF':>4} {'ours s':>8} {'IMFs':>5} {'pysdkit s':>10} {'IMFs':>5} {'speedup':>8}")
+    print(f"{'DOF':>4} {'ours s':>8} {'IMFs':>5} {'pysdkit s':>10} {'IMFs':>5} {'speedup':>8} "
+          f"{'on CPU time':>12}")  # fmt: skip
     for dof, o, oi, r, ri, sp, _ in rows:
-        print(f"{dof:>4} {o:8.3f} {oi:5d} {r:10.3f} {ri:5d} {sp:7.1f}x")
+        cpu = CPU[f"ref{dof}"] / CPU[f"ours{dof}"]
+        print(f"{dof:>4} {o:8.3f} {oi:5d} {r:10.3f} {ri:5d} {sp:7.1f}x {cpu:11.1f}x")
 
     mix, parts = mixture()
     res = memd(mix)
@@ -96,14 +104,16 @@ def main() -> None:
     recon_err = max(recon_err, float(np.abs(res.reconstruct() - mix).max()))
     print(f"synthetic mixture 25 x 480: min correlation per component {np.round(corr, 4)}")
 
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     whole = memd(x)
-    whole_s = time.perf_counter() - t0
+    whole_s, whole_cpu = time.perf_counter() - t0, time.process_time() - c0
     whole_err = float(np.abs(whole.reconstruct() - x).max())
     rt = len(x) / 60.0 / whole_s
     print(f"whole BVH: {len(x)} frames x {x.shape[1]} DOF at 60 Hz ({len(x) / 60:.1f} s) -> "
-          f"{len(whole.imfs)} IMFs in {whole_s:.2f} s = {rt:.1f}x real time, "
-          f"reconstruction error {whole_err:.1e} rad")  # fmt: skip
+          f"{len(whole.imfs)} IMFs (sifts {whole.sifts.tolist()}) in {whole_s:.2f} s wall "
+          f"= {rt:.1f}x real time ({len(x) / 60.0 / whole_cpu:.1f}x on process CPU time, "
+          f"{whole_cpu:.2f} s; load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} "
+          f"cores), reconstruction error {whole_err:.1e} rad")  # fmt: skip
 
     ae = {"train": None, "test": None, "zero_predictor_test": None}
     try:

@@ -26,7 +26,7 @@ from motionlog.schemas.columns import build
 from motionlog.schemas.errors import MotionlogError
 
 from .memd_stream import Frames, MemdStream
-from .runtime import Outputs, Param, Port, Processor
+from .runtime import Context, Outputs, Param, Port, Processor
 
 DECOMPOSITION = "motionlog_msgs/msg/Decomposition"
 SPECTRUM = "motionlog_msgs/msg/HilbertSpectrum"
@@ -52,7 +52,7 @@ class MemdDecomposer(Processor):
         Param("max_imfs", int, 6, "IMF slots per frame (the rest stays in the residue)"),
         Param("bins", int, 30, "Hilbert spectrum frequency bins from 0 to rate/4"),
         Param("log_spectrum", bool, True, "publish log10 of the spectrum amplitude"),
-        Param("joints", str, "", "comma-separated joint names to decompose (empty: all)"),
+        Param("joints", list, [], "joint names to decompose (empty: all)"),
     )
     max_delay = 4.0
 
@@ -83,7 +83,7 @@ class MemdDecomposer(Processor):
             if p[k] < 1:
                 raise MotionlogError(f"decompose.memd: {k}={p[k]} must be >= 1")
 
-    def setup(self, ctx: Any = None) -> None:
+    def setup(self, ctx: Context) -> None:
         self.reset()
 
     def reset(self) -> None:
@@ -93,7 +93,7 @@ class MemdDecomposer(Processor):
         self.frame_id = ""
 
     def _start(self, names: list[str]) -> None:
-        wanted = [j for j in self.params["joints"].split(",") if j.strip()]
+        wanted = list(self.params["joints"])
         if wanted:
             missing = [j for j in wanted if j not in names]
             if missing:

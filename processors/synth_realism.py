@@ -24,7 +24,7 @@ from motionlog.schemas.errors import MotionlogError
 
 from .realism_model import RealismModel
 from .realism_synth import RealismStream
-from .runtime import Outputs, Param, Port, Processor
+from .runtime import Context, Outputs, Param, Port, Processor
 
 MODEL_FILE = "realism_bandai.pt"
 KEYFRAME_TOPIC = "/synth/keyframes"
@@ -63,7 +63,7 @@ class RealismSynthesizer(Processor):
     description = "keyframe motion + generated realistic features within motor speed limits"
     parameters = (
         Param("topic", str, KEYFRAME_TOPIC, "robot keyframe motion (JointState, rad)"),
-        Param("model", str, "", "realism model file (empty: the shipped one)"),
+        Param("model", "path", None, "realism model file (default: the shipped one)"),
         Param("gain", float, 1.0, "designer gain on the realistic features"),
         Param("speed_limit", float, DEFAULT_SPEED_LIMIT, "motor speed limit, rad/s, all joints"),
         Param("speed_limits", str, "", "per-joint overrides: joint=rad/s,joint=rad/s"),
@@ -91,13 +91,9 @@ class RealismSynthesizer(Processor):
             raise MotionlogError(f"synth.realism: speed_limit={p['speed_limit']} must be > 0")
         if p["directions"] < 1:
             raise MotionlogError(f"synth.realism: directions={p['directions']} must be >= 1")
-        if p["model"] and not Path(p["model"]).is_file():
-            raise MotionlogError(f"synth.realism: model {p['model']}: no such file")
 
-    def setup(self, ctx: Any = None) -> None:
-        path = getattr(ctx, "model_path", None) if ctx is not None else None
-        path = path or self.params["model"] or default_model_path()
-        self.model = RealismModel.load(path)
+    def setup(self, ctx: Context) -> None:
+        self.model = RealismModel.load(ctx.model_path or self.model() or default_model_path())
         self.limits = parse_limits(self.params["speed_limits"], self.model.joint_names,
                                    self.params["speed_limit"])  # fmt: skip
         self.playback = None
@@ -106,7 +102,6 @@ class RealismSynthesizer(Processor):
 
             self.playback = KinematicPlayback("humanoid25")
             self.body_names = self.playback.body_names()[1:]
-        self.reset()
 
     def reset(self) -> None:
         self.stream = RealismStream(self.model, self.limits, self.params["gain"],

@@ -12,9 +12,10 @@ from __future__ import annotations
 import numpy as np
 import rerun as rr
 
+from motionlog.schemas import catalogue as cat
 from motionlog.schemas.log import Channel
 
-from .view_convert import TAB_JOINTS, Converter, _names, _scalars, entity_of
+from .view_convert import TAB_JOINTS, Converter, Route, _names, _scalars, entity_of
 
 SPAN_S = 10.0  # seconds of spectrum per image
 STEP_S = 1.0  # one image per second of log time
@@ -121,10 +122,8 @@ class SpectrumConverter(Converter):
         s.rows += len(images)
 
 
-def converter(ctx, topic: str, typename: str) -> Converter:
-    """The converter for a decompose.memd channel type."""
-    from motionlog.schemas import catalogue as cat
-
-    if typename == cat.HILBERT_SPECTRUM:
-        return SpectrumConverter(ctx, topic, typename)
-    return DecompositionConverter(ctx, topic, typename)
+# entry point motionlog.view_routes: memd = "motionlog.replay.view_memd:ROUTES"
+ROUTES = [
+    Route(DecompositionConverter, type=cat.DECOMPOSITION),
+    Route(SpectrumConverter, type=cat.HILBERT_SPECTRUM),
+]

@@ -30,6 +30,10 @@ def joint_messages(seconds: float = 6.0, rate: float = 120.0):
 
 
 def run(proc, msgs):
+    from motionlog.processors.runtime import make_context
+
+    proc.setup(make_context(proc))
+    proc.reset()
     out = []
     for stamp, msg in msgs:
         out += list(proc.on_message(TOPIC, msg, stamp) or [])
@@ -85,7 +89,7 @@ def test_unknown_joint_is_named():
     proc = lookup("decompose.memd")({"topic": TOPIC, "joints": "l_knee_bend,nose"})
     _, msgs = joint_messages(1.0)
     with pytest.raises(MotionlogError, match="no joint 'nose'"):
-        proc.on_message(TOPIC, msgs[0][1], msgs[0][0])
+        run(proc, msgs[:1])
 
 
 def test_viewer_shows_imfs_per_dof_and_a_spectrum_image(tmp_path):
