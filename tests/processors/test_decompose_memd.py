@@ -10,6 +10,7 @@ from motionlog.processors.registry import lookup
 from motionlog.schemas import catalogue
 from motionlog.schemas.columns import build
 from motionlog.schemas.errors import MotionlogError
+from tests.processors.contract import ProcessorContract
 
 TOPIC = "/robot/target_joint_states"
 JOINTS = ["l_knee_bend", "r_knee_bend", "l_hip_pitch"]
@@ -115,3 +116,20 @@ def test_viewer_shows_imfs_per_dof_and_a_spectrum_image(tmp_path):
     for j in JOINTS:
         assert rows.get(f"{base}/imfs/{j}", 0) == 360 + 1  # a row per frame + the series names
     assert rows.get(f"{base}/spectrum/image", 0) >= 5  # one image per second
+
+
+def write_joint_log(folder, seconds: float = 6.0):
+    from motionlog.schemas.log import LogWriter
+
+    _, msgs = joint_messages(seconds)
+    path = folder / "joints.mcap"
+    with LogWriter(path) as w:
+        for stamp, msg in msgs:
+            w.write_message(TOPIC, catalogue.JOINT_STATE, msg, stamp, stamp)
+    return path
+
+
+class TestMemdContract(ProcessorContract):
+    processor = "decompose.memd"
+    params = {"topic": TOPIC, "directions": 8, "max_imfs": 3}
+    log = staticmethod(write_joint_log)
