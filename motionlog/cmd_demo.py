@@ -53,8 +53,11 @@ def demo(args: argparse.Namespace) -> int:
 
     derived = out / "out.mcap"
     names = ["echo", "window_mean"]
+    params: dict[str, dict[str, str]] = {}
+    names.append("decompose.memd")  # issue 14: MEMD of the right glove's 22 joint angles
+    params["decompose.memd"] = {"topic": "/glove/right", "directions": "16"}
     stage(f"replay: {synced} over Zenoh through {', '.join(names)} -> {derived}")
-    req = ReplayRequest(source=str(synced), out=str(derived), processors=names,
+    req = ReplayRequest(source=str(synced), out=str(derived), processors=names, params=params,
                         play=PlayOptions(rate=None))  # fmt: skip
     result = replay(req)
     print(
@@ -62,7 +65,7 @@ def demo(args: argparse.Namespace) -> int:
         f"{result.wall_s:.1f} s ({result.log_span_s / result.wall_s:.0f}x real time)"
     )
     with LogReader(derived) as log:
-        made = [t for t in log.topics if t.startswith(("/echo/", "/window_mean/"))]
+        made = [t for t in log.topics if t.startswith(("/echo/", "/window_mean/", "/memd/"))]
     print(f"derived channels: {len(made)} ({', '.join(made[:4])}, ...)")
 
     rrd = out / "demo.rrd"
