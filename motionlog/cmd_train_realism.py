@@ -25,6 +25,7 @@ def register(kinds: argparse._SubParsersAction) -> None:
     p.add_argument("--epochs", type=int, default=30)
     p.add_argument("--lr", type=float, default=1e-3, help="Adam learning rate")
     p.add_argument("--batch-size", type=int, default=16)
+    p.add_argument("--dropout", type=float, default=0.25, help="dropout before each conv")
     p.add_argument("--test-fraction", type=float, default=0.1, help="share of clips held out")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--directions", type=int, default=64, help="MEMD directions")
@@ -88,7 +89,7 @@ def train_realism(args: argparse.Namespace) -> int:
 
     t1 = time.perf_counter()
     res = train(windows, args.epochs, args.lr, args.batch_size, args.test_fraction, args.seed,
-                progress=progress)  # fmt: skip
+                dropout=args.dropout, progress=progress)  # fmt: skip
     bar.close()
     train_s = time.perf_counter() - t1
     licence, credit = (args.licence, args.licence) if args.licence else licence_of(windows.clips)
@@ -98,6 +99,7 @@ def train_realism(args: argparse.Namespace) -> int:
         "max-pool 2, dropout, upsample 2, conv1d 256->25 width 25",
         "loss": "MSE of R in per-DOF standard deviations of the training R (B z-scored per DOF)",
         "epochs": args.epochs, "lr": args.lr, "batch_size": args.batch_size, "seed": args.seed,
+        "dropout": args.dropout,
         "memd_directions": args.directions,
         "windows": {"frames": 240, "hop": 120, "rate_hz": 60.0,
                     "train": res.n_train, "test": res.n_test},
@@ -111,7 +113,7 @@ def train_realism(args: argparse.Namespace) -> int:
         "licence": licence,
         "seconds": {"memd": round(prep_s, 1), "train": round(train_s, 1)},
         "command": f"motionlog train realism --epochs {args.epochs} --lr {args.lr} "
-        f"FILES -o {out.name}",
+        f"--dropout {args.dropout} FILES -o {out.name}",
     }  # fmt: skip
     save_model(out, res, windows.joint_names, report)
     out.with_suffix(".json").write_text(json.dumps(report, indent=1) + "\n")

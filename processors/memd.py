@@ -252,30 +252,35 @@ def _mean_envelope(h: np.ndarray, dirs: np.ndarray) -> _Envelopes:
         raise MotionlogError(f"memd: spline system is singular (gtsv info {info})")
     m2 = sol.T  # (N + 1, S)
 
-    # evaluate every segment at every sample: interval j(g, s) and weights c1..c4 (2K, T)
+    # evaluate every segment at every sample: interval j and weights, (T, 2K) sample-major
     off = 4 * (t_len + 1)
     keys = tk_int + g * off
-    q = np.arange(t_len)[None, :] + (np.arange(n_seg) * off)[:, None]
-    j = np.searchsorted(keys, q, side="right") - 1
-    np.clip(j, first[:, None], (last_k - 1)[:, None], out=j)
+    samples = np.arange(t_len)
+    q = samples[None, :] + (np.arange(n_seg) * off)[:, None]  # sorted: a fast search
+    j = np.searchsorted(keys, q, side="right").T - 1
+    np.clip(j, first[None, :], (last_k - 1)[None, :], out=j)
+    j = np.ascontiguousarray(j, dtype=np.int32)
     hj = hh[j]
-    ua = tk[j + 1] - np.arange(t_len)[None, :]  # distance to the right knot
+    ua = tk[j + 1] - samples[:, None]  # distance to the right knot
     ub = hj - ua  # distance from the left knot
-    c3 = ua / hj
-    c4 = ub / hj
-    c1 = ua * (c3 * ua - hj) / 6.0  # (a^3/h - a h) / 6
-    c2 = ub * (c4 * ub - hj) / 6.0
+    data = np.empty((t_len, n_seg, 4))  # CSR rows = samples
+    c1, c2, c3, c4 = (data[..., i] for i in range(4))
+    np.divide(ua, hj, out=c3)
+    np.divide(ub, hj, out=c4)
+    c1[...] = ua * (c3 * ua - hj) / 6.0  # (a^3/h - a h) / 6
+    c2[...] = ub * (c4 * ub - hj) / 6.0
 
     # amplitude from the projected envelopes (scalar splines, cheap)
     mp, zp = m2[n], z[n]
     env_p = c1 * mp[j] + c2 * mp[j + 1] + c3 * zp[j] + c4 * zp[j + 1]
-    half = 0.5 * (env_p[:k] - env_p[k:])
-    amplitude = np.sqrt(n * np.mean(half**2, axis=0))
+    half = 0.5 * (env_p[:, :k] - env_p[:, k:])
+    amplitude = np.sqrt(n * np.mean(half**2, axis=1))
 
     # mean envelope: one sparse (T x 2S) product with [M | z] (2S, N)
-    data = np.stack([c1.T, c2.T, c3.T, c4.T], axis=-1)  # (T, 2K, 4), rows by sample
     data *= 1.0 / n_seg
-    cols = j.T.astype(np.int32)[..., None] + np.array([0, 1, s_len, s_len + 1], dtype=np.int32)
+    cols = np.empty((t_len, n_seg, 4), dtype=np.int32)
+    cols[...] = j[..., None]
+    cols += np.array([0, 1, s_len, s_len + 1], dtype=np.int32)
     indptr = np.arange(0, (t_len + 1) * 4 * n_seg, 4 * n_seg, dtype=np.int32)
     stacked = np.empty((2 * s_len, n))
     stacked[:s_len] = m2[:n].T
