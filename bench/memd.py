@@ -1,6 +1,8 @@
 """MEMD speed and accuracy against pysdkit, a whole BVH file, and the realism model's losses.
 
-In one run, on the same inputs:
+In one run, on the same inputs (times are process CPU time, the least of the repeats: this
+2-core machine is shared, and wall time under a load average of 15-19 measures the
+scheduler; wall-time figures are printed beside them):
 
 * seconds per window of our MEMD and pysdkit's MEMD (PyPI, a port of Rehman & Mandic's
   MATLAB code) on a 240-frame, 60 Hz window of real motion (the BVH retargeted to the 25 DOF
@@ -48,15 +50,22 @@ def mixture(t_len: int = 480, n: int = 25, seed: int = 0):
 CPU: dict[str, float] = {}
 
 
+WALL: dict[str, float] = {}
+
+
 def timed(fn, repeat: int, key: str = "") -> tuple[float, object]:
-    """Best wall time of ``repeat`` runs (process CPU time of the best run in CPU[key])."""
+    """Least process CPU time of ``repeat`` runs (its wall time in WALL[key]).
+
+    CPU time, not wall time: this machine is shared (load averages of 15-19 on 2 cores
+    while these figures were taken), and wall time then measures the scheduler."""
     best, out = np.inf, None
     for _ in range(repeat):
         t0, c0 = time.perf_counter(), time.process_time()
         out = fn()
-        wall = time.perf_counter() - t0
-        if wall < best:
-            best, CPU[key] = wall, time.process_time() - c0
+        cpu = time.process_time() - c0
+        if cpu < best:
+            best, WALL[key] = cpu, time.perf_counter() - t0
+    CPU[key] = best
     return best, out
 
 
@@ -91,11 +100,12 @@ def main() -> None:
             seconds_per_window = ours_s
             recon_err = float(np.abs(res.reconstruct() - w).max())
     print(f"MEMD on {Path(args.bvh).name}, frames 0-239 at 60 Hz, 64 directions, Rilling stop")
+    print(f"process CPU time (load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores)")
     print(f"{'DOF':>4} {'ours s':>8} {'IMFs':>5} {'pysdkit s':>10} {'IMFs':>5} {'speedup':>8} "
-          f"{'on CPU time':>12}")  # fmt: skip
+          f"{'wall-time ratio':>16}")  # fmt: skip
     for dof, o, oi, r, ri, sp, _ in rows:
-        cpu = CPU[f"ref{dof}"] / CPU[f"ours{dof}"]
-        print(f"{dof:>4} {o:8.3f} {oi:5d} {r:10.3f} {ri:5d} {sp:7.1f}x {cpu:11.1f}x")
+        wall = WALL[f"ref{dof}"] / WALL[f"ours{dof}"]
+        print(f"{dof:>4} {o:8.3f} {oi:5d} {r:10.3f} {ri:5d} {sp:7.1f}x {wall:15.1f}x")
 
     mix, parts = mixture()
     res = memd(mix)
@@ -108,12 +118,11 @@ def main() -> None:
     whole = memd(x)
     whole_s, whole_cpu = time.perf_counter() - t0, time.process_time() - c0
     whole_err = float(np.abs(whole.reconstruct() - x).max())
-    rt = len(x) / 60.0 / whole_s
+    rt = len(x) / 60.0 / whole_cpu
     print(f"whole BVH: {len(x)} frames x {x.shape[1]} DOF at 60 Hz ({len(x) / 60:.1f} s) -> "
-          f"{len(whole.imfs)} IMFs (sifts {whole.sifts.tolist()}) in {whole_s:.2f} s wall "
-          f"= {rt:.1f}x real time ({len(x) / 60.0 / whole_cpu:.1f}x on process CPU time, "
-          f"{whole_cpu:.2f} s; load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} "
-          f"cores), reconstruction error {whole_err:.1e} rad")  # fmt: skip
+          f"{len(whole.imfs)} IMFs (sifts {whole.sifts.tolist()}) in {whole_cpu:.2f} s CPU "
+          f"= {rt:.1f}x real time ({whole_s:.2f} s wall = {len(x) / 60.0 / whole_s:.1f}x), "
+          f"reconstruction error {whole_err:.1e} rad")  # fmt: skip
 
     ae = {"train": None, "test": None, "zero_predictor_test": None}
     try:

@@ -90,10 +90,11 @@ def _extrema(p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """
     k, t = p.shape
     s = np.sign(np.diff(p, axis=1))
-    pos = np.where(s != 0, np.arange(t - 1), t - 1)
-    nxt = np.minimum.accumulate(pos[:, ::-1], axis=1)[:, ::-1]
-    s_ext = np.concatenate([s, np.zeros((k, 1))], axis=1)
-    s = np.take_along_axis(s_ext, nxt, axis=1)
+    if not s.all():  # plateaus: a zero step takes the sign of the next non-zero one
+        pos = np.where(s != 0, np.arange(t - 1), t - 1)
+        nxt = np.minimum.accumulate(pos[:, ::-1], axis=1)[:, ::-1]
+        s_ext = np.concatenate([s, np.zeros((k, 1))], axis=1)
+        s = np.take_along_axis(s_ext, nxt, axis=1)
     mx = np.zeros((k, t), dtype=bool)
     mn = np.zeros((k, t), dtype=bool)
     mx[:, 1:-1] = (s[:, :-1] > 0) & (s[:, 1:] < 0)
