@@ -17,6 +17,7 @@ STAMP_EVENT = "motionlog_msgs/msg/StampEvent"
 GAIT_STATE = "motionlog_msgs/msg/GaitState"
 SCALARS = "motionlog_msgs/msg/Scalars"
 TEXT_EVENT = "motionlog_msgs/msg/TextEvent"
+GAIT_EVENT = "motionlog_msgs/msg/GaitEvent"
 DECOMPOSITION = "motionlog_msgs/msg/Decomposition"  # decompose.memd: IMFs per frame
 HILBERT_SPECTRUM = "motionlog_msgs/msg/HilbertSpectrum"  # decompose.memd: one spectrum column
 
@@ -97,6 +98,34 @@ _IMPORTED = [
                 "robot.retarget: humanoid body origins from MuJoCo kinematics (z up)"),
 ]  # fmt: skip
 CATALOGUE.update({c.topic: c for c in _IMPORTED})
+
+# robot.biped_sim (processors/robot_biped.py): seed 003's planar biped in MuJoCo.
+_BIPED = [
+    ChannelSpec("/robot/joint_states", JOINT_STATE, 100.0, "m, rad; m/s, rad/s; N m", "biped",
+                "robot.biped_sim: base_x, base_z slides and hip/knee flexion, velocity, torque"),
+    ChannelSpec("/robot/base_pose", "geometry_msgs/msg/PoseStamped", 100.0, "m", "world",
+                "robot.biped_sim: base centre (x forward, z up), upright"),
+    ChannelSpec("/robot/contacts", SCALARS, 100.0, "N, 1", "biped",
+                "robot.biped_sim: per-foot normal force and contact flag"),
+    ChannelSpec("/robot/tracking_error", SCALARS, 100.0, "rad, m", "biped",
+                "robot.biped_sim: reference minus robot per joint and base"),
+    ChannelSpec("/robot/reference_joint_states", JOINT_STATE, 100.0, "m, rad", "biped",
+                "robot.biped_sim: the reference the robot tracked (clamped to its ranges)"),
+]  # fmt: skip
+CATALOGUE.update({c.topic: c for c in _BIPED})
+
+# Gait labels (issue 11; the learned encoder/decoder of issue 12 trains on them).
+_GAIT = [
+    ChannelSpec("/gait/events", GAIT_EVENT, None, "-", "shared",
+                "gait events (heel strike, toe-off) per foot and detector, at their instant"),
+    ChannelSpec("/gait/phase", GAIT_STATE, None, "1", "world",
+                "gait phase (0 at right toe-off .. 1 at the next), stance per foot, walking"),
+    ChannelSpec("/gait/velocity_mocap", GAIT_STATE, 120.0, "m/s, rad", "walk",
+                "pelvis velocity from the pelvis markers: v_x along the walk, v_z up"),
+    ChannelSpec("/gait/joint_angles_mocap", JOINT_STATE, 120.0, "rad", "body",
+                "hip, knee, ankle flexion from the marker geometry (LEG_JOINTS names)"),
+]  # fmt: skip
+CATALOGUE.update({c.topic: c for c in _GAIT})
 
 # Issue 14: realism synthesis (/memd/<input topic>/{imfs,basic,realistic,spectrum} depend on
 # the input topic: types DECOMPOSITION, JOINT_STATE, JOINT_STATE, HILBERT_SPECTRUM, 60 Hz).
