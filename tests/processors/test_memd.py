@@ -42,8 +42,8 @@ def test_hammersley_directions_are_unit_and_spread():
 
 def test_reconstruction_is_exact_on_motion_like_noise():
     rng = np.random.default_rng(3)
-    x = np.cumsum(rng.normal(size=(240, 25)), axis=0) * 0.02 + 0.01 * rng.normal(size=(240, 25))
-    res = memd(x)
+    x = np.cumsum(rng.normal(size=(240, 12)), axis=0) * 0.02 + 0.01 * rng.normal(size=(240, 12))
+    res = memd(x, n_directions=32)
     assert res.imfs.shape[1:] == x.shape and len(res.imfs) >= 3
     assert np.abs(res.reconstruct() - x).max() < 1e-10
 

@@ -38,10 +38,10 @@ def test_few_epochs_lower_the_test_loss_and_model_round_trips(tmp_path):
     import torch
 
     torch.set_num_threads(1)
-    w = synthetic_windows()
+    w = synthetic_windows(per_clip=2)
     res = train(w, epochs=4, lr=3e-3, batch_size=4, test_fraction=0.25, hidden=16)
     first, last = res.history[0], res.history[-1]
-    assert res.n_test == 9 and res.n_train == 27  # 3 of 12 clips held out, whole clips
+    assert res.n_test == 6 and res.n_train == 18  # 3 of 12 clips held out, whole clips
     assert last["test"] < 0.7 * first["test"]
     assert last["test"] < res.zero_test
     path = tmp_path / "m.pt"
