@@ -25,6 +25,8 @@ COMMAND_MODULES = (
     "motionlog.cmd_view",
     "motionlog.cmd_sim",
     "motionlog.cmd_augment",
+    "motionlog.cmd_train",  # issue 14: motionlog train realism
+    "motionlog.cmd_keyframes",  # issue 14: keyframes -> /synth/keyframes
 )
 
 

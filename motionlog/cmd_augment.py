@@ -12,18 +12,6 @@ import sys
 from pathlib import Path
 
 
-def _train_subparsers(sub: argparse._SubParsersAction) -> argparse._SubParsersAction:
-    """The ``train`` command's model sub-commands (shared with other modules' models)."""
-    parser = sub.choices.get("train")
-    if parser is None:
-        parser = sub.add_parser("train", help="train a model (augment, ...)")
-        return parser.add_subparsers(dest="model", required=True, metavar="MODEL")
-    for action in parser._actions:
-        if isinstance(action, argparse._SubParsersAction):
-            return action
-    return parser.add_subparsers(dest="model", required=True, metavar="MODEL")
-
-
 def _inputs(p: argparse.ArgumentParser, required: bool = True) -> None:
     p.add_argument("inputs", nargs="+" if required else "*", metavar="INPUT",
                    help="BVH files, sessions (.mcap) or folders of BVH files")  # fmt: skip
@@ -62,7 +50,10 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="duration factor range (default 0.9 1.1)")  # fmt: skip
     t.set_defaults(func=run_time)
 
-    tr = _train_subparsers(sub).add_parser("augment", help="train the seed-004 VAE or GAN")
+
+def register_trainer(kinds: argparse._SubParsersAction) -> None:
+    """``motionlog train augment`` (listed in motionlog.cmd_train.TRAINERS)."""
+    tr = kinds.add_parser("augment", help="train the seed-004 VAE or GAN")
     _inputs(tr)
     tr.add_argument("-o", "--output", required=True, help="model file to write (.pt)")
     tr.add_argument("--kind", choices=["vae", "gan"], default="vae")
