@@ -9,6 +9,15 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+GAIT_PROCESSORS = [
+    "gait.insole_events",
+    "gait.foot_imu_events",
+    "gait.marker_events",
+    "gait.phase",
+    "gait.pelvis_velocity",
+    "gait.joint_angles",
+]
+
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("demo", help="record a simulated session and run every stage on it")
@@ -53,8 +62,12 @@ def demo(args: argparse.Namespace) -> int:
 
     derived = out / "out.mcap"
     names = ["echo", "window_mean"]
+    names += GAIT_PROCESSORS  # gait events, phase, velocity, joint angles (issue 11)
+    params: dict[str, dict[str, str]] = {}
+    names.append("decompose.memd")  # issue 14: MEMD of the right glove's 22 joint angles
+    params["decompose.memd"] = {"topic": "/glove/right", "directions": "16"}
     stage(f"replay: {synced} over Zenoh through {', '.join(names)} -> {derived}")
-    req = ReplayRequest(source=str(synced), out=str(derived), processors=names,
+    req = ReplayRequest(source=str(synced), out=str(derived), processors=names, params=params,
                         play=PlayOptions(rate=None))  # fmt: skip
     result = replay(req)
     print(
@@ -62,8 +75,15 @@ def demo(args: argparse.Namespace) -> int:
         f"{result.wall_s:.1f} s ({result.log_span_s / result.wall_s:.0f}x real time)"
     )
     with LogReader(derived) as log:
-        made = [t for t in log.topics if t.startswith(("/echo/", "/window_mean/"))]
+        made = [t for t in log.topics
+                if t.startswith(("/echo/", "/window_mean/", "/gait/", "/memd/"))]  # fmt: skip
     print(f"derived channels: {len(made)} ({', '.join(made[:4])}, ...)")
+
+    # -- robot.biped_sim (issue 13): seed 003's biped walking the session's gait --------
+    from motionlog.demo_biped import biped_stage
+
+    stage("biped: robot.biped_sim, seed 003's planar biped in MuJoCo")
+    robot_log = biped_stage(derived, synced, out, args.duration)
 
     rrd = out / "demo.rrd"
     stage(f"view: every stream, raw and derived, on one timeline -> {rrd}")
@@ -72,4 +92,8 @@ def demo(args: argparse.Namespace) -> int:
     print(f"{len(report.shown)} entities, {rows} rows in {report.seconds:.1f} s")
     print(open_hint(rrd))
     print(f"or serve it to a browser: motionlog view {derived} --serve")
+    if robot_log is not None:  # the biped's own session (mode II)
+        robot_rrd = robot_log.with_suffix(".rrd")
+        convert(robot_log, robot_rrd, progress=False)
+        print(f"the biped: {robot_rrd}")
     return 0
