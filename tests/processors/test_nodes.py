@@ -132,7 +132,10 @@ def test_live_record_publish_through_a_node(tmp_path):
 def test_process_unknown_name_is_one_line():
     res = motionlog("process", "nope")
     assert res.returncode == 2
-    known = "echo, robot.retarget, window_mean"
+    from motionlog.processors.registry import names
+
+    known = ", ".join(names())  # every registered processor (entry points), sorted
+    assert "echo, " in known and "window_mean" in known
     assert res.stderr.strip() == f"motionlog: unknown processor 'nope' (known: {known})"
 
 

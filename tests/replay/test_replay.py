@@ -178,7 +178,7 @@ def test_exceptions_reported_per_message(log2, tmp_path):
     [
         (
             ["--processors", "nope"],
-            "unknown processor 'nope' (known: echo, robot.retarget, window_mean)",
+            "unknown processor 'nope' (known: ",  # then every registered name
         ),
         (
             ["--processors", "echo", "--param", "echo.topics=/glove/left"],
