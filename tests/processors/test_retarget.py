@@ -119,7 +119,7 @@ def test_45_to_25_dof_on_the_shared_walk(shared_data):
 
 
 def test_missing_joint_is_named():
-    with pytest.raises(MotionlogError, match=r"no rotations for left_hand \(looked for LeftHand\)"):
+    with pytest.raises(MotionlogError, match=r"no rotations for left_hand \(looked for LeftHand, "):
         HumanoidRetargeter("humanoid25").process(_skeleton({}))
 
 
