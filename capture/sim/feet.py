@@ -200,6 +200,7 @@ def _render_swing(a: Footprint, b: Footprint, t, sl, ankle, yaw, pitch, body: Bo
         b.th_on if b.on_kind == "heel" else 0.0,
         w1 * dur,
     )
-    if b.swing == "walk":  # toes stay down a while after toe-off
-        pitch[sl] -= 0.15 * s * (1 - s) ** 2 * 27 / 4
+    if b.swing == "walk":  # toes stay down a while after toe-off (from zero rate: the
+        # foot's rotation rate stays continuous through toe-off, as a real foot's does)
+        pitch[sl] -= 0.15 * s**2 * (1 - s) ** 3 / (0.4**2 * 0.6**3)
     yaw[sl] = a.yaw + (b.yaw - a.yaw) * _hermite5(s, 0.0, 0.0, 1.0, 0.0)

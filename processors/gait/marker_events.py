@@ -145,10 +145,11 @@ class MarkerEventDetector:
     min_rest_s: float = 0.08
     max_height: float = 0.04
     rocker_lift: float = 0.01
+    departure_m: float = 0.02
     hs_speed: float = 0.2
     to_speed: float = 0.2
     hs_offset_s: float = -0.002  # mean lag on the tuning subjects (1-4, seeds 3-5)
-    to_offset_s: float = 0.0015  # mean lag on the tuning subjects
+    to_offset_s: float = 0.0095  # mean lag on the tuning subjects (5-14, seeds 5-6)
 
     def detect(
         self, time_ns: np.ndarray, heel: np.ndarray, toe: np.ndarray, ankle: np.ndarray, foot: str
@@ -201,6 +202,8 @@ class MarkerEventDetector:
                 continue
             hs = _crossing(t, v1h, s, -1, self.hs_speed)
             to = _crossing(t, v1t, e - 1, +1, self.to_speed)
+            if to is not None:  # refine: where the toe point's departure from rest begins
+                to = _departure(t, pt, to, self.departure_m)
             hs = None if hs is None else hs - self.hs_offset_s
             to = None if to is None else to - self.to_offset_s
             # walking: heel first (toes still up at the landing), toes last (heel up)
@@ -283,6 +286,34 @@ def _bridge(mask: np.ndarray, unknown: np.ndarray) -> np.ndarray:
         if a > 0 and b < len(mask) and out[a - 1] and out[b]:
             out[a:b] = True
     return out
+
+
+def _departure(t, p, near: float, reach_m: float, back_s: float = 0.12) -> float | None:
+    """Start of a point's departure from rest, before ``near``: it leaves with a finite
+    acceleration, so its distance from rest grows as ``c (t - t0)^2``; ``t0`` is fitted
+    (grid of 0.5 ms, ``c`` by least squares) to the samples from ``back_s`` before ``near``
+    until the distance passes ``reach_m``."""
+    i0 = int(np.searchsorted(t, near - back_s))
+    i1 = int(np.searchsorted(t, near))
+    while i1 < len(t) - 1 and t[i1] - near < 0.1:
+        i1 += 1
+        if np.isfinite(p[i1]).all() and np.linalg.norm(p[i1] - p[i0]) > reach_m:
+            break
+    seg = slice(i0, i1 + 1)
+    ts, ps = t[seg], p[seg]
+    ok = np.isfinite(ps).all(axis=1)
+    if ok.sum() < 6 or not ok[0]:
+        return near
+    ts, ps = ts[ok], ps[ok]
+    rest = np.median(ps[: max(3, len(ps) // 4)], axis=0)
+    d = np.linalg.norm(ps - rest, axis=1)
+    grid = np.arange(ts[0], min(near, ts[-1]), 0.0005)
+    if not len(grid):
+        return near
+    u = np.clip(ts[None, :] - grid[:, None], 0.0, None) ** 2
+    c = (u * d).sum(axis=1) / np.maximum((u * u).sum(axis=1), 1e-12)
+    sse = ((d[None, :] - c[:, None] * u) ** 2).sum(axis=1)
+    return float(grid[int(np.argmin(sse))])
 
 
 def _above(t, z, at: float, level: float) -> bool:
