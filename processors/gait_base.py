@@ -7,6 +7,7 @@ returning ``{topic: columns}`` for the settled stretch ``[lo, hi)`` of log time.
 
 from __future__ import annotations
 
+import sys
 from typing import Any, ClassVar
 
 import numpy as np
@@ -46,7 +47,14 @@ class WindowedGaitProcessor(Processor):
 
     def on_end(self) -> Outputs:
         self.sched.finish()
-        return self._flush()
+        out = self._flush()
+        for line in self.notes():
+            print(f"{self.name}: {line}", file=sys.stderr)
+        return out
+
+    def notes(self) -> list[str]:
+        """One-line notes at the end of a stream (no walking found, a foot missing)."""
+        return []
 
     def _tick(self, window_lo: int, tick: int, lo: int, hi: int) -> None:
         win = {k: b.window(window_lo, tick) for k, b in self.sched.buffers.items()}
@@ -64,3 +72,14 @@ class WindowedGaitProcessor(Processor):
 
     def emit(self, window: dict, lo: int, hi: int) -> dict[str, dict[str, np.ndarray] | None]:
         raise NotImplementedError
+
+
+def foot_notes(topics: dict[str, str], buffers: dict, counts: dict[str, int]) -> list[str]:
+    """Notes for feet whose input is missing or gave no events."""
+    out = []
+    for foot, topic in topics.items():
+        if topic not in buffers:
+            out.append(f"no {topic} in the stream: no {foot}-foot events")
+        elif not counts.get(foot):
+            out.append(f"no {foot}-foot gait events in {topic} (no walking found)")
+    return out

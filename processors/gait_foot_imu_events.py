@@ -13,7 +13,7 @@ from collections.abc import Sequence
 from motionlog.schemas import catalogue as cat
 
 from .gait.stream import FOOT_IMU_TOPICS, event_columns, foot_imu_window
-from .gait_base import WindowedGaitProcessor
+from .gait_base import WindowedGaitProcessor, foot_notes
 from .runtime import Param, Port
 
 
@@ -30,4 +30,13 @@ class FootImuEvents(WindowedGaitProcessor):
 
     def emit(self, window, lo, hi):
         ev = foot_imu_window(window).between(lo, hi)
+        for f in ev.foot:
+            self.counts[str(f)] = self.counts.get(str(f), 0) + 1
         return {self.params["topic"]: event_columns(ev, "foot_imu")}
+
+    def reset(self) -> None:
+        super().reset()
+        self.counts: dict[str, int] = {}
+
+    def notes(self) -> list[str]:
+        return foot_notes(FOOT_IMU_TOPICS, self.sched.buffers, self.counts)

@@ -12,7 +12,7 @@ from collections.abc import Sequence
 from motionlog.schemas import catalogue as cat
 
 from .gait.stream import INSOLE_TOPICS, event_columns, insole_window
-from .gait_base import WindowedGaitProcessor
+from .gait_base import WindowedGaitProcessor, foot_notes
 from .runtime import Param, Port
 
 
@@ -29,4 +29,13 @@ class InsoleEvents(WindowedGaitProcessor):
 
     def emit(self, window, lo, hi):
         ev = insole_window(window).between(lo, hi)
+        for f in ev.foot:
+            self.counts[str(f)] = self.counts.get(str(f), 0) + 1
         return {self.params["topic"]: event_columns(ev, "insole")}
+
+    def reset(self) -> None:
+        super().reset()
+        self.counts: dict[str, int] = {}
+
+    def notes(self) -> list[str]:
+        return foot_notes(INSOLE_TOPICS, self.sched.buffers, self.counts)

@@ -148,9 +148,12 @@ def test_foot_imus_only_and_a_missing_foot(tmp_path):
     assert not ph["walking"].any()  # one foot: no strides can be confirmed
 
 
-def test_standing_only_gives_no_events(tmp_path):
+def test_standing_only_gives_no_events(tmp_path, capsys):
     s = simulate(2.0, SEED, video=False, subject=SUBJECT)  # stands the first 2-3 s
     record_session(s, tmp_path / "stand.mcap")
+    run_log(tmp_path / "stand.mcap", ["gait.insole_events"])
+    err = capsys.readouterr().err
+    assert "gait.insole_events: no left-foot gait events in /insole/left (no walking found)" in err
     res = run_log(tmp_path / "stand.mcap", ["gait.phase"])
     assert len(res.columns("/gait/events").get("log_time", [])) == 0
     assert not res.columns("/gait/phase").get("walking", np.zeros(0, bool)).any()
