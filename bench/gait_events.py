@@ -148,6 +148,69 @@ def session_figures(subject: int, seed: int, duration: float, gm_python: Path | 
     }
 
 
+def processor_figures(subject: int, seed: int, duration: float) -> dict:
+    """The same figures from the processors' own outputs (the labels issue 12 trains on):
+    the session recorded, synced (``motionlog sync``), run through gait.phase,
+    gait.pelvis_velocity and gait.joint_angles in-process; shared time -> true time by the
+    simulator's stated reference clock (so the sync error is included)."""
+    from motionlog.capture.recorder import record_session
+    from motionlog.capture.sync.rewrite import sync_file
+    from motionlog.processors.runtime import run_log
+
+    s = simulate(duration, seed, video=False, subject=subject)
+    truth = s.metadata["motionlog.truth"]
+    ref = GaitEvents.build([(t, f, e, 1.0) for t, f, e in true_events(truth)])
+    with tempfile.TemporaryDirectory() as tmp:
+        raw, synced = Path(tmp) / "raw.mcap", Path(tmp) / "synced.mcap"
+        record_session(s, raw)
+        sync_file(raw, synced)
+        res = run_log(synced, ["gait.phase", "gait.pelvis_velocity", "gait.joint_angles"])
+    c = truth["clocks"]["mocap"]
+
+    def true_of(ns):
+        return np.round((ns - c["offset_ns"]) / (1 + c["drift_ppm"] * 1e-6)).astype(np.int64)
+
+    ev = res.columns("/gait/events")
+    scores = {}
+    for src in ("insole", "foot_imu", "markers"):
+        m = ev["source"] == src
+        det = GaitEvents.build([
+            (int(t), str(f), str(k), 1.0)
+            for t, f, k in zip(true_of(ev["log_time"][m]), ev["foot"][m], ev["event"][m],
+                               strict=True)
+        ])  # fmt: skip
+        scores[src] = score_events(ref, det)
+    tg, g = stream_true(s, "/truth/gait")
+    ph = res.columns("/gait/phase")
+    idx = np.clip(np.searchsorted(true_of(ph["log_time"]), tg), 0, len(ph["log_time"]) - 1)
+    phase = ph["phase"][idx]
+    last_to = ref.select("right", "toe_off").max()
+    m = g.columns["walking"] & (tg < last_to)
+    phase_err = circular_phase_error(phase, g.columns["phase"])[m]
+    vel = res.columns("/gait/velocity_mocap")
+    tv_ = true_of(vel["log_time"])
+    h = g.columns["heading"].astype(float)
+    tv = g.columns["pelvis_velocity"]
+    w = g.columns["walking"]
+    vx_true = np.cos(h) * tv[:, 0] + np.sin(h) * tv[:, 1]
+    vx = np.interp(tg, tv_, vel["pelvis_velocity"][:, 0])
+    vz = np.interp(tg, tv_, vel["pelvis_velocity"][:, 2])
+    ja = res.columns("/gait/joint_angles_mocap")
+    tj_, pos = true_of(ja["log_time"]), ja["position"]
+    tj, j = stream_true(s, "/truth/joint_states")
+    joint_err = {
+        name: np.abs(np.degrees(np.interp(tj, tj_, pos[:, k]) - j.columns["position"][:, k]))
+        for k, name in enumerate(LEG_JOINTS)
+    }
+    return {
+        "scores": scores,
+        "phase_err": phase_err,
+        "vx_err": np.abs(vx - vx_true)[w],
+        "vz_err": np.abs(vz - tv[:, 2])[w],
+        "joint_err": joint_err,
+    }
+
+
 def run_gaitmap(py: Path, imu_data: dict, ref: GaitEvents, truth: dict) -> GaitEvents:
     """gaitmap's HerzerEventDetection on the foot IMUs (see the module docstring)."""
     walks = [(w["start_ns"], w["end_ns"]) for w in truth["walks"]]
@@ -186,6 +249,13 @@ def main() -> None:
     ap.add_argument("--duration", type=float, default=120.0)
     ap.add_argument("--gaitmap-venv", default="/tmp/motionlog-gaitmap")
     ap.add_argument("--no-gaitmap", action="store_true")
+    ap.add_argument(
+        "--via",
+        choices=("library", "processors"),
+        default="library",
+        help="score the methods on true-time arrays (library) or the processors' own labels "
+        "on recorded, synced logs (processors; gaitmap still on the true-time arrays)",
+    )
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args()
     t0 = time.perf_counter()
@@ -193,7 +263,13 @@ def main() -> None:
     runs = []
     for subject in ranges(args.subjects):
         for seed in ranges(args.seeds):
-            runs.append(session_figures(subject, seed, args.duration, gm))
+            run = session_figures(subject, seed, args.duration, gm)
+            if args.via == "processors":
+                gmap = run["scores"].get("gaitmap")
+                run = processor_figures(subject, seed, args.duration)
+                if gmap is not None:
+                    run["scores"]["gaitmap"] = gmap
+            runs.append(run)
             print(f"subject {subject} seed {seed}: done", file=sys.stderr)
     sources = ["insole", "foot_imu", "markers"] + ([] if gm is None else ["gaitmap"])
     events = {
@@ -213,7 +289,7 @@ def main() -> None:
         },
     }
     print(f"{len(runs)} sessions x {args.duration:g} s, subjects {args.subjects}, seeds "
-          f"{args.seeds}, {time.perf_counter() - t0:.0f} s")  # fmt: skip
+          f"{args.seeds}, via {args.via}, {time.perf_counter() - t0:.0f} s")  # fmt: skip
     head = f"{'source':10} {'event':12} {'median ms':>10} {'p95 ms':>8} {'recall':>7}"
     print(head + f" {'precision':>9}")
     for src, kinds in events.items():
