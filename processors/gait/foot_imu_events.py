@@ -85,7 +85,7 @@ class FootImuEventDetector:
     hs_window_s: float = 0.15
     impact_excess: float = 4.0
     to_window_s: float = 0.45
-    to_offset_s: float = 0.0055
+    to_offset_s: float = 0.0064
 
     def detect(
         self, time_ns: np.ndarray, acc: np.ndarray, gyro: np.ndarray, foot: str

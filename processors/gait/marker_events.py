@@ -149,7 +149,7 @@ class MarkerEventDetector:
     hs_speed: float = 0.2
     to_speed: float = 0.2
     hs_offset_s: float = -0.002  # mean lag on the tuning subjects (1-4, seeds 3-5)
-    to_offset_s: float = 0.0095  # mean lag on the tuning subjects (5-14, seeds 5-6)
+    to_offset_s: float = 0.0102  # mean lag on the tuning subjects (5-24, seeds 5-6, 8)
 
     def detect(
         self, time_ns: np.ndarray, heel: np.ndarray, toe: np.ndarray, ankle: np.ndarray, foot: str

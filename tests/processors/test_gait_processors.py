@@ -20,12 +20,12 @@ from motionlog.processors.runtime import run_log
 from motionlog.schemas.log import LogReader
 from tests.processors.contract import ProcessorContract
 
-SUBJECT, SEED, SECONDS = 2, 41, 20.0
+SUBJECT, SEED, SECONDS = 2, 41, 16.0
 
 
 @cache
 def synced_log() -> Path:
-    """A 20 s session of subject 2 (not the default), recorded and synced once."""
+    """A 16 s session of subject 2 (not the default), recorded and synced once."""
     d = Path(tempfile.mkdtemp(prefix="motionlog-gait-"))
     session = simulate(SECONDS, SEED, video=False, subject=SUBJECT)
     record_session(session, d / "raw.mcap")
@@ -174,3 +174,21 @@ def test_viewer_shows_events_on_their_sensor_plots(tmp_path):
         panels[s.panel].add(s.topic)
     assert {"/truth/joint_states", "/gait/joint_angles_mocap"} <= panels["left_knee flexion (rad)"]
     assert {"/truth/gait", "/gait/phase"} <= panels["gait phase"]
+
+
+def test_labels_byte_identical_across_replay_rates(tmp_path):
+    """Over the bus (one process per processor): --max and --rate 4 write the same bytes."""
+    from motionlog.replay.orchestrator import ReplayRequest, replay
+    from motionlog.replay.player import PlayOptions
+
+    outs = []
+    for name, rate in (("max", None), ("rate4", 4.0)):
+        out = tmp_path / f"{name}.mcap"
+        req = ReplayRequest(source=str(synced_log()), out=str(out), processors=["gait.phase"],
+                            play=PlayOptions(rate=rate))  # fmt: skip
+        replay(req)
+        with LogReader(out) as r:
+            outs.append({t: [(m.log_time, bytes(m.data)) for m in r.raw_messages([t])]
+                         for t in ("/gait/phase", "/gait/events")})  # fmt: skip
+    assert len(outs[0]["/gait/phase"]) > 1000 and len(outs[0]["/gait/events"]) > 20
+    assert outs[0] == outs[1]
