@@ -13,6 +13,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.ndimage import uniform_filter1d
 from scipy.signal import savgol_filter
 
 from .pelvis import PelvisTracker, walks
@@ -48,6 +49,13 @@ class PelvisVelocityEstimator:
         pos = pel.origin_
         dt = float(np.median(np.diff(t)))
         win = max(5, int(round(self.window_s / dt)) | 1)
+        if n < win:  # too short to differentiate: nothing to say
+            self.velocity_ = self.world_velocity_ = np.full((n, 3), np.nan)
+            self.position_ = pel.origin_
+            self.heading_ = np.zeros(n)
+            self.walking_ = np.zeros(n, dtype=bool)
+            self.speed_ = np.zeros(n)
+            return self
         ok = np.isfinite(pos).all(axis=1)
         filled = interpolate_gaps(t, pos, 10.0)
         filled = np.where(np.isfinite(filled), filled, 0.0)
@@ -67,7 +75,7 @@ class PelvisVelocityEstimator:
         )
         k = max(1, int(round(0.5 / dt)))
         hv = np.nan_to_num(np.hypot(vel[:, 0], vel[:, 1]))
-        self.speed_ = np.convolve(hv, np.ones(2 * k + 1) / (2 * k + 1), mode="same")
+        self.speed_ = uniform_filter1d(hv, 2 * k + 1, mode="nearest")
         self.position_ = pos
         self.heading_ = heading
         self.walking_ = walking

@@ -120,12 +120,12 @@ class TickScheduler:
         while self.next_tick <= ready:
             tick = self.next_tick
             lo, hi = self.emitted_to, tick - self.settle
-            if hi > lo:
-                self.work(tick - self.window, tick, lo, hi)
-                self.emitted_to = hi
             self.next_tick += self.hop
             for b in self.buffers.values():
-                b.trim(tick + self.hop - self.window - self.hop)
+                b.trim(tick - self.window)
+            if hi > lo:
+                self.emitted_to = hi  # a failing run loses its stretch, not the stream
+                self.work(tick - self.window, tick, lo, hi)
 
     def finish(self) -> None:
         latest = [b.latest for b in self.buffers.values() if b.latest is not None]

@@ -186,3 +186,31 @@ def test_joint_angles_from_markers():
         for k, name in enumerate(LEG_JOINTS):
             err = np.degrees(np.interp(tj, t, est.angles_[name]) - st.columns["position"][:, k])
             assert np.nanmean(np.abs(err)) <= 1.5, name
+
+
+def test_short_windows_and_a_failing_run_do_not_cascade():
+    """A window shorter than the filters (a stream's first tick) gives a clean answer, and
+    one failing run of the scheduler loses its own stretch only."""
+    from motionlog.processors.gait.windowed import TickScheduler
+
+    g = sim_gait(SEEDS[0])
+    t, mk = g.markers()
+    est = PelvisVelocityEstimator().estimate(t[:50], np.stack([mk[n][:50] for n in PELVIS], 1))
+    assert est.velocity_.shape == (50, 3) and len(est.speed_) == 50
+    runs = []
+
+    def work(window_lo, tick, lo, hi):
+        runs.append((lo, hi))
+        if len(runs) == 2:
+            raise ValueError("boom")
+
+    sched = TickScheduler(["a"], work, window_s=10.0, hop_s=1.0, settle_s=2.0)
+    lt = np.arange(0, 20_000_000_000, 10_000_000, dtype=np.int64)
+    for i in range(0, len(lt), 100):
+        try:
+            sched.push("a", lt[i : i + 100], lt[i : i + 100], {"x": np.zeros(100)})
+        except ValueError:
+            pass
+    his = [hi for _, hi in runs]
+    assert len(runs) >= 15 and his == sorted(set(his))  # every stretch once, in order
+    assert all(a[1] == b[0] for a, b in zip(runs[:-1], runs[1:], strict=True))
