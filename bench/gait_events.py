@@ -182,8 +182,11 @@ def processor_figures(subject: int, seed: int, duration: float) -> dict:
         scores[src] = score_events(ref, det)
     tg, g = stream_true(s, "/truth/gait")
     ph = res.columns("/gait/phase")
-    idx = np.clip(np.searchsorted(true_of(ph["log_time"]), tg), 0, len(ph["log_time"]) - 1)
-    phase = ph["phase"][idx]
+    # the 100 Hz label grid at the truth's instants: interpolated on the unit circle
+    z = np.exp(2j * np.pi * ph["phase"].astype(float))
+    tp = true_of(ph["log_time"])
+    zi = np.interp(tg, tp, z.real) + 1j * np.interp(tg, tp, z.imag)
+    phase = np.mod(np.angle(zi) / (2 * np.pi), 1.0)
     last_to = ref.select("right", "toe_off").max()
     m = g.columns["walking"] & (tg < last_to)
     phase_err = circular_phase_error(phase, g.columns["phase"])[m]
