@@ -2,8 +2,9 @@
 
 Device times are mapped back to true time with the clock parameters the simulator states in
 its truth record, so each check compares what two devices saw of the same instant.
-``MOTIONLOG_SIM_TEST_SEED`` picks the seed of the shared 40 s session (default 7), to run
-the physics checks on other seeds.
+``MOTIONLOG_SIM_TEST_SEED`` picks the seed of the shared 40 s session (default 7) and
+``MOTIONLOG_SIM_TEST_SUBJECT`` its subject (default 1), to run the physics checks on other
+seeds and subjects.
 """
 
 from __future__ import annotations
@@ -24,7 +25,9 @@ G = 9.81
 
 @pytest.fixture(scope="module")
 def session():
-    return simulate(40.0, int(os.environ.get("MOTIONLOG_SIM_TEST_SEED", "7")), video=False)
+    seed = int(os.environ.get("MOTIONLOG_SIM_TEST_SEED", "7"))
+    subject = int(os.environ.get("MOTIONLOG_SIM_TEST_SUBJECT", "1"))  # capture/sim/subjects.py
+    return simulate(40.0, seed, video=False, subject=subject)
 
 
 def _streams(s):
