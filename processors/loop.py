@@ -71,7 +71,7 @@ def encode_columns(typename: str, cols: Mapping[str, Any]) -> tuple[np.ndarray, 
     for k, v in fields.items():
         arr = np.asarray(v) if not isinstance(v, np.ndarray) else v
         if arr.dtype == object or arr.dtype.kind in "US":
-            if not all(_same(x, first[k]) for x in v):
+            if not _constant(arr, first[k]):
                 fixed = False
                 break
             continue  # constant: already in the template
@@ -80,6 +80,13 @@ def encode_columns(typename: str, cols: Mapping[str, Any]) -> tuple[np.ndarray, 
     if out is not None:
         return log_time, publish_time, [r.tobytes() for r in out]
     return log_time, publish_time, [encode(build(typename, r), typename) for r in rows(fields)]
+
+
+def _constant(arr: np.ndarray, first: Any) -> bool:
+    """Whether every row of a string/object column equals ``first``."""
+    if isinstance(first, (str, bytes)) and arr.ndim == 1:
+        return bool(np.all(arr == first))  # one comparison per row, in C
+    return all(_same(x, first) for x in arr)
 
 
 def _same(a: Any, b: Any) -> bool:
@@ -282,6 +289,16 @@ def jsonable(params: Mapping[str, Any]) -> dict[str, Any]:
     return {k: one(v) for k, v in params.items()}
 
 
+def model_attachments(procs: Iterable[Processor]) -> list[tuple[str, Path]]:
+    """``(attachment name, model file)`` of every processor with ``attach_model``."""
+    out = []
+    for proc in procs:
+        path = proc.model() if type(proc).attach_model else None
+        if path is not None:
+            out.append((path.name, path))
+    return out
+
+
 def provenance(name: str, proc: Processor, binding: Binding, ctx: Context) -> dict[str, Any]:
     """The ``motionlog.processor.<name>`` record of an output file."""
     cls = type(proc)
@@ -410,11 +427,20 @@ class _Sink:
         self.merge = OrderedMerge(list(self.cids))
         self.counts = dict.fromkeys(self.cids, 0)
 
-    def write_ready(self) -> None:
-        write, cids, counts = self.writer.write, self.cids, self.counts
-        for t, tp, (pt, d) in self.merge.ready():
-            write(cids[tp], t, pt, d)
+    def write(self, released: Iterable[tuple[int, str, Any]]) -> None:
+        """Released messages into the log's chunks at once (as the collector does)."""
+        cids, counts = self.cids, self.counts
+        ids, lts, pts, datas = [], [], [], []
+        for t, tp, (pt, d) in released:
+            ids.append(cids[tp])
+            lts.append(t)
+            pts.append(pt)
+            datas.append(d)
             counts[tp] += 1
+        self.writer.write_batch(ids, lts, pts, datas)
+
+    def write_ready(self) -> None:
+        self.write(self.merge.ready())
 
 
 def session_context(reader: Any, wanted: Iterable[str]) -> tuple[dict[str, bytes], dict]:
@@ -595,9 +621,7 @@ def _stop_reason(s: Stage) -> str:
 def _close_sink(sink: _Sink, reader: Any, stages: list[Stage], log: Path, derived_only: bool):
     """Drain, then write records the way the collector does (same bytes as a bus replay)."""
     merge = sink.merge
-    for t, tp, (pt, d) in merge.drain():
-        sink.writer.write(sink.cids[tp], t, pt, d)
-        sink.counts[tp] += 1
+    sink.write(merge.drain())
     records = {f"motionlog.processor.{s.name}": provenance(s.name, s.proc, s.binding, s.ctx)
                for s in stages}  # fmt: skip
     for doc in records.values():
@@ -626,8 +650,13 @@ def _close_sink(sink: _Sink, reader: Any, stages: list[Stage], log: Path, derive
     for name, doc in reader.metadata().items():
         if name != REPLAY_RECORD and name not in records:
             w.add_metadata(name, doc)
+    attached = set(reader.attachments())
     for name, (media_type, data) in reader.attachments().items():
         w.add_attachment(name, media_type, data)
+    for name, path in model_attachments(s.proc for s in stages):  # attach_model processors
+        if name not in attached:
+            attached.add(name)
+            w.add_attachment(name, "application/octet-stream", path.read_bytes())
     for name, doc in records.items():
         w.add_metadata(name, doc)
     w.add_metadata(REPLAY_RECORD, record)
