@@ -187,6 +187,8 @@ def cut(session: dict, start: float, end: float, label: str, groups: dict, sourc
 
 def load_clips(inputs: list[str], labels: str) -> list[Clip]:
     """Every labelled clip of the inputs; one clear line for anything that does not fit."""
+    import sys
+
     from tqdm import tqdm
 
     src = LabelSource.parse(labels)
@@ -195,7 +197,13 @@ def load_clips(inputs: list[str], labels: str) -> list[Clip]:
     csv_rows: dict[str, list[dict]] = {}
     if src.kind == "csv":
         csv_rows = read_segments_csv(Path(src.value))
-    for path in tqdm(files, desc="loading", unit="file", leave=False, disable=len(files) < 20):
+    for path in tqdm(
+        files,
+        desc="loading",
+        unit="file",
+        leave=False,
+        disable=len(files) < 20 or not sys.stderr.isatty(),
+    ):
         if src.kind == "name":
             m = re.search(src.value, path.name)
             if not m:

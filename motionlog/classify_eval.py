@@ -39,12 +39,19 @@ def cross_validate(
     progress: str | None = None,
 ) -> dict:
     """Predictions for every clip from models trained without its group."""
+    import sys
+
     from tqdm import tqdm
 
     labels = list(labels)
     pred: list[str | None] = [None] * len(labels)
     folds = group_folds(groups, k)
-    for test in tqdm(folds, desc=progress or "folds", leave=False, disable=progress is None):
+    for test in tqdm(
+        folds,
+        desc=progress or "folds",
+        leave=False,
+        disable=progress is None or not sys.stderr.isatty(),
+    ):
         train = np.setdiff1d(np.arange(len(labels)), test)
         out = fit_predict(
             [features[i] for i in train], [labels[i] for i in train], [features[i] for i in test]
