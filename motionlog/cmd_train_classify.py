@@ -48,7 +48,7 @@ def register(kinds: argparse._SubParsersAction) -> None:
         "--folds",
         type=int,
         default=0,
-        help="k folds of groups (default 0: one fold per group; -1: no CV)",
+        help="k folds of groups (default 0: one fold per group, 4 with --group file; -1: no CV)",
     )
     p.add_argument("--states", type=int, default=8, help="HMM states per class (default 8)")
     p.add_argument("--covariance", default="diag", help="diag, full, spherical or tied")
@@ -132,7 +132,8 @@ def train_classify(args: argparse.Namespace) -> int:
     results: dict[str, dict] = {}
     timing: dict[str, float] = {}
     if args.folds >= 0:
-        k = args.folds or None
+        # one fold per group; clips as groups (the default) get the seed's 4 folds instead
+        k = args.folds or (4 if args.group == "file" else None)
         for name, xs in feats.items():
             t1 = time.perf_counter()
 
