@@ -23,6 +23,7 @@ COMMAND_MODULES = (
     "motionlog.cmd_replay",
     "motionlog.cmd_process",
     "motionlog.cmd_view",
+    "motionlog.cmd_train",
 )
 
 

@@ -1,0 +1,134 @@
+"""``motionlog train encoder|decoder SESSION.mcap... -o model.pt``: seed 003's learned gait models.
+
+Builds the dataset from the rig's labels (walking only: phase from the insoles, velocity and
+joint angles from the markers; never ``/truth``), trains (see
+:mod:`motionlog.processors.gaitml.training`), and writes the model file, a loss-curve PNG
+beside it (``model_loss.png``) and the training report with timings (``model.json``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("train", help="train the pelvis-IMU encoder or the joint-angle decoder")
+    p.add_argument("kind", choices=("encoder", "decoder"))
+    p.add_argument("sessions", nargs="+", metavar="SESSION.mcap", help="synced, labelled logs")
+    p.add_argument("-o", "--output", required=True, help="model file to write (.pt)")
+    p.add_argument("--seed", type=int, default=0, help="seed of initialisation and shuffling")
+    p.add_argument(
+        "--split",
+        choices=("time", "subject"),
+        default="time",
+        help="75/10/15 contiguous time blocks per session, or by subject",
+    )
+    p.add_argument(
+        "--epochs", type=int, default=40, help="most epochs (early stopping ends sooner)"
+    )
+    p.add_argument("--patience", type=int, default=5, help="epochs without validation gain")
+    p.add_argument("--lr", type=float, default=5e-4, help="initial learning rate (Adam)")
+    p.add_argument("--decay", type=float, default=0.95, help="learning-rate factor per epoch")
+    p.add_argument("--batch", type=int, default=32)
+    p.add_argument("--window", type=int, default=10, help="frames per input window")
+    p.add_argument("--hidden", type=int, default=None, help="encoder LSTM units (default 64)")
+    p.add_argument(
+        "--phase-head",
+        choices=("clip", "sincos"),
+        default=None,
+        help="encoder phase head (default sincos)",
+    )
+    p.add_argument(
+        "--frame",
+        choices=("sensor", "heading_free"),
+        default=None,
+        help="encoder input frame (default sensor)",
+    )
+    p.add_argument("--stride", type=int, default=1, help="keep every N-th training window")
+    p.add_argument("--max-windows", type=int, default=None, help="cap on training windows")
+    p.add_argument(
+        "--labels",
+        choices=("channels", "provisional"),
+        default="channels",
+        help="label channels of the log (default) or rough provisional labels "
+        "computed here from insoles and markers (development only)",
+    )
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=train)
+
+
+def train(args: argparse.Namespace) -> int:
+    import torch
+
+    from motionlog.processors.gaitml.modelfile import to_bytes
+    from motionlog.processors.gaitml.session import load_session
+    from motionlog.processors.gaitml.training import TrainOptions
+    from motionlog.processors.gaitml.training import train as run
+    from motionlog.schemas.errors import MotionlogError
+    from motionlog.schemas.log import check_writable
+
+    out = check_writable(args.output)
+    for name in ("epochs", "patience", "batch", "window", "stride"):
+        if getattr(args, name) < 1:
+            raise MotionlogError(f"--{name} must be >= 1, got {getattr(args, name)}")
+    torch.set_num_threads(int(os.environ.get("MOTIONLOG_TORCH_THREADS", "1")))
+    t0 = time.perf_counter()
+    need = ("phase", "velocity") if args.kind == "encoder" else ("phase", "velocity", "joints")
+    sessions = [load_session(p, need, labels=args.labels) for p in args.sessions]
+    config: dict = {"window": args.window, "stride": args.stride}
+    if args.kind == "encoder":
+        for key, val in (
+            ("hidden", args.hidden),
+            ("phase_head", args.phase_head),
+            ("frame", args.frame),
+        ):
+            if val is not None:
+                config[key] = val
+    elif args.hidden or args.phase_head or args.frame:
+        raise MotionlogError("--hidden, --phase-head and --frame are encoder options")
+    opts = TrainOptions(
+        seed=args.seed,
+        epochs=args.epochs,
+        patience=args.patience,
+        lr=args.lr,
+        decay=args.decay,
+        batch=args.batch,
+        split=args.split,
+        progress=not args.no_progress,
+        max_train=args.max_windows,
+    )
+    png = out.with_name(out.stem + "_loss.png")
+    t1 = time.perf_counter()
+    doc = run(args.kind, sessions, config, opts, loss_png=png)
+    train_s = time.perf_counter() - t1
+    tmp = out.with_name(out.name + ".partial")
+    tmp.write_bytes(to_bytes(doc))
+    tmp.replace(out)
+    report = dict(
+        doc["report"],
+        train_s=round(train_s, 1),
+        total_s=round(time.perf_counter() - t0, 1),
+        config=doc["config"],
+        labels=doc["labels"],
+        sessions=doc["sessions"],
+    )
+    out.with_suffix(".json").write_text(json.dumps(report, indent=1) + "\n")
+    r = doc["report"]
+    test = r.get("test", r["validation"])
+    print(
+        f"{out}: {args.kind}, {r['windows']['train']} training windows, best epoch "
+        f"{r['best_epoch']}/{r['epochs_run']}, {train_s:.0f} s; test {_fmt(test)}; "
+        f"loss curve {png}",
+        file=sys.stderr,
+    )
+    return 0
+
+
+def _fmt(errors: dict) -> str:
+    if "joint_mae_deg" in errors:
+        return ", ".join(f"{k} {v:.2f} deg" for k, v in errors["joint_mae_deg"].items())
+    return ", ".join(f"{k} {v:.4f}" for k, v in errors.items())
