@@ -62,12 +62,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def train(args: argparse.Namespace) -> int:
-    import torch
-
-    from motionlog.processors.gaitml.modelfile import to_bytes
     from motionlog.processors.gaitml.session import load_session
-    from motionlog.processors.gaitml.training import TrainOptions
-    from motionlog.processors.gaitml.training import train as run
     from motionlog.schemas.errors import MotionlogError
     from motionlog.schemas.log import check_writable
 
@@ -75,10 +70,16 @@ def train(args: argparse.Namespace) -> int:
     for name in ("epochs", "patience", "batch", "window", "stride"):
         if getattr(args, name) < 1:
             raise MotionlogError(f"--{name} must be >= 1, got {getattr(args, name)}")
-    torch.set_num_threads(int(os.environ.get("MOTIONLOG_TORCH_THREADS", "1")))
     t0 = time.perf_counter()
     need = ("phase", "velocity") if args.kind == "encoder" else ("phase", "velocity", "joints")
     sessions = [load_session(p, need, labels=args.labels) for p in args.sessions]
+    import torch  # after the inputs are known good: a refusal stays quick
+
+    from motionlog.processors.gaitml.modelfile import to_bytes
+    from motionlog.processors.gaitml.training import TrainOptions
+    from motionlog.processors.gaitml.training import train as run
+
+    torch.set_num_threads(int(os.environ.get("MOTIONLOG_TORCH_THREADS", "1")))
     config: dict = {"window": args.window, "stride": args.stride}
     if args.kind == "encoder":
         for key, val in (
