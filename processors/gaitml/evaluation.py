@@ -1,0 +1,91 @@
+"""Scoring the learned models on a session against the simulator's truth (evaluation only).
+
+Everything is scored on the samples the truth marks as walking, where the model has a full
+window; phase error is circular. Used by bench/gait_models.py and the docs' figures.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .inference import circular_error, run_decoder, run_encoder
+from .kalman import GaitKalmanTracker
+from .modelfile import GaitModel
+from .session import DECODER_JOINTS, SessionData, Truth
+from .zupt import ZuptStrideSpeed, speed_at
+
+
+@dataclass
+class EncoderRun:
+    ends: np.ndarray
+    velocity: np.ndarray
+    phase: np.ndarray
+    kalman_velocity: np.ndarray
+    kalman_phase: np.ndarray
+    kalman_cadence: np.ndarray
+
+
+def encode_session(model: GaitModel, s: SessionData, tracker: GaitKalmanTracker | None = None):
+    ends, vel, phase = run_encoder(model, s.imu, s.quat)
+    trk = (tracker or GaitKalmanTracker()).fit_transform(s.t_ns[ends] / 1e9, phase, vel)
+    return EncoderRun(ends, vel, phase, trk.velocity_, trk.phase_, trk.cadence_)
+
+
+def encoder_errors(velocity, phase, truth: Truth, ends: np.ndarray) -> dict[str, float]:
+    m = truth.walking[ends]
+    return {
+        "vx_mae": float(np.mean(np.abs(velocity[m, 0] - truth.velocity[ends][m, 0]))),
+        "vz_mae": float(np.mean(np.abs(velocity[m, 1] - truth.velocity[ends][m, 1]))),
+        "phase_mae": float(np.mean(circular_error(phase[m], truth.phase[ends][m]))),
+    }
+
+
+def label_errors(s: SessionData, truth: Truth) -> dict[str, float]:
+    """How far the rig's own labels are from the truth (the floor under any learned figure)."""
+    m = truth.walking & s.walking & np.isfinite(s.phase) & np.isfinite(s.velocity).all(axis=1)
+    out = {
+        "vx_mae": float(np.mean(np.abs(s.velocity[m, 0] - truth.velocity[m, 0]))),
+        "vz_mae": float(np.mean(np.abs(s.velocity[m, 1] - truth.velocity[m, 1]))),
+        "phase_mae": float(np.mean(circular_error(s.phase[m], truth.phase[m]))),
+    }
+    mj = m & np.isfinite(s.joints).all(axis=1)
+    if mj.any():
+        err = np.degrees(np.mean(np.abs(s.joints[mj] - truth.joints[mj]), axis=0))
+        out["joint_mae_deg"] = {n: float(e) for n, e in zip(DECODER_JOINTS, err, strict=True)}
+    return out
+
+
+def decoder_errors(model: GaitModel, velocity, phase, truth: Truth, t_index: np.ndarray):
+    """Decoder fed per-sample (velocity, phase) at samples ``t_index``; scored vs truth."""
+    ends, y = run_decoder(model, velocity, phase)
+    idx = t_index[ends]
+    contiguous = (t_index[ends] - t_index[ends - (int(model.config["window"]) - 1)]) == (
+        int(model.config["window"]) - 1
+    )
+    m = truth.walking[idx] & contiguous
+    err = np.degrees(np.mean(np.abs(y[m, :4] - truth.joints[idx][m]), axis=0))
+    d = np.mean(np.abs(y[m, 4:6] - truth.delta[idx][m]), axis=0) * 1e3
+    return {
+        "joint_mae_deg": {n: float(e) for n, e in zip(DECODER_JOINTS, err, strict=True)},
+        "pelvis_dx_mae_mm": float(d[0]),
+        "pelvis_dz_mae_mm": float(d[1]),
+    }
+
+
+def zupt_speed(foot_streams: dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]], t_s):
+    """Per-sample stride speed from both foot IMUs (NaN outside detected strides)."""
+    strides = [ZuptStrideSpeed().fit(t, a, w).strides_ for t, a, w in foot_streams.values()]
+    return speed_at(np.concatenate(strides), t_s)
+
+
+def mean_dicts(parts: list[dict], weights: list[float]) -> dict:
+    """Weighted mean of nested dicts of floats (per-session figures -> one figure)."""
+    out: dict = {}
+    for key, val in parts[0].items():
+        if isinstance(val, dict):
+            out[key] = mean_dicts([p[key] for p in parts], weights)
+        else:
+            out[key] = float(np.average([p[key] for p in parts], weights=weights))
+    return out
