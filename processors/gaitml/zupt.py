@@ -22,6 +22,7 @@ import numpy as np
 from scipy.ndimage import uniform_filter1d
 
 G = 9.81
+SWING_SHARE = 0.6  # share of a stride the foot is not still (heel-off to foot-flat), about
 
 
 def _tilt_from_gravity(f: np.ndarray) -> np.ndarray:
@@ -70,7 +71,7 @@ class ZuptStrideSpeed:
         gyro_tol: float = 0.8,
         min_still: int = 4,
         stride_m: tuple[float, float] = (0.3, 2.2),
-        swing_s: tuple[float, float] = (0.2, 0.9),
+        swing_s: tuple[float, float] = (0.2, 1.3),
     ) -> None:
         self.acc_tol = acc_tol
         self.gyro_tol = gyro_tol
@@ -108,8 +109,11 @@ class ZuptStrideSpeed:
             swing = t_s[i1] - t_s[i0]
             ok = self.stride_m[0] <= length <= self.stride_m[1]
             ok &= self.swing_s[0] <= swing <= self.swing_s[1]
-            if ok and prev_land_t is not None and 0.6 <= t_s[i1] - prev_land_t <= 2.0:
-                rows.append((prev_land_t, t_s[i1], length, length / (t_s[i1] - prev_land_t)))
+            if ok:
+                span = None if prev_land_t is None else t_s[i1] - prev_land_t
+                if span is None or not 0.6 <= span <= 2.0:
+                    span = swing / SWING_SHARE  # first stride of a walk: cadence from the swing
+                rows.append((t_s[i1] - span, t_s[i1], length, length / span))
             prev_land_t = t_s[i1] if ok else None
         self.strides_ = np.array(rows, dtype=float).reshape(-1, 4)
         return self
