@@ -19,7 +19,6 @@ Biomed. Eng. 57(11), 2657-2666.
 from __future__ import annotations
 
 import numpy as np
-from scipy.ndimage import uniform_filter1d
 
 G = 9.81
 SWING_SHARE = 0.6  # share of a stride the foot is not still (heel-off to foot-flat), about
@@ -45,14 +44,14 @@ def _expm_so3(w: np.ndarray) -> np.ndarray:
 
 
 class ZuptStrideSpeed:
-    """Strides and their speed from one foot IMU.
+    """Strides and their speed from one foot IMU, sample by sample (causal, batch-free).
 
     Parameters
     ----------
     acc_tol
-        Zero velocity: | |a| - g | below this (m/s^2), over a 5-sample mean.
+        Zero velocity: | |a| - g | below this (m/s^2), over a trailing 5-sample mean.
     gyro_tol
-        Zero velocity: |omega| below this (rad/s).
+        Zero velocity: |omega| below this (rad/s), same mean.
     min_still
         Samples a zero-velocity interval lasts at least.
     stride_m, swing_s
@@ -62,7 +61,9 @@ class ZuptStrideSpeed:
     Attributes
     ----------
     strides_ : ndarray (K, 4)
-        Per stride: previous landing time, landing time (s), stride length (m), speed (m/s).
+        Per stride: start and landing time (s), stride length (m), speed (m/s). The start
+        is the previous landing of the same foot (the first stride of a walk: the landing
+        minus the swing over :data:`SWING_SHARE`).
     """
 
     def __init__(
@@ -78,51 +79,72 @@ class ZuptStrideSpeed:
         self.min_still = min_still
         self.stride_m = stride_m
         self.swing_s = swing_s
+        self.reset()
 
-    def still(self, acc: np.ndarray, gyro: np.ndarray) -> np.ndarray:
-        a = uniform_filter1d(np.linalg.norm(acc, axis=1), 5)
-        w = uniform_filter1d(np.linalg.norm(gyro, axis=1), 5)
-        s = (np.abs(a - G) < self.acc_tol) & (w < self.gyro_tol)
-        # drop runs shorter than min_still
-        d = np.diff(np.concatenate([[0], s.astype(np.int8), [0]]))
-        starts, ends = np.flatnonzero(d == 1), np.flatnonzero(d == -1)
-        out = np.zeros_like(s)
-        for a0, b0 in zip(starts, ends, strict=True):
-            if b0 - a0 >= self.min_still:
-                out[a0:b0] = True
-        return out
+    def reset(self) -> None:
+        self._norms: list[tuple[float, float]] = []  # last 5 (|a|, |w|)
+        self._run = 0  # consecutive still samples
+        self._still = True  # in a confirmed zero-velocity interval
+        self._buf: list[tuple[float, np.ndarray, np.ndarray]] = []  # since the last stillness
+        self._prev_land: float | None = None
+        self.strides_ = np.zeros((0, 4))
 
     def fit(self, t_s: np.ndarray, acc: np.ndarray, gyro: np.ndarray):
-        """Find the strides of one foot's stream (times s, acc m/s^2, gyro rad/s, sensor frame)."""
-        still = self.still(acc, gyro)
-        d = np.diff(still.astype(np.int8))
-        lift = np.flatnonzero(d == -1) + 1  # first moving sample
-        land = np.flatnonzero(d == 1) + 1  # first still sample
-        rows = []
-        prev_land_t = None
-        for i0 in lift:
-            later = land[land > i0]
-            if len(later) == 0:
-                break
-            i1 = int(later[0])
-            length = self._swing_length(t_s, acc, gyro, i0, i1)
-            swing = t_s[i1] - t_s[i0]
-            ok = self.stride_m[0] <= length <= self.stride_m[1]
-            ok &= self.swing_s[0] <= swing <= self.swing_s[1]
-            if ok:
-                span = None if prev_land_t is None else t_s[i1] - prev_land_t
-                if span is None or not 0.6 <= span <= 2.0:
-                    span = swing / SWING_SHARE  # first stride of a walk: cadence from the swing
-                rows.append((t_s[i1] - span, t_s[i1], length, length / span))
-            prev_land_t = t_s[i1] if ok else None
+        """All strides of one foot's stream (times s, acc m/s^2, gyro rad/s, sensor frame)."""
+        self.reset()
+        rows = self.push(t_s, acc, gyro)
         self.strides_ = np.array(rows, dtype=float).reshape(-1, 4)
         return self
 
+    def push(self, t_s: np.ndarray, acc: np.ndarray, gyro: np.ndarray) -> list[tuple]:
+        """Feed samples; returns the strides completed by them (rows as ``strides_``)."""
+        out = []
+        an = np.linalg.norm(acc, axis=1)
+        wn = np.linalg.norm(gyro, axis=1)
+        for k in range(len(t_s)):
+            self._norms = (self._norms + [(an[k], wn[k])])[-5:]
+            a, w = np.mean(self._norms, axis=0)
+            still = abs(a - G) < self.acc_tol and w < self.gyro_tol
+            self._run = self._run + 1 if still else 0
+            self._buf.append((float(t_s[k]), acc[k], gyro[k]))
+            if self._still:
+                if not still:  # lift-off: keep the last still samples for the tilt
+                    self._still = False
+                    self._buf = self._buf[-(self.min_still + 1) :]
+                else:
+                    self._buf = self._buf[-self.min_still :]
+            elif self._run >= self.min_still:  # landing confirmed
+                self._still = True
+                row = self._stride(self._buf[: len(self._buf) - self.min_still + 1])
+                if row is not None:
+                    out.append(row)
+                self._buf = self._buf[-self.min_still :]
+        return out
+
+    def _stride(self, buf) -> tuple | None:
+        n_pre = self.min_still
+        if len(buf) <= n_pre + 2:
+            return None
+        t = np.array([b[0] for b in buf])
+        acc = np.array([b[1] for b in buf])
+        gyro = np.array([b[2] for b in buf])
+        i0, i1 = n_pre, len(buf) - 1  # first moving sample, first still sample
+        length = self._swing_length(t, acc, gyro, i0, i1)
+        swing = t[i1] - t[i0]
+        ok = self.stride_m[0] <= length <= self.stride_m[1]
+        ok = ok and self.swing_s[0] <= swing <= self.swing_s[1]
+        land = t[i1]
+        prev, self._prev_land = self._prev_land, (land if ok else None)
+        if not ok:
+            return None
+        span = None if prev is None else land - prev
+        if span is None or not 0.6 <= span <= 2.0:
+            span = swing / SWING_SHARE  # first stride of a walk: cadence from the swing
+        return (land - span, land, length, length / span)
+
     @staticmethod
     def _swing_length(t_s, acc, gyro, i0: int, i1: int) -> float:
-        lo = max(i0 - 4, 0)
-        r = _tilt_from_gravity(acc[lo:i0].mean(axis=0)).T  # sensor -> level, as columns
-        r = r.T  # level <- sensor
+        r = _tilt_from_gravity(acc[:i0].mean(axis=0))  # level <- sensor
         n = i1 - i0 + 1
         f_level = np.zeros((n, 3))
         for k in range(n):
