@@ -52,10 +52,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--max-windows", type=int, default=None, help="cap on training windows")
     p.add_argument(
         "--labels",
-        choices=("channels", "provisional"),
-        default="channels",
-        help="label channels of the log (default) or rough provisional labels "
-        "computed here from insoles and markers (development only)",
+        choices=("auto", "channels", "processors", "provisional"),
+        default="auto",
+        help="auto (default): the log's label channels, else the gait label processors run "
+        "here in-process; provisional: rough labels from insoles and markers (development only)",
     )
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=train)

@@ -96,6 +96,25 @@ _IMPORTED = [
 ]  # fmt: skip
 CATALOGUE.update({c.topic: c for c in _IMPORTED})
 
+# Learned gait and synthesis (issue 12, seed 003): processors/gaitml/.
+_GAITML = [
+    ChannelSpec("/gait/phase_imu", GAIT_STATE, 100.0, "1, m/s", "walk",
+                "gait.encoder: phase (and velocity) from the pelvis IMU (Bi-LSTM)"),
+    ChannelSpec("/gait/velocity_imu", GAIT_STATE, 100.0, "m/s", "walk",
+                "gait.encoder: pelvis v_x along the walk, v_z up, from the pelvis IMU"),
+    ChannelSpec("/gait/velocity_zupt", GAIT_STATE, None, "m/s", "walk",
+                "gait.zupt_velocity: stride speed from the foot IMUs, at each landing"),
+    ChannelSpec("/gait/strides_zupt", SCALARS, None, "-, m, s, m/s", "walk",
+                "gait.zupt_velocity: foot, stride length, stride time, speed per stride"),
+    ChannelSpec("/synth/gait_state", GAIT_STATE, 100.0, "1, m/s", "walk",
+                "synth.fourier: phase and pelvis velocity from commands u and T (mode II)"),
+    ChannelSpec("/synth/joint_states", JOINT_STATE, 100.0, "rad", "body",
+                "synth.decoder: hip and knee flexion, right and left"),
+    ChannelSpec("/synth/pelvis_delta", SCALARS, 100.0, "m", "walk",
+                "synth.decoder: pelvis displacement per frame, dx along the walk, dz up"),
+]
+CATALOGUE.update({c.topic: c for c in _GAITML})
+
 SENSOR_TOPICS: tuple[str, ...] = tuple(c.topic for c in _SENSORS)
 
 # Derived channel namespaces: any topic under these prefixes is a known derived channel.

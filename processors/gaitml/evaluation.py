@@ -29,7 +29,9 @@ class EncoderRun:
 
 def encode_session(model: GaitModel, s: SessionData, tracker: GaitKalmanTracker | None = None):
     ends, vel, phase = run_encoder(model, s.imu, s.quat)
-    trk = (tracker or GaitKalmanTracker()).fit_transform(s.t_ns[ends] / 1e9, phase, vel)
+    trk = (tracker or GaitKalmanTracker(steady_dt=0.01)).fit_transform(
+        s.t_ns[ends] / 1e9, phase, vel
+    )
     return EncoderRun(ends, vel, phase, trk.velocity_, trk.phase_, trk.cadence_)
 
 

@@ -93,10 +93,13 @@ class FourierGait:
         dt = np.diff(t_s, prepend=t_s[:1])
         unwrapped = phase0 + np.cumsum(dt / T)
         phase = np.mod(unwrapped, 1.0)
-        basis = _basis(phase, u, self.n_harmonics)
-        vx = u + basis @ self.coef_x_
-        vz = self.offset_z_ + basis @ self.coef_z_
-        return phase, np.stack([vx, vz], axis=1)
+        return phase, self.velocity_at(phase, u)
+
+    def velocity_at(self, phase: np.ndarray, speed: np.ndarray) -> np.ndarray:
+        """(N, 2) v_x, v_z of the series at phases ``phase`` for speeds ``speed``."""
+        u = np.broadcast_to(np.asarray(speed, dtype=float), np.shape(phase))
+        basis = _basis(np.asarray(phase, dtype=float), u, self.n_harmonics)
+        return np.stack([u + basis @ self.coef_x_, self.offset_z_ + basis @ self.coef_z_], axis=1)
 
     def to_json(self) -> dict:
         return {

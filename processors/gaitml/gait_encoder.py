@@ -58,7 +58,7 @@ class GaitEncoder(Processor):
 
     def reset(self) -> None:
         self.queue = ChunkQueue(self.window, 6, self.params["batch"])
-        self.tracker = GaitKalmanTracker() if self.params["track"] else None
+        self.tracker = GaitKalmanTracker(steady_dt=0.01) if self.params["track"] else None
 
     def on_batch(self, topic: str, batch: Batch) -> Outputs:
         rows = np.concatenate([batch["linear_acceleration"], batch["angular_velocity"]], axis=1)
@@ -78,8 +78,12 @@ class GaitEncoder(Processor):
             if len(t) == 0:
                 continue
             if self.tracker is not None:
-                trk = np.array([self.tracker.step(ti / 1e9, p, v)
-                                for ti, p, v in zip(t, phase, vel, strict=True)])  # fmt: skip
+                trk = np.array(
+                    [
+                        self.tracker.step(ti / 1e9, p, v)
+                        for ti, p, v in zip(t, phase, vel, strict=True)
+                    ]
+                )
                 phase, vel = trk[:, 0], trk[:, 2:4]
             v3 = np.column_stack([vel[:, 0], np.zeros(len(t)), vel[:, 1]])
             cols = {

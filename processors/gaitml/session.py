@@ -23,6 +23,14 @@ VELOCITY_TOPIC = "/gait/velocity_mocap"
 JOINTS_TOPIC = "/gait/joint_angles_mocap"
 DECODER_JOINTS = ("right_hip", "right_knee", "left_hip", "left_knee")
 MAX_LABEL_GAP_NS = 50_000_000  # a label sample farther than this from an IMU sample: no label
+# The gait-label processors (issue 11) that write the label channels, run in-process when a
+# log lacks them: phase from the insoles, velocity and joint angles from the markers.
+LABEL_CHAIN = (
+    ("gait.phase", {"source": "insole"}),
+    ("gait.pelvis_velocity", {}),
+    ("gait.joint_angles", {}),
+)
+LABEL_MODES = ("auto", "channels", "processors", "provisional")
 
 
 @dataclass
@@ -87,20 +95,58 @@ def _interp_cols(t_src: np.ndarray, x: np.ndarray, t: np.ndarray) -> np.ndarray:
     return np.stack([np.interp(t, t_src, x[:, k]) for k in range(x.shape[1])], axis=1)
 
 
-def _require(log: LogReader, path: str, topic: str, hint: str) -> None:
+def _require(log, path: str, topic: str, hint: str) -> None:
     if topic not in log.topics:
         raise MotionlogError(f"{path}: no {topic} channel ({hint})")
 
 
+class _Columns:
+    """A channel-like view (``log_time``, ``[field]``, ``first``) of run_log output columns."""
+
+    def __init__(self, cols: dict[str, np.ndarray]) -> None:
+        self.cols = cols
+        self.log_time = np.asarray(cols["log_time"], dtype=np.int64)
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        return self.cols[name]
+
+    def first(self, name: str):
+        return self.cols[name][0]
+
+
+class _LabelSource:
+    """The label channels of a log, or of the label processors run over it in-process."""
+
+    def __init__(self, log: LogReader, path: str, run: bool) -> None:
+        self.log, self.path, self.res = log, path, None
+        if run:
+            from motionlog.processors.runtime import run_log
+
+            try:
+                self.res = run_log(path, list(LABEL_CHAIN))
+            except MotionlogError as exc:
+                raise MotionlogError(f"{path}: label processors failed: {exc}") from None
+        self.topics = set(self.res.types) if self.res is not None else set(log.topics)
+
+    def channel(self, topic: str):
+        if self.res is not None:
+            return _Columns(self.res.columns(topic))
+        return self.log.channel(topic)
+
+
 def load_session(
-    path: str | Path, need: tuple[str, ...] = ("phase", "velocity"), labels: str = "channels"
+    path: str | Path, need: tuple[str, ...] = ("phase", "velocity"), labels: str = "auto"
 ) -> SessionData:
     """Read ``path``: the pelvis IMU and the labels in ``need`` (phase, velocity, joints).
 
-    ``labels="channels"`` reads the label channels (an error naming the missing one if the
-    log lacks it); ``"provisional"`` computes rough labels from the insoles and markers
+    ``labels``: ``"channels"`` reads the label channels of the log (an error naming the
+    missing one); ``"processors"`` runs the gait-label processors over the log in-process
+    (:data:`LABEL_CHAIN`); ``"auto"`` the channels if the log has ``/gait/phase``, else the
+    processors; ``"provisional"`` rough labels from the insoles and markers
     (:mod:`.provisional_labels`; development only).
     """
+    if labels not in LABEL_MODES:
+        raise MotionlogError(f"labels must be one of {', '.join(LABEL_MODES)}, got {labels!r}")
     path = str(path)
     if not Path(path).is_file():
         raise MotionlogError(f"{path}: no such file")
@@ -126,16 +172,19 @@ def load_session(
         )
         if labels == "provisional":
             _provisional(log, path, out, need)
-        elif labels == "channels":
-            _from_channels(log, path, out, need)
         else:
-            raise MotionlogError(f"labels must be 'channels' or 'provisional', got {labels!r}")
+            run = labels == "processors" or (labels == "auto" and PHASE_TOPIC not in log.topics)
+            _from_channels(_LabelSource(log, path, run), path, out, need)
+            out.sources = {
+                k: v + (" (gait label processors, in-process)" if run else "")
+                for k, v in out.sources.items()
+            }
     return out
 
 
-def _from_channels(log: LogReader, path: str, out: SessionData, need) -> None:
+def _from_channels(log, path: str, out: SessionData, need) -> None:
     t = out.t_ns
-    hint = "run the gait label processors first: gait.insole_events, gait.phase, ..."
+    hint = "run the gait label processors first: gait.phase, gait.pelvis_velocity, ..."
     # phase and the walking mask come with every dataset (walking segments only)
     _require(log, path, PHASE_TOPIC, hint)
     ph = log.channel(PHASE_TOPIC)

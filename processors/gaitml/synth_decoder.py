@@ -1,0 +1,109 @@
+"""``synth.decoder``: leg joint angles and pelvis displacement from gait parameters (seed 003).
+
+An MLP over the last ``window`` frames of (v_x, v_z, phase) gives hip and knee flexion,
+right and left, and the pelvis displacement since the previous frame (dx along the walk,
+dz up). The frames come from the encoder (``source=encoder``: ``/gait/phase_imu``, mode I)
+or the Fourier generator (``source=fourier``: ``/synth/gait_state``, mode II). Publishes
+``/synth/joint_states`` (JointState, LEG_JOINTS names, rad) and ``/synth/pelvis_delta``
+(Scalars: dx_m, dz_m). The network runs on ``batch`` windows at once.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from motionlog.schemas import catalogue
+
+from ..runtime import Batch, Context, Outputs, Param, Port, Processor
+from .chunked import ChunkQueue, windows_of
+from .inference import decoder_features, decoder_outputs
+from .modelfile import GaitModel
+from .session import DECODER_JOINTS
+
+SOURCES = {"encoder": "/gait/phase_imu", "fourier": "/synth/gait_state"}
+JOINTS_OUT = "/synth/joint_states"
+DELTA_OUT = "/synth/pelvis_delta"
+
+
+class SynthDecoder(Processor):
+    name = "synth.decoder"
+    version = "1"
+    description = "hip/knee flexion and pelvis displacement from velocity and phase (MLP)"
+    inputs = tuple(Port(t, catalogue.GAIT_STATE, optional=True) for t in SOURCES.values())
+    outputs = (Port(JOINTS_OUT, catalogue.JOINT_STATE), Port(DELTA_OUT, catalogue.SCALARS))
+    parameters = (
+        Param("source", tuple(SOURCES), "encoder", "gait parameters from the encoder or generator"),
+        Param("model", "path", None, "decoder model file (default: the shipped one)"),
+        Param("batch", int, 256, "windows per forward pass (outputs wait for a full batch)"),
+    )
+    max_delay = 5.0
+    model_file = "synth_decoder.pt"
+
+    def check(self) -> None:
+        from motionlog.schemas.errors import MotionlogError
+
+        if not 1 <= self.params["batch"] <= 400:
+            raise MotionlogError(
+                f"processor {self.name}: batch must be 1..400, got {self.params['batch']}"
+            )
+
+    def input_ports(self) -> list[Port]:
+        return [Port(SOURCES[self.params["source"]], catalogue.GAIT_STATE)]
+
+    def setup(self, ctx: Context) -> None:
+        import torch
+
+        torch.set_num_threads(1)
+        self.model = GaitModel.load(ctx.model_path, "decoder")
+        self.window = int(self.model.config["window"])
+        self.phase_input = str(self.model.config["phase_input"])
+
+    def reset(self) -> None:
+        width = 4 if self.phase_input == "sincos" else 3
+        self.queue = ChunkQueue(self.window, width, self.params["batch"])
+
+    def on_batch(self, topic: str, batch: Batch) -> Outputs:
+        v = batch["pelvis_velocity"]
+        feats = decoder_features(v[:, [0, 2]], batch["phase"], self.phase_input)
+        self.queue.push(feats, batch.log_time)
+        return self._run(self.queue.pop())
+
+    def on_end(self) -> Outputs:
+        return self._run(self.queue.pop(final=True))
+
+    def _run(self, chunks) -> Outputs:
+        out = []
+        for block, log_time, first in chunks:
+            ok, win = windows_of(block, min(first, self.window - 1), self.window)
+            t = log_time[ok]
+            if len(t) == 0:
+                continue
+            y = decoder_outputs(self.model, win).astype(np.float64)
+            n = len(t)
+            out.append(
+                (
+                    JOINTS_OUT,
+                    {
+                        "log_time": t,
+                        "stamp": t,
+                        "frame_id": np.full(n, "body", dtype=object),
+                        "name": np.array([list(DECODER_JOINTS)] * n, dtype=object),
+                        "position": y[:, :4],
+                        "velocity": np.zeros((n, 0)),
+                        "effort": np.zeros((n, 0)),
+                    },
+                )
+            )
+            out.append(
+                (
+                    DELTA_OUT,
+                    {
+                        "log_time": t,
+                        "stamp": t,
+                        "frame_id": np.full(n, "walk", dtype=object),
+                        "names": np.array([["dx_m", "dz_m"]] * n, dtype=object),
+                        "values": y[:, 4:6],
+                    },
+                )
+            )
+        return out
