@@ -34,6 +34,17 @@ def record_synced(folder, seed: int, seconds: float):
 
 
 @pytest.fixture(scope="session")
-def sim_session(tmp_path_factory):
-    """90 s of the simulated rig (seed 7), synced."""
+def sim_synced(tmp_path_factory):
+    """90 s of the simulated rig (seed 7), synced, without labels."""
     return record_synced(tmp_path_factory.mktemp("gaitml"), 7, 90.0)
+
+
+@pytest.fixture(scope="session")
+def sim_session(sim_synced):
+    """The same session with the gait-label channels (issue 11 processors) written in."""
+    from motionlog.processors.gaitml.session import LABEL_CHAIN
+    from motionlog.processors.runtime import run_log
+
+    out = sim_synced.with_name("labelled.mcap")
+    run_log(sim_synced, list(LABEL_CHAIN), out=out)
+    return out

@@ -14,7 +14,7 @@ from motionlog.processors.gaitml.training import TrainOptions, train
 from motionlog.schemas.errors import MotionlogError
 from tests.conftest import MOTIONLOG
 
-LABELS = "provisional"
+LABELS = "channels"
 TINY_ENCODER = {"hidden": 16, "dense": [32, 16]}
 TINY_DECODER = {"widths": [64, 32, 16]}
 
@@ -93,11 +93,20 @@ def test_cli_trains_writes_model_png_report_and_the_model_loads(sim_session, tmp
     assert vel.shape == (3, 2)
 
 
-def test_refuses_a_session_without_the_label_channels(sim_session, tmp_path):
+def test_refuses_a_session_without_the_label_channels(sim_synced, tmp_path):
     with pytest.raises(MotionlogError, match="no /gait/phase channel"):
-        load_session(sim_session, labels="channels")
+        load_session(sim_synced, labels="channels")
     res = subprocess.run(
-        [*MOTIONLOG, "train", "decoder", str(sim_session), "-o", str(tmp_path / "m.pt")],
+        [
+            *MOTIONLOG,
+            "train",
+            "decoder",
+            str(sim_synced),
+            "-o",
+            str(tmp_path / "m.pt"),
+            "--labels",
+            "channels",
+        ],
         capture_output=True,
         text=True,
     )
