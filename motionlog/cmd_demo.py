@@ -63,16 +63,20 @@ def demo(args: argparse.Namespace) -> int:
     derived = out / "out.mcap"
     names = ["echo", "window_mean"]
     names += GAIT_PROCESSORS  # gait events, phase, velocity, joint angles (issue 11)
+    names += ["gait.encoder", "synth.decoder"]  # learned gait from the pelvis IMU (issue 12)
     stage(f"replay: {synced} over Zenoh through {', '.join(names)} -> {derived}")
-    req = ReplayRequest(source=str(synced), out=str(derived), processors=names,
-                        play=PlayOptions(rate=None))  # fmt: skip
+    req = ReplayRequest(
+        source=str(synced), out=str(derived), processors=names, play=PlayOptions(rate=None)
+    )
     result = replay(req)
     print(
         f"{result.messages_played} messages played, {result.written} written in "
         f"{result.wall_s:.1f} s ({result.log_span_s / result.wall_s:.0f}x real time)"
     )
     with LogReader(derived) as log:
-        made = [t for t in log.topics if t.startswith(("/echo/", "/window_mean/", "/gait/"))]
+        made = [
+            t for t in log.topics if t.startswith(("/echo/", "/window_mean/", "/gait/", "/synth/"))
+        ]
     print(f"derived channels: {len(made)} ({', '.join(made[:4])}, ...)")
 
     rrd = out / "demo.rrd"

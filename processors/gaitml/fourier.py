@@ -99,7 +99,11 @@ class FourierGait:
         """(N, 2) v_x, v_z of the series at phases ``phase`` for speeds ``speed``."""
         u = np.broadcast_to(np.asarray(speed, dtype=float), np.shape(phase))
         basis = _basis(np.asarray(phase, dtype=float), u, self.n_harmonics)
-        return np.stack([u + basis @ self.coef_x_, self.offset_z_ + basis @ self.coef_z_], axis=1)
+        vx, vz = u.astype(float).copy(), np.full(len(u), self.offset_z_)
+        for k in range(basis.shape[1]):  # column by column: per-row sums independent of N
+            vx += basis[:, k] * self.coef_x_[k]
+            vz += basis[:, k] * self.coef_z_[k]
+        return np.stack([vx, vz], axis=1)
 
     def to_json(self) -> dict:
         return {

@@ -100,6 +100,13 @@ def _require(log, path: str, topic: str, hint: str) -> None:
         raise MotionlogError(f"{path}: no {topic} channel ({hint})")
 
 
+def _channel(log, path: str, topic: str):
+    ch = log.channel(topic)
+    if len(ch.log_time) == 0:
+        raise MotionlogError(f"{path}: {topic} has no messages (no labels to train on)")
+    return ch
+
+
 class _Columns:
     """A channel-like view (``log_time``, ``[field]``, ``first``) of run_log output columns."""
 
@@ -187,7 +194,7 @@ def _from_channels(log, path: str, out: SessionData, need) -> None:
     hint = "run the gait label processors first: gait.phase, gait.pelvis_velocity, ..."
     # phase and the walking mask come with every dataset (walking segments only)
     _require(log, path, PHASE_TOPIC, hint)
-    ph = log.channel(PHASE_TOPIC)
+    ph = _channel(log, path, PHASE_TOPIC)
     near = _near(ph.log_time, t)
     out.phase = np.where(near, interp_phase(ph.log_time, ph["phase"].astype(float), t), np.nan)
     out.walking = near & _hold(ph.log_time, ph["walking"].astype(bool), t)
@@ -196,7 +203,7 @@ def _from_channels(log, path: str, out: SessionData, need) -> None:
         _require(
             log, path, VELOCITY_TOPIC, "pelvis velocity from the markers: gait.pelvis_velocity"
         )
-        v = log.channel(VELOCITY_TOPIC)
+        v = _channel(log, path, VELOCITY_TOPIC)
         near = _near(v.log_time, t)
         vel = _interp_cols(v.log_time, v["pelvis_velocity"][:, [0, 2]], t)
         out.velocity = np.where(near[:, None], vel, np.nan)
@@ -206,7 +213,7 @@ def _from_channels(log, path: str, out: SessionData, need) -> None:
         out.sources["velocity"] = VELOCITY_TOPIC
     if "joints" in need:
         _require(log, path, JOINTS_TOPIC, "joint angles from the markers: gait.joint_angles")
-        j = log.channel(JOINTS_TOPIC)
+        j = _channel(log, path, JOINTS_TOPIC)
         names = [str(x) for x in j.first("name")]
         missing = [n for n in DECODER_JOINTS if n not in names]
         if missing:

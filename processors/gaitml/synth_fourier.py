@@ -80,7 +80,8 @@ class SynthFourier(Processor):
         u = np.interp(t, *self.speed)
         T = np.interp(t, *self.period)
         dt = np.diff(np.concatenate([[self.last_t], t]))
-        unwrapped = self.unwrapped + np.cumsum(dt / T)
+        # sequential sum continued from the last sample: the same bytes whatever the batches
+        unwrapped = np.cumsum(np.concatenate([[self.unwrapped], dt / T]))[1:]
         self.unwrapped, self.last_t = float(unwrapped[-1]), float(t[-1])
         phase = np.mod(unwrapped, 1.0)  # sawtooth of period T, continuous across batches
         vel = self.gen.velocity_at(phase, u)
