@@ -34,7 +34,9 @@ class GaitEncoder(Processor):
     outputs = (Port(PHASE_OUT, catalogue.GAIT_STATE), Port(VELOCITY_OUT, catalogue.GAIT_STATE))
     parameters = (
         Param("model", "path", None, "encoder model file (default: the shipped one)"),
-        Param("track", bool, True, "Kalman-track phase, cadence and velocity"),
+        Param(
+            "track", bool, False, "Kalman-track phase, cadence and velocity (bench: raw is better)"
+        ),
         Param("batch", int, 256, "windows per forward pass (outputs wait for a full batch)"),
         Param("walking_speed", float, 0.3, "m/s: |v_x| above this counts as walking"),
     )

@@ -25,6 +25,14 @@ JOINTS_OUT = "/synth/joint_states"
 DELTA_OUT = "/synth/pelvis_delta"
 
 
+def _same_list(names: list[str], n: int) -> np.ndarray:
+    """A per-message string-list column: one list object repeated (cheap to check constant)."""
+    col = np.empty(n, dtype=object)
+    for i in range(n):
+        col[i] = names
+    return col
+
+
 class SynthDecoder(Processor):
     name = "synth.decoder"
     version = "1"
@@ -87,10 +95,8 @@ class SynthDecoder(Processor):
                         "log_time": t,
                         "stamp": t,
                         "frame_id": np.full(n, "body", dtype=object),
-                        "name": np.array([list(DECODER_JOINTS)] * n, dtype=object),
+                        "name": _same_list(list(DECODER_JOINTS), n),
                         "position": y[:, :4],
-                        "velocity": np.zeros((n, 0)),
-                        "effort": np.zeros((n, 0)),
                     },
                 )
             )
@@ -101,7 +107,7 @@ class SynthDecoder(Processor):
                         "log_time": t,
                         "stamp": t,
                         "frame_id": np.full(n, "walk", dtype=object),
-                        "names": np.array([["dx_m", "dz_m"]] * n, dtype=object),
+                        "names": _same_list(["dx_m", "dz_m"], n),
                         "values": y[:, 4:6],
                     },
                 )

@@ -74,7 +74,9 @@ class ZuptVelocity(Processor):
             "walking": np.ones(n, bool),
         }
         names = np.empty(n, dtype=object)
-        names[:] = [["foot", "stride_length_m", "stride_time_s", "speed_m_s"] for _ in range(n)]
+        row = ["foot", "stride_length_m", "stride_time_s", "speed_m_s"]
+        for i in range(n):
+            names[i] = row
         strides = {
             "log_time": t,
             "stamp": t,
