@@ -13,7 +13,7 @@ from tests.processors.gaitml.conftest import record_synced
 
 
 def short_sim(folder):
-    return record_synced(folder, 11, 20.0)
+    return record_synced(folder, 11, 12.0)
 
 
 def fourier_log(folder):
