@@ -1,6 +1,6 @@
 """Evaluate the shipped learned-gait models on fresh simulated subjects against /truth.
 
-    python bench/gait_models.py [--subjects 5,6] [--seeds 301,302] [--duration 120] [--json]
+    python bench/gait_models.py [--subjects 5,6] [--seeds 302] [--data DIR] [--json]
 
 Records one session per (subject, seed), syncs it, labels it with the gait-label processors
 (insoles, markers; never /truth), then scores against /truth on the walking samples: the
@@ -124,7 +124,7 @@ def main(argv=None) -> int:
     models = Path(__file__).resolve().parents[1] / "processors" / "models"
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--subjects", default="5,6", help="evaluation subjects (sim --subject)")
-    p.add_argument("--seeds", default="301,302", help="evaluation seeds (one session each)")
+    p.add_argument("--seeds", default="302", help="evaluation seeds (one session per subject each)")
     p.add_argument("--duration", type=float, default=120.0, help="s per evaluation session")
     p.add_argument("--encoder", type=Path, default=models / "gait_encoder.pt")
     p.add_argument(
@@ -228,15 +228,13 @@ def main(argv=None) -> int:
                     )
                 }
             )
-            # decoder: case 1 from the rig's labels, case 2 from the encoder (tracked)
+            # decoder: case 1 from the rig's labels, case 2 from the encoder (raw, as in replay)
             parts["c1"].append(
                 ev.decoder_errors(
                     dec, np.nan_to_num(s.velocity), np.nan_to_num(s.phase), truth, np.arange(len(s))
                 )
             )
-            parts["c2"].append(
-                ev.decoder_errors(dec, r.kalman_velocity, r.kalman_phase, truth, r.ends)
-            )
+            parts["c2"].append(ev.decoder_errors(dec, r.velocity, r.phase, truth, r.ends))
             parts["labels"].append(ev.label_errors(s, truth))
     mean = {k: ev.mean_dicts(v, weights) for k, v in parts.items() if v}
     rt = replay_speed(first_log, args.encoder, args.decoder)

@@ -11,13 +11,18 @@ from motionlog.schemas.errors import MotionlogError
 from tests.processors.contract import ProcessorContract
 from tests.processors.gaitml.conftest import record_synced
 
+_SHORT: list = []
+
 
 def short_sim(folder):
-    return record_synced(folder, 11, 12.0)
+    """12 s of the simulated rig, recorded once for every contract class."""
+    if not _SHORT:
+        _SHORT.append(record_synced(folder, 11, 12.0))
+    return _SHORT[0]
 
 
 def fourier_log(folder):
-    src = short_sim(folder)
+    src = short_sim(folder)  # the shared recording; the generated log goes to this folder
     out = folder / "fourier.mcap"
     run_log(src, [("synth.fourier", {"speed": "1.2", "period": "1.1"})], out=out)
     return out
