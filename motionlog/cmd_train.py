@@ -12,7 +12,8 @@ import importlib
 TRAINERS = (
     "motionlog.cmd_train_realism",
     "motionlog.cmd_augment:register_trainer",
-    "motionlog.cmd_train_classify",  # issue 15
+    "motionlog.cmd_train_classify",
+    "motionlog.cmd_train_gait",
 )
 
 
