@@ -605,7 +605,6 @@ ROUTES: list[Route] = [
 ]
 
 
-
 def converter_for(ctx: ViewContext, topic: str, typename: str) -> Converter:
     """The converter of a channel (the generic one when no route matches)."""
     from .view_routes import routes
