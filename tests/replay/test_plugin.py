@@ -5,6 +5,7 @@ replayed through, over the bus and in-process."""
 from __future__ import annotations
 
 import os
+import shutil
 import subprocess
 import sys
 
@@ -21,9 +22,11 @@ PKG = ROOT / "tests" / "plugin_pkg"
 @pytest.fixture(scope="module")
 def site(tmp_path_factory):
     target = tmp_path_factory.mktemp("site")
+    src = tmp_path_factory.mktemp("src") / "plugin_pkg"  # building writes build/: not in the tree
+    shutil.copytree(PKG, src, ignore=shutil.ignore_patterns("build", "*.egg-info"))
     res = subprocess.run(
         [sys.executable, "-m", "pip", "install", "--quiet", "--no-deps", "--no-build-isolation",
-         "--no-index", "--target", str(target), str(PKG)],
+         "--no-index", "--target", str(target), str(src)],
         capture_output=True, text=True, timeout=300,
     )  # fmt: skip
     assert res.returncode == 0, res.stderr

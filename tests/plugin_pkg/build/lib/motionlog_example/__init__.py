@@ -1,1 +1,0 @@
-"""An example motionlog plug-in package (found through entry points)."""
