@@ -247,6 +247,35 @@ def marker_columns(
     return {"positions": xyz.reshape(n, 3 * m), "visible": visible}
 
 
+# Glove joint angles of a relaxed hand (rad), GLOVE_JOINTS order.
+REST_HAND = np.array(
+    [
+        0.35,
+        0.45,
+        0.25,
+        0.20,
+        0.35,
+        0.02,
+        0.45,
+        0.30,
+        0.40,
+        0.00,
+        0.50,
+        0.32,
+        0.45,
+        -0.03,
+        0.55,
+        0.35,
+        0.50,
+        -0.06,
+        0.58,
+        0.36,
+        0.10,
+        0.05,
+    ]
+)
+
+
 def glove_columns(
     motion: Motion, side: str, t: np.ndarray, rng: np.random.Generator, rate_hz: float
 ) -> dict[str, np.ndarray]:
@@ -257,32 +286,7 @@ def glove_columns(
     phase = Motion.lerp(motion.phase, i, f)
     speed = Motion.lerp(motion.speed, i, f)
     names = list(GLOVE_JOINTS)
-    rest = np.array(
-        [
-            0.35,
-            0.45,
-            0.25,
-            0.20,
-            0.35,
-            0.02,
-            0.45,
-            0.30,
-            0.40,
-            0.00,
-            0.50,
-            0.32,
-            0.45,
-            -0.03,
-            0.55,
-            0.35,
-            0.50,
-            -0.06,
-            0.58,
-            0.36,
-            0.10,
-            0.05,
-        ]
-    )
+    rest = REST_HAND
     flex = np.array(
         [
             ("mcp" in j or "pip" in j or "dip" in j or j in ("thumb_ip", "thumb_cmc_flex"))

@@ -28,6 +28,7 @@ from motionlog.capture.samples import Device, Session, StreamSamples
 from motionlog.schemas import catalogue as cat
 
 from .protocol import smoothstep5
+from .sensors import REST_HAND
 
 DEFAULT_EPOCH_NS = 1_767_225_600_000_000_000  # 2026-01-01T00:00:00Z
 MOCAP_HZ = 60.0
@@ -98,33 +99,6 @@ FAMILIES = {
     ),
 }
 GRASP_WINDOW = {"drink": (0.25, 0.85), "umbrella": (0.15, 0.82), "pick": (0.35, 0.82)}
-
-REST_HAND = np.array(
-    [
-        0.35,
-        0.45,
-        0.25,
-        0.20,
-        0.35,
-        0.02,
-        0.45,
-        0.30,
-        0.40,
-        0.00,
-        0.50,
-        0.32,
-        0.45,
-        -0.03,
-        0.55,
-        0.35,
-        0.50,
-        -0.06,
-        0.58,
-        0.36,
-        0.10,
-        0.05,
-    ]
-)
 
 
 def _hand(thumb, index, middle, ring, pinky, spread, palm, wrist) -> np.ndarray:
