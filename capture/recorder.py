@@ -182,9 +182,14 @@ def record_session(
         raise
     finally:
         for sink in sinks:
-            _write_received(writer, sink.close())
-        writer.add_metadata("motionlog.recording", {"complete": complete, "error": error})
-        writer.close()
+            received = sink.close()
+            if writer.broken is None:
+                _write_received(writer, received)
+        if writer.broken is None:
+            writer.add_metadata("motionlog.recording", {"complete": complete, "error": error})
+            writer.close()
+        else:  # a full disk: keep what reached it (the error says how to recover it)
+            writer.abort()
     span = (int(host[-1]) - t0) * 1e-9 if written else 0.0
     return RecordStats(written, nbytes, span, time.monotonic() - t_wall)
 

@@ -48,4 +48,8 @@ def main(argv: list[str] | None = None) -> None:
         raise SystemExit(130) from None
     except BrokenPipeError:
         raise SystemExit(0) from None
+    except OSError as exc:  # a full disk or an I/O error the command did not name itself
+        where = f"{exc.filename}: " if exc.filename else ""
+        print(f"motionlog: {where}{exc.strerror or exc}", file=sys.stderr)
+        raise SystemExit(2) from None
     raise SystemExit(code or 0)

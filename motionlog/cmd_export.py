@@ -164,8 +164,10 @@ def export(log: str | Path, fmt: str, outdir: str | Path, topics: list[str] | No
     """Write every (or the given) channel of ``log``; returns ``{topic: (file, rows)}``."""
     from motionlog.schemas.errors import MotionlogError
     from motionlog.schemas.log import LogReader
+    from motionlog.schemas.outputs import guard_outputs
 
     outdir = Path(outdir)
+    guard_outputs("export", [log], [], folders=[outdir])
     try:
         outdir.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
@@ -174,6 +176,8 @@ def export(log: str | Path, fmt: str, outdir: str | Path, topics: list[str] | No
     index: dict[str, Any] = {}
     with LogReader(log) as reader:
         wanted = topics or reader.topics
+        tables = [outdir / f"{table_name(t)}.{fmt}" for t in wanted]
+        guard_outputs("export", [log], [*tables, outdir / "channels.json"])
         for topic in wanted:
             info = reader.info(topic)
             name = table_name(topic)

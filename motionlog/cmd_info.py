@@ -47,9 +47,18 @@ def describe(path, as_json: bool = False) -> str:
 
 
 def recover(args: argparse.Namespace) -> int:
+    """Exit 0 when nothing was lost, 3 when something was (as ``mcap recover`` does)."""
+    import sys
+
+    from motionlog.schemas.outputs import guard_outputs
+    from motionlog.schemas.recover import describe_losses
     from motionlog.schemas.recover import recover as run
 
+    guard_outputs("recover", [args.file], [args.output])
     stats = run(args.file, args.output)
-    state = "truncated input" if stats.truncated else "input was complete"
-    print(f"{args.output}: {stats.messages} messages on {stats.channels} channels ({state})")
-    return 0
+    state = "lossless" if stats.lossless else "LOSSY"
+    cut = "; the input was cut short" if stats.truncated else ""
+    print(f"{args.output}: {stats.messages} messages on {stats.channels} channels ({state}{cut})")
+    for line in [*describe_losses(stats), *(f"  note: {n}" for n in stats.notes)]:
+        print(line, file=sys.stderr)
+    return 0 if stats.lossless else 3

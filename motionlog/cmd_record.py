@@ -9,6 +9,7 @@ import sys
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("record", help="record a session (simulated rig or real sources)")
     p.add_argument("-o", "--output", required=True, help="raw log to write (.mcap)")
+    p.add_argument("--overwrite", action="store_true", help="replace an existing output")
     p.add_argument("--sim", action="store_true", help="record the simulated rig")
     p.add_argument("--config", help="rig config (TOML) listing live sources (docs/import.md)")
     p.add_argument("--duration", type=float, default=60.0, help="seconds (default 60)")
@@ -36,7 +37,12 @@ def register(sub: argparse._SubParsersAction) -> None:
 def record(args: argparse.Namespace) -> int:
     from motionlog.schemas.errors import MotionlogError
     from motionlog.schemas.log import check_writable
+    from motionlog.schemas.outputs import guard_outputs
+    from motionlog.schemas.validate import check_count, check_seconds
 
+    check_seconds("record: --duration", args.duration, minimum=0.01)
+    check_count("record: --seed", args.seed)
+    guard_outputs("record", [args.config], [args.output], overwrite=args.overwrite)
     if args.config and not args.sim:
         from motionlog.capture.sources.rig import record_live
 
@@ -53,8 +59,6 @@ def record(args: argparse.Namespace) -> int:
         return 0
     if not args.sim:
         raise MotionlogError("record: give --sim (real sources come with --config)")
-    if args.duration <= 0:
-        raise MotionlogError(f"record: --duration must be positive, got {args.duration}")
     check_writable(args.output)
     publish = None
     if args.publish:

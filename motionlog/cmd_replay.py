@@ -71,7 +71,11 @@ def run(args: argparse.Namespace) -> int:
     from motionlog.schemas.bus import bus_from_args
     from motionlog.schemas.errors import MotionlogError
     from motionlog.schemas.log import LogReader
+    from motionlog.schemas.validate import check_positive, check_window
 
+    check_window("replay", args.start, args.end)
+    if not args.max:
+        check_positive("replay: --rate", args.rate, maximum=1e4)
     names = [n.strip() for n in args.processors.split(",") if n.strip()]
     with LogReader(args.input) as reader:
         t0 = reader.start_time

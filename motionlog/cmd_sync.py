@@ -31,9 +31,13 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=sync)
 
 
+MAX_DEVICE_TIME_S = 9.2e9  # int64 nanoseconds hold about 292 years
+
+
 def parse_manual_stamps(items: list[str]) -> dict[str, list[int]]:
     """``["camera=12.5,40.25", ...]`` -> ``{"camera": [12_500_000_000, 40_250_000_000]}``."""
     from motionlog.schemas.errors import MotionlogError
+    from motionlog.schemas.validate import check_seconds
 
     out: dict[str, list[int]] = {}
     for item in items:
@@ -42,9 +46,11 @@ def parse_manual_stamps(items: list[str]) -> dict[str, list[int]]:
             raise MotionlogError(f"--manual-stamp {item!r}: expected DEVICE=TIME_S")
         for t in times.split(","):
             try:
-                out.setdefault(dev, []).append(round(float(t) * 1e9))
+                seconds = float(t)
             except ValueError:
                 raise MotionlogError(f"--manual-stamp {item!r}: {t!r} is not seconds") from None
+            check_seconds(f"--manual-stamp {item!r}", seconds, maximum=MAX_DEVICE_TIME_S)
+            out.setdefault(dev, []).append(round(seconds * 1e9))
     return out
 
 
@@ -52,6 +58,9 @@ def sync(args: argparse.Namespace) -> int:
     from motionlog.capture.sync.rewrite import sync_file
     from motionlog.capture.sync.session import SyncOptions
     from motionlog.schemas.log import check_writable
+    from motionlog.schemas.outputs import guard_outputs
+
+    guard_outputs("sync", [args.file], [args.output, args.report])
 
     options = SyncOptions(
         reference=args.reference, manual_stamps=parse_manual_stamps(args.manual_stamp)

@@ -74,6 +74,12 @@ def has_display() -> bool:
 
 
 def handler(args: argparse.Namespace) -> int:
+    from motionlog.schemas.validate import check_count, check_seconds, check_window
+
+    check_window("view", args.start, args.end)
+    check_seconds("view: --duration", args.duration, minimum=0.01)
+    check_count("view: --web-port", args.web_port, maximum=65535)
+    check_count("view: --grpc-port", args.grpc_port, maximum=65535)
     if args.live:
         from motionlog.replay.view_live import run_live
 
@@ -87,7 +93,11 @@ def handler(args: argparse.Namespace) -> int:
         return run_live(args)
     if args.file is None:
         raise MotionlogError("view: give a session log (FILE.mcap) or --live")
-    from motionlog.replay.view import convert
+    from motionlog.replay.view import convert, default_rrd_path
+    from motionlog.schemas.outputs import guard_outputs
+
+    rrd = args.output if args.output is not None else default_rrd_path(args.file)
+    guard_outputs("view", [args.file], [rrd])
 
     report = convert(
         args.file,

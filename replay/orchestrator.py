@@ -32,6 +32,7 @@ from motionlog.schemas import catalogue
 from motionlog.schemas.bus import BusConfig, TopicPublisher
 from motionlog.schemas.errors import MotionlogError
 from motionlog.schemas.log import LogReader, check_writable
+from motionlog.schemas.outputs import guard_outputs
 
 from .collector import CollectorJob
 from .player import Player, PlayOptions, select_topics
@@ -102,8 +103,7 @@ def plan(req: ReplayRequest) -> Plan:
         raise MotionlogError("replay: --loop never ends, so it cannot write -o; drop one")
     if req.out is not None:
         check_writable(req.out)
-        if Path(req.out).resolve() == Path(req.source).resolve():
-            raise MotionlogError(f"{req.out}: output would overwrite the input")
+        guard_outputs("replay", [req.source], [req.out])
     with LogReader(req.source) as reader:
         selected = select_topics(reader, req.include, req.exclude)
         file_types = {t: reader.channels[t].type for t in reader.topics}

@@ -50,6 +50,16 @@ def check_writable(path: str | Path) -> Path:
     return path
 
 
+class LogWriteError(MotionlogError):
+    """The operating system refused a write (disk full, quota, I/O error)."""
+
+
+def describe_os_error(path: str | Path, exc: OSError) -> str:
+    """``PATH: cannot write (No space left on device)`` and the like."""
+    why = exc.strerror or type(exc).__name__
+    return f"{path}: cannot write ({why})"
+
+
 class LogWriter:
     """Writes one session log.
 
@@ -59,6 +69,10 @@ class LogWriter:
 
     With ``atomic=True`` the file is written as ``<path>.partial`` and renamed on a clean
     close; a failure removes it, so no half-written output is left looking finished.
+
+    An OS error on write (a full disk) raises :class:`LogWriteError`, one line; the writer is
+    then ``broken``: later calls raise the same error and :meth:`abort` only closes the
+    file. A non-atomic log (a recording) keeps what reached the disk for ``recover``.
     """
 
     def __init__(
@@ -89,10 +103,34 @@ class LogWriter:
         self._chunk_start: int | None = None
         self._last_flush = time.monotonic()
         self.closed = False
+        self.broken: LogWriteError | None = None
+
+    def _failed(self, exc: OSError) -> LogWriteError:
+        """Remember the first OS error; every later call fails with the same line."""
+        if self.broken is None:
+            msg = describe_os_error(self.path, exc)
+            if not self._atomic:
+                msg += (
+                    f"; what reached the disk is kept: `motionlog recover {self.path} "
+                    "-o FIXED.mcap` rewrites it into a valid log"
+                )
+            self.broken = LogWriteError(msg)
+        return self.broken
+
+    def _check(self) -> None:
+        if self.broken is not None:
+            raise self.broken
 
     # -- channels -------------------------------------------------------------------
     def add_channel(self, topic: str, typename: str, metadata: dict[str, str] | None = None) -> int:
         """Register ``topic`` carrying ``typename``; returns the channel id (idempotent)."""
+        self._check()
+        try:
+            return self._add_channel(topic, typename, metadata)
+        except OSError as exc:
+            raise self._failed(exc) from None
+
+    def _add_channel(self, topic: str, typename: str, metadata: dict[str, str] | None) -> int:
         if topic in self._channels:
             if self._types[topic] != typename:
                 raise MotionlogError(
@@ -123,16 +161,62 @@ class LogWriter:
         self._sequence[cid] = 0
         return cid
 
+    def add_channel_raw(
+        self,
+        topic: str,
+        schema_name: str,
+        schema_encoding: str,
+        schema_data: bytes,
+        message_encoding: str,
+        metadata: dict[str, str],
+    ) -> int:
+        """A channel copied as it is from another file (``recover``): its schema verbatim,
+        even one the typestore does not know; several channels may share a topic."""
+        self._check()
+        try:
+            sid = 0
+            if schema_name:
+                key = f"{schema_encoding}\0{schema_name}\0{schema_data.hex()}"
+                if key not in self._schemas:
+                    self._schemas[key] = self._writer.register_schema(
+                        name=schema_name, encoding=schema_encoding, data=schema_data
+                    )
+                sid = self._schemas[key]
+            cid = self._writer.register_channel(
+                topic=topic, message_encoding=message_encoding, schema_id=sid, metadata=metadata
+            )
+        except OSError as exc:
+            raise self._failed(exc) from None
+        self._channels.setdefault(topic, cid)
+        self._types.setdefault(topic, schema_name)
+        self._sequence[cid] = 0
+        return cid
+
     def channel_id(self, topic: str) -> int:
         """The id of a registered channel."""
         return self._channels[topic]
 
     # -- messages -------------------------------------------------------------------
-    def write(self, channel_id: int, log_time: int, publish_time: int, data: bytes) -> None:
-        """Append already-encoded CDR bytes on a registered channel (the hot path)."""
+    def write(
+        self,
+        channel_id: int,
+        log_time: int,
+        publish_time: int,
+        data: bytes,
+        sequence: int | None = None,
+    ) -> None:
+        """Append already-encoded CDR bytes on a registered channel (the hot path);
+        ``sequence`` keeps a copied message's own sequence number."""
+        if self.broken is not None:
+            raise self.broken
         seq = self._sequence[channel_id]
         self._sequence[channel_id] = seq + 1
-        self._writer.add_message(channel_id, log_time, data, publish_time, seq)
+        if sequence is not None:
+            seq = sequence
+        try:
+            self._writer.add_message(channel_id, log_time, data, publish_time, seq)
+        except OSError as exc:
+            raise self._failed(exc) from None
         start = self._chunk_start
         if start is None:
             self._chunk_start = log_time
@@ -152,33 +236,54 @@ class LogWriter:
 
     def flush(self) -> None:
         """Close the open chunk and hand everything written so far to the OS."""
-        self._writer.flush()
+        self._check()
+        try:
+            self._writer.flush()
+            self._file.flush()
+        except OSError as exc:
+            raise self._failed(exc) from None
         self._chunk_start = None
         self._last_flush = time.monotonic()
 
     # -- records --------------------------------------------------------------------
     def add_metadata(self, name: str, document: Any) -> None:
         """A metadata record holding ``document`` as JSON under the key ``json``."""
-        self._writer.add_metadata(name, {"json": json.dumps(document, sort_keys=True)})
+        self.add_metadata_strings(name, {"json": json.dumps(document, sort_keys=True)})
 
     def add_metadata_strings(self, name: str, data: dict[str, str]) -> None:
         """A plain MCAP metadata record (string to string), e.g. copied from another file."""
-        self._writer.add_metadata(name, data)
+        self._check()
+        try:
+            self._writer.add_metadata(name, data)
+        except OSError as exc:
+            raise self._failed(exc) from None
 
     def add_attachment(self, name: str, media_type: str, data: bytes, log_time: int = 0) -> None:
-        self._writer.add_attachment(
-            create_time=log_time, log_time=log_time, name=name, media_type=media_type, data=data
-        )
+        self._check()
+        try:
+            self._writer.add_attachment(
+                create_time=log_time, log_time=log_time, name=name, media_type=media_type, data=data
+            )
+        except OSError as exc:
+            raise self._failed(exc) from None
 
     # -- lifetime -------------------------------------------------------------------
     def close(self) -> None:
         """Write the summary and index; publish the file under its final name."""
         if self.closed:
             return
-        self._writer.finish()
-        self._file.flush()
-        os.fsync(self._file.fileno())
-        self._file.close()
+        if self.broken is not None:
+            self.abort()
+            raise self.broken
+        try:
+            self._writer.finish()
+            self._file.flush()
+            os.fsync(self._file.fileno())
+            self._file.close()
+        except OSError as exc:
+            err = self._failed(exc)
+            self.abort()
+            raise err from None
         self.closed = True
         if self._atomic:
             os.replace(self._target, self.path)
@@ -187,10 +292,14 @@ class LogWriter:
         """Give up: remove an atomic output; a non-atomic one is finished so it stays valid."""
         if self.closed:
             return
-        if self._atomic:
-            self._file.close()
+        if self._atomic or self.broken is not None:
             self.closed = True
-            self._target.unlink(missing_ok=True)
+            try:
+                self._file.close()
+            except OSError:  # the buffer could not reach a full disk either
+                pass
+            if self._atomic:
+                self._target.unlink(missing_ok=True)
         else:
             self.close()
 

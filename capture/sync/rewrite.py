@@ -27,6 +27,7 @@ from rosbags.typesys.base import Nodetype
 from motionlog.schemas import catalogue
 from motionlog.schemas.errors import MotionlogError
 from motionlog.schemas.log import LogReader, LogWriter
+from motionlog.schemas.outputs import guard_outputs
 from motionlog.schemas.types import encode, msg_class, time_msg, typestore
 
 from .clock import NS, ClockModel
@@ -178,8 +179,7 @@ def sync_file(
     """Synchronise ``src`` into a new file ``dst``; returns (and writes) the report."""
     src, dst = Path(src), Path(dst)
     log = log or (lambda msg: print(f"motionlog sync: {msg}", file=sys.stderr))
-    if src.resolve() == dst.resolve():
-        raise MotionlogError(f"{dst}: refusing to overwrite the input; the raw file stays as is")
+    guard_outputs("sync", [src], [dst, report_path])
     with LogReader(src) as reader:
         meta = reader.metadata()
         rig = meta.get("motionlog.rig")
