@@ -93,7 +93,7 @@ def handler(args: argparse.Namespace) -> int:
         return run_live(args)
     if args.file is None:
         raise MotionlogError("view: give a session log (FILE.mcap) or --live")
-    from motionlog.replay.view import convert, default_rrd_path
+    from motionlog.replay.view import convert, default_rrd_path, open_hint
     from motionlog.schemas.outputs import guard_outputs
 
     rrd = args.output if args.output is not None else default_rrd_path(args.file)
@@ -131,5 +131,5 @@ def handler(args: argparse.Namespace) -> int:
         return 0
     if args.spawn:
         print("no display here: not opening a viewer")
-    print(f"open it with: rerun {report.rrd}")
+    print(open_hint(report.rrd))
     return 0
