@@ -40,7 +40,7 @@ def record(args: argparse.Namespace) -> int:
     from motionlog.schemas.outputs import guard_outputs
     from motionlog.schemas.validate import check_count, check_seconds
 
-    check_seconds("record: --duration", args.duration, minimum=0.01)
+    check_seconds("record: --duration", args.duration, minimum=0.5)
     check_count("record: --seed", args.seed)
     guard_outputs("record", [args.config], [args.output], overwrite=args.overwrite)
     if args.config and not args.sim:

@@ -79,6 +79,11 @@ def run(args: argparse.Namespace) -> int:
     names = [n.strip() for n in args.processors.split(",") if n.strip()]
     with LogReader(args.input) as reader:
         t0 = reader.start_time
+        span = (reader.end_time - reader.start_time) * 1e-9
+    if args.start is not None and args.start > span:
+        raise MotionlogError(
+            f"replay: --start {args.start:g} s is after the log's end ({span:.3f} s)"
+        )
     start = None if args.start is None else t0 + int(args.start * 1e9)
     end = None if args.end is None else t0 + int(args.end * 1e9)
     if args.rate is not None and not args.rate > 0:

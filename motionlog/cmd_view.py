@@ -56,6 +56,13 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--web-port", type=int, default=DEFAULT_WEB_PORT, help="--serve: HTTP port")
     p.add_argument("--grpc-port", type=int, default=DEFAULT_GRPC_PORT, help="--serve: data port")
     p.add_argument(
+        "--bind",
+        default="127.0.0.1",
+        metavar="ADDR",
+        help="--serve: address to listen on (default 127.0.0.1, this machine only; "
+        "0.0.0.0 for every interface)",
+    )
+    p.add_argument(
         "--until-end",
         action="store_true",
         help="live: stop when every announced topic has ended (the replay is over)",
@@ -121,6 +128,7 @@ def handler(args: argparse.Namespace) -> int:
             grpc_port=args.grpc_port,
             blueprint=report.blueprint,
             duration_s=args.duration,
+            bind=args.bind,
         )
         return 0
     if args.spawn and has_display():

@@ -21,6 +21,7 @@ from typing import Any
 
 from motionlog.schemas import bus as busmod
 from motionlog.schemas.bus import DATA, WATERMARK, BusConfig, Inbox, OrderedMerge, StreamEnd
+from motionlog.schemas.bus_guard import SampleGuard
 from motionlog.schemas.errors import MotionlogError
 from motionlog.schemas.log import LogReader, LogWriter
 
@@ -38,6 +39,7 @@ class CollectorJob:
     records: dict[str, Any] = field(default_factory=dict)  # name -> JSON document
     replay: dict[str, Any] = field(default_factory=dict)  # the motionlog.replay record
     parent_pid: int | None = None
+    error_file: str | None = None  # where the collector leaves its one-line error
 
     def to_json(self) -> dict[str, Any]:
         b = self.bus
@@ -54,6 +56,7 @@ class CollectorJob:
             "records": self.records,
             "replay": self.replay,
             "parent_pid": self.parent_pid,
+            "error_file": self.error_file,
         }
 
     @staticmethod
@@ -66,6 +69,8 @@ class CollectorJob:
             doc.get("source"),
             doc.get("records", {}),
             doc.get("replay", {}),
+            doc.get("parent_pid"),
+            doc.get("error_file"),
         )
 
 
@@ -79,6 +84,7 @@ class Collector:
         self.written = 0
         self._stop = False
         self._abort = False
+        self.guard = SampleGuard(c[0] for c in job.channels)
 
     def request_stop(self, *_args: Any) -> None:
         """Stop now and close the file, flagged partial (SIGTERM)."""
@@ -97,7 +103,7 @@ class Collector:
         writer = LogWriter(job.out, atomic=True, flush_interval_s=float("inf"))
         try:
             cids = {t: writer.add_channel(t, ty, meta) for t, ty, meta in job.channels}
-            inbox = Inbox(session, keys, topics)
+            inbox = Inbox(session, keys, topics, guard=self.guard.check)
             token = session.liveliness().declare_token(keys.node_key("collector", "collector"))
             merge = OrderedMerge(topics)
             write = writer.write
@@ -156,6 +162,7 @@ class Collector:
             reasons=list(dict.fromkeys(reasons)),
             message_errors=errors,
             counts=counts,
+            rejected=self.guard.rejected,
         )
         return doc
 
@@ -204,7 +211,17 @@ def main(argv: list[str] | None = None) -> None:
         finally:
             session.close()
     except MotionlogError as exc:
-        print(f"motionlog: collector: {exc}", file=sys.stderr)
+        if job.error_file:  # the replay reports it, in its own one line
+            Path(job.error_file).write_text(str(exc))
+        else:
+            print(f"motionlog: collector: {exc}", file=sys.stderr)
+        raise SystemExit(2) from None
+    except OSError as exc:
+        msg = f"{job.out}: cannot write ({exc.strerror or exc})"
+        if job.error_file:
+            Path(job.error_file).write_text(msg)
+        else:
+            print(f"motionlog: collector: {msg}", file=sys.stderr)
         raise SystemExit(2) from None
     except _Stop:
         raise SystemExit(3) from None

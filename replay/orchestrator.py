@@ -190,18 +190,26 @@ class Replay:
         self._cond = threading.Condition()
         self._tmp = tempfile.TemporaryDirectory(prefix="motionlog-replay-")
         self.playing = False
+        self.stop_play = threading.Event()  # set when the collector dies mid-replay
+        self.collector_lost: str | None = None
+        # the bus admits only this session's nodes: a secret per replay, handed to children
+        self.secret = busmod.session_secret(req.bus)
+        if self.secret is None and not req.attach:
+            self.secret = busmod.new_secret()
 
     # -- bus -------------------------------------------------------------------------
     def _hub_bus(self) -> tuple[BusConfig, BusConfig]:
         """(the hub's own config, the config children get)."""
         b = self.req.bus
+        s = self.secret
         if b.connect or b.config_file:
-            return b, BusConfig(list(b.connect), [], b.config_file, b.prefix)
+            hub = BusConfig(list(b.connect), list(b.listen), b.config_file, b.prefix, s)
+            return hub, BusConfig(list(b.connect), [], b.config_file, b.prefix, s)
         listen = list(b.listen) or (
             [busmod.DEFAULT_ENDPOINT] if self.req.attach else [f"tcp/127.0.0.1:{_free_port()}"]
         )
         child = [ep.replace("0.0.0.0", "127.0.0.1").replace("[::]", "[::1]") for ep in listen]
-        return BusConfig([], listen, None, b.prefix), BusConfig(child[:1], [], None, b.prefix)
+        return BusConfig([], listen, None, b.prefix, s), BusConfig(child[:1], [], None, b.prefix, s)
 
     def _on_token(self, sample: Any) -> None:
         import zenoh
@@ -233,6 +241,8 @@ class Replay:
     def _spawn(self, name: str, argv: list[str]) -> None:
         env = dict(os.environ)
         env["PYTHONPATH"] = os.pathsep.join(p or os.getcwd() for p in sys.path)
+        if self.secret is not None:  # never on the command line (ps shows it)
+            env[busmod.SECRET_ENV] = self.secret
         self.children[name] = subprocess.Popen(
             [sys.executable, *argv], env=env, start_new_session=True, stdin=subprocess.DEVNULL
         )
@@ -244,7 +254,7 @@ class Replay:
                 continue
             if name == "collector":
                 if starting or code != 0:
-                    raise MotionlogError(f"replay: the collector exited (status {code})")
+                    raise MotionlogError(self._collector_gone(code))
                 continue
             if starting:
                 raise MotionlogError(
@@ -271,6 +281,7 @@ class Replay:
             job = self.plan.job
             if job is not None:
                 job.bus = child_bus
+                job.error_file = str(Path(self._tmp.name) / "collector.error")
                 path = Path(self._tmp.name) / "collector.json"
                 path.write_text(json.dumps(job.to_json()))
                 self._spawn("collector", ["-m", "motionlog.replay.collector", str(path)])
@@ -296,6 +307,12 @@ class Replay:
                 if self.req.fail_fast:
                     argv.append("--fail-fast")
                 self._spawn(pp.name, argv)
+            if self.req.attach and self.secret is None:
+                print(
+                    f"motionlog: replay: warning: the bus admits any client; set "
+                    f"{busmod.SECRET_ENV} here and for the attached processors to lock it",
+                    file=sys.stderr,
+                )
             if self.req.attach:
                 print(
                     "replay: waiting for attached processors: "
@@ -315,7 +332,7 @@ class Replay:
                 monitor.start()
                 bar = _bar(player.total(), self.req.progress)
                 try:
-                    player.play(progress=bar.update if bar else None)
+                    player.play(self.stop_play, progress=bar.update if bar else None)
                 except KeyboardInterrupt:
                     interrupted = True
                 finally:
@@ -324,6 +341,8 @@ class Replay:
                 first = max(reader.start_time, self.req.play.start or reader.start_time)
                 last = min(reader.end_time, self.req.play.end or reader.end_time)
                 span = max(0, last - first) * 1e-9
+            if self.collector_lost is not None:
+                raise MotionlogError(self.collector_lost)
             written, partial = self._finish(interrupted)
             stop.set()
             played = player.sent
@@ -343,8 +362,10 @@ class Replay:
             before = set(self.died)
             try:
                 self._check_children()
-            except MotionlogError:
-                continue
+            except MotionlogError as exc:  # the collector died: nothing more can be written
+                self.collector_lost = str(exc)
+                self.stop_play.set()
+                return
             if self.req.attach:
                 for pp in self.plan.processors:
                     if f"processor/{pp.name}" in self.lost and pp.name not in self.died:
@@ -382,11 +403,35 @@ class Replay:
                     pass
         self._check_children()
         if collector.returncode != 0:
-            raise MotionlogError(f"replay: the collector failed (status {collector.returncode})")
+            raise MotionlogError(self._collector_gone(collector.returncode))
         out = Path(self.plan.job.out)  # type: ignore[union-attr]
         with LogReader(out) as reader:
             rec = reader.metadata().get("motionlog.replay", {})
+            refused = sum(sum(r.values()) for r in (rec.get("rejected") or {}).values())
+            if refused:
+                print(
+                    f"motionlog: replay: warning: {refused} malformed bus samples refused, "
+                    f"not written (see motionlog.replay in {out})",
+                    file=sys.stderr,
+                )
             return reader.message_count, bool(rec.get("partial"))
+
+    def _collector_gone(self, code: int) -> str:
+        """One line: why the collector stopped and what it left on disk."""
+        job = self.plan.job
+        err = Path(job.error_file) if job is not None and job.error_file else None
+        why = err.read_text().strip() if err is not None and err.exists() else ""
+        how = f"signal {-code}" if code < 0 else f"status {code}"
+        msg = f"replay: the collector stopped ({why or how})"
+        partial = Path(job.out + ".partial") if job is not None else None
+        if partial is not None and partial.exists():
+            msg += (
+                f"; it left {partial}: `motionlog recover {partial} -o FIXED.mcap` keeps "
+                "what reached the disk"
+            )
+        elif job is not None:
+            msg += f"; {job.out} was not written"
+        return msg
 
     def _terminate_all(self, abort: bool) -> None:
         """Stop every child; ``abort`` (nothing was played) makes the collector leave no file."""

@@ -27,6 +27,7 @@ import rerun as rr
 
 from motionlog.schemas import bus as busmod
 from motionlog.schemas import catalogue
+from motionlog.schemas.bus_guard import parse_stamp
 from motionlog.schemas.errors import MotionlogError
 from motionlog.schemas.log import Channel, LogReader
 from motionlog.schemas.types import typestore
@@ -90,12 +91,14 @@ def _sinks(args: argparse.Namespace, out: Path | None) -> tuple[list, str]:
     if out is not None:
         sinks.append(rr.FileSink(str(out)))
         notes.append(f"writing {out}")
-    if args.serve:
-        from .view_serve import check_port_free
+    if args.serve:  # the viewer binary serves on --bind (loopback by default)
+        from .view_serve import check_port_free, start_server
 
-        check_port_free(args.web_port)
-        check_port_free(args.grpc_port)
-        sinks.append(rr.GrpcServerSink(port=args.grpc_port))
+        bind = getattr(args, "bind", "127.0.0.1")
+        check_port_free(args.web_port, bind)
+        check_port_free(args.grpc_port, bind)
+        args._server, grpc_url = start_server(args.web_port, args.grpc_port, bind)
+        sinks.append(rr.GrpcSink(grpc_url.replace("localhost", "127.0.0.1")))
     if args.spawn:
         rr.spawn(port=args.grpc_port, connect=False)
         sinks.append(rr.GrpcSink(f"rerun+http://127.0.0.1:{args.grpc_port}/proxy"))
@@ -130,10 +133,16 @@ class BusListener:
             return
         att = sample.attachment
         now = time.time_ns()
-        stamp = busmod.unpack_stamp(att.to_bytes()) if att is not None else None
-        if stamp is None:
+        if att is None:  # a plain Zenoh put (another tool): shown at arrival time
             stamp = (now, NO_STAMP, 0, busmod.DATA)
+        else:
+            stamp = parse_stamp(att.to_bytes())
+            if isinstance(stamp, str):  # malformed: counted, never shown
+                self.malformed += 1
+                return
         self.inbox.append((key, stamp, str(sample.encoding), sample.payload.to_bytes()))
+
+    malformed = 0  # samples whose attachment is not a bus stamp
 
     def close(self) -> None:
         for sub in self._subs:
@@ -174,8 +183,7 @@ def run_live(args: argparse.Namespace) -> int:
     if args.serve:
         from .view_serve import web_viewer_url
 
-        grpc_url = f"rerun+http://127.0.0.1:{args.grpc_port}/proxy"
-        rr.serve_web_viewer(web_port=args.web_port, open_browser=False, connect_to=grpc_url)
+        grpc_url = f"rerun+http://localhost:{args.grpc_port}/proxy"
         url = web_viewer_url(args.web_port, grpc_url)
         note = "; ".join(filter(None, [note, f"web viewer at {url}"]))
     rec.send_recording_name("live")
@@ -216,6 +224,10 @@ def run_live(args: argparse.Namespace) -> int:
         rec.disconnect()
         for s, handler in old.items():
             signal.signal(s, handler)
+        if getattr(args, "_server", None) is not None:
+            from .view_serve import stop_server
+
+            stop_server(args._server)
     counts = {t: n for t, n in buffers.counts.items() if n}
     done = f"view --live: {received} messages on {len(counts)} topics"
     if out is not None:

@@ -1,4 +1,5 @@
-"""Showing a written .rrd: the web viewer on localhost (``--serve``) or the native viewer."""
+"""Showing a written .rrd: the web viewer on loopback (``--serve [--bind ADDR]``) or the native
+viewer."""
 
 from __future__ import annotations
 
@@ -9,27 +10,30 @@ import time
 import urllib.parse
 from pathlib import Path
 
-import rerun as rr
 import rerun.blueprint as rrb
 
 from motionlog.schemas.errors import MotionlogError
 
-from .view import APPLICATION_ID
-
 
 def web_viewer_url(web_port: int, grpc_url: str) -> str:
     """The page that opens the web viewer connected to ``grpc_url``."""
-    return f"http://localhost:{web_port}/?url={urllib.parse.quote(grpc_url, safe='')}"
+    host = grpc_url.split("://", 1)[-1].split(":", 1)[0] if "://" in grpc_url else "localhost"
+    return f"http://{host}:{web_port}/?url={urllib.parse.quote(grpc_url, safe='')}"
 
 
-def check_port_free(port: int) -> None:
+LOOPBACK = "127.0.0.1"
+
+
+def check_port_free(port: int, bind: str = LOOPBACK) -> None:
     """Fail with one clear line when a port is taken (Rerun would only log an error)."""
-    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as sock:
+    family = socket.AF_INET6 if ":" in bind else socket.AF_INET
+    with socket.socket(family, socket.SOCK_STREAM) as sock:
         try:
-            sock.bind(("0.0.0.0", port))
-        except OSError:
+            sock.bind((bind, port))
+        except OSError as exc:
             raise MotionlogError(
-                f"port {port} is in use; pick another with --web-port/--grpc-port"
+                f"port {port} on {bind} is not free ({exc.strerror}); "
+                "pick another with --web-port/--grpc-port"
             ) from None
 
 
@@ -40,34 +44,76 @@ def serve_rrd(
     grpc_port: int,
     blueprint: rrb.Blueprint | None = None,
     duration_s: float | None = None,
+    bind: str = LOOPBACK,
 ) -> str:
-    """Serve ``rrd`` (recording and blueprint) to the web viewer; blocks until Ctrl-C.
+    """Serve ``rrd`` (its recording and the blueprint stored in it) to the web viewer on
+    ``bind`` (loopback unless told otherwise); blocks until Ctrl-C.
 
-    Prints the URL to open. ``duration_s`` stops serving after that long (for tests).
+    The Rerun viewer binary serves it (``rerun --serve-web --bind``): the SDK's own servers
+    listen on every interface. Prints the URL to open. ``duration_s`` stops after that long.
     """
-    check_port_free(web_port)
-    check_port_free(grpc_port)
-    reader = rr.chunk.RrdReader(rrd)
-    rec = rr.RecordingStream(APPLICATION_ID, recording_id=reader.recordings()[0].recording_id)
+    del blueprint  # the .rrd written by `view` carries its blueprint
+    check_port_free(web_port, bind)
+    check_port_free(grpc_port, bind)
+    proc, grpc_url = start_server(web_port, grpc_port, bind, rrd)
     try:
-        grpc_url = rec.serve_grpc(
-            grpc_port=grpc_port, default_blueprint=blueprint, server_memory_limit="75%"
-        )
-        rr.serve_web_viewer(web_port=web_port, open_browser=False, connect_to=grpc_url)
-    except (RuntimeError, OSError, ValueError) as exc:
-        raise MotionlogError(f"cannot serve on ports {web_port}/{grpc_port}: {exc}") from None
-    rr.send_chunks(reader.stream(), recording=rec)
-    rec.flush()
-    url = web_viewer_url(web_port, grpc_url)
-    print(f"serving {rrd} at {url}  (Ctrl-C to stop)", flush=True)
-    deadline = None if duration_s is None else time.monotonic() + duration_s
-    try:
-        while deadline is None or time.monotonic() < deadline:
-            time.sleep(0.2)
-    except KeyboardInterrupt:
-        pass
-    rec.disconnect()
+        url = web_viewer_url(web_port, grpc_url)
+        print(f"serving {rrd} at {url}  (Ctrl-C to stop)", flush=True)
+        end = None if duration_s is None else time.monotonic() + duration_s
+        try:
+            while (end is None or time.monotonic() < end) and proc.poll() is None:
+                time.sleep(0.2)
+        except KeyboardInterrupt:
+            pass
+    finally:
+        stop_server(proc)
     return url
+
+
+def start_server(
+    web_port: int, grpc_port: int, bind: str = LOOPBACK, rrd: Path | None = None
+) -> tuple[subprocess.Popen, str]:
+    """The Rerun web viewer and gRPC proxy (``rerun --serve-web --bind``), serving ``rrd`` or
+    waiting for an SDK to stream in; returns the process and the gRPC URL, once listening."""
+    host = "localhost" if bind in (LOOPBACK, "::1", "localhost") else bind
+    grpc_url = f"rerun+http://{host}:{grpc_port}/proxy"
+    cmd = [sys.executable, "-m", "rerun", "--serve-web", "--bind", bind, "--port",
+           str(grpc_port), "--web-viewer-port", str(web_port)]  # fmt: skip
+    if rrd is not None:
+        cmd.append(str(rrd))
+    proc = subprocess.Popen(  # noqa: S603 - our own interpreter and the rerun module
+        cmd, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE
+    )
+    deadline = time.monotonic() + 60
+    while not _listening(bind, web_port) or not _listening(bind, grpc_port):
+        if proc.poll() is not None:
+            err = (proc.stderr.read() or b"").decode(errors="replace").strip()
+            last = err.splitlines()[-1] if err else f"status {proc.returncode}"
+            raise MotionlogError(f"cannot serve on ports {web_port}/{grpc_port}: {last}")
+        if time.monotonic() > deadline:
+            stop_server(proc)
+            raise MotionlogError(f"the Rerun server did not start on {bind} in 60 s")
+        time.sleep(0.1)
+    return proc, grpc_url
+
+
+def stop_server(proc: subprocess.Popen) -> None:
+    if proc.poll() is None:
+        proc.terminate()
+        try:
+            proc.wait(10)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+
+
+def _listening(bind: str, port: int) -> bool:
+    addr = "127.0.0.1" if bind in ("0.0.0.0", "localhost") else "::1" if bind == "::" else bind
+    try:
+        with socket.create_connection((addr, port), timeout=0.5):
+            return True
+    except OSError:
+        return False
 
 
 def spawn_viewer(rrd: Path) -> None:

@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import heapq
 import json
+import os
 import queue
 import struct
 import threading
@@ -106,6 +107,7 @@ class BusConfig:
     listen: list[str] = field(default_factory=list)
     config_file: str | None = None
     prefix: str = DEFAULT_PREFIX
+    secret: str | None = None  # bus credentials (else $MOTIONLOG_BUS_SECRET); see bus_auth
 
     @property
     def keys(self) -> KeyMap:
@@ -160,18 +162,66 @@ class BusConfig:
         return out
 
 
+# -- access control: Zenoh user/password authentication from a per-session secret ----------
+SECRET_ENV = "MOTIONLOG_BUS_SECRET"  # how a hub hands its secret to the children it starts
+BUS_USER = "motionlog"
+
+
+def new_secret() -> str:
+    """A fresh per-session bus secret (the hub generates one per replay)."""
+    import secrets
+
+    return secrets.token_urlsafe(24)
+
+
+def session_secret(bus: BusConfig) -> str | None:
+    """The secret this node uses: its config's, else ``$MOTIONLOG_BUS_SECRET``, else none."""
+    return bus.secret or os.environ.get(SECRET_ENV) or None
+
+
+def bus_auth(cfg: Any, bus: BusConfig, hub: bool) -> str | None:
+    """Add Zenoh user/password authentication (``transport/auth/usrpwd``) to ``cfg``.
+
+    Every node presents user ``motionlog`` with the session secret; a node that listens
+    (the hub) also gets a one-line credentials dictionary, so it refuses any Zenoh session
+    that does not present them. Returns the dictionary file to delete once the session is
+    open (Zenoh reads it at open), or None. A user's own ``--zenoh-config`` is left as is.
+    """
+    secret = session_secret(bus)
+    if secret is None or bus.config_file:
+        return None
+    auth: dict[str, str] = {"user": BUS_USER, "password": secret}
+    listening = bool(bus.listen) or (hub and not bus.connect)
+    path = None
+    if listening:
+        import tempfile
+
+        fd, path = tempfile.mkstemp(prefix="motionlog-bus-", suffix=".txt")  # mode 0600
+        with os.fdopen(fd, "w") as f:
+            f.write(f"{BUS_USER}:{secret}\n")
+        auth["dictionary_file"] = path
+    cfg.insert_json5("transport/auth/usrpwd", json.dumps(auth))
+    return path
+
+
 def open_session(bus: BusConfig, *, hub: bool) -> Any:
     """Open a Zenoh session, turning failures into one line naming the endpoints."""
     import zenoh
 
+    dictionary = None
     try:
-        return zenoh.open(bus.zenoh_config(hub))
+        cfg = bus.zenoh_config(hub)
+        dictionary = bus_auth(cfg, bus, hub)
+        return zenoh.open(cfg)
     except MotionlogError:
         raise
     except Exception as exc:  # ZError: endpoint in use, unreachable router, bad config
         where = ", ".join(bus.listen or bus.connect or [DEFAULT_ENDPOINT])
         why = str(exc).split(" at /")[0]  # zenoh appends its Rust source location
         raise MotionlogError(f"bus: cannot open a Zenoh session on {where} ({why})") from None
+    finally:
+        if dictionary is not None:
+            os.unlink(dictionary)
 
 
 class TopicPublisher:
@@ -244,9 +294,19 @@ class Inbox:
     """
 
     def __init__(
-        self, session: Any, keys: KeyMap, topics: Iterable[str], capacity: int = QUEUE_CAPACITY
+        self,
+        session: Any,
+        keys: KeyMap,
+        topics: Iterable[str],
+        capacity: int = QUEUE_CAPACITY,
+        guard: Any = None,
     ) -> None:
+        """``guard(topic, attachment bytes | None, payload) -> stamp | None`` (a
+        :class:`~motionlog.schemas.bus_guard.SampleGuard`'s ``check``) vets every sample
+        before it is queued; None drops it."""
         self._items: deque = deque()
+        self._guard = guard
+        self._closed = False
         self._ready = threading.Event()
         self._waiting = False
         self._subs = []
@@ -256,14 +316,22 @@ class Inbox:
 
     def _callback(self, topic: str) -> Any:
         items, unpack, ready, cap = self._items, STAMP.unpack, self._ready, self.capacity
-        sleep = time.sleep
+        sleep, guard = time.sleep, self._guard
 
         def on_sample(sample: Any) -> None:
             while len(items) >= cap:  # bounded: hold Zenoh's receive thread
+                if self._closed:  # nobody reads any more: let Zenoh's thread go
+                    return
                 sleep(0.0002)
             att = sample.attachment
-            stamp = unpack(att.to_bytes()) if att is not None else (0, 0, 0, DATA)
-            items.append((topic, stamp, sample.payload.to_bytes()))
+            payload = sample.payload.to_bytes()
+            if guard is not None:
+                stamp = guard(topic, att.to_bytes() if att is not None else None, payload)
+                if stamp is None:
+                    return
+            else:
+                stamp = unpack(att.to_bytes()) if att is not None else (0, 0, 0, DATA)
+            items.append((topic, stamp, payload))
             if self._waiting:
                 ready.set()
 
@@ -297,6 +365,7 @@ class Inbox:
         return batch[0]
 
     def close(self) -> None:
+        self._closed = True
         for s in self._subs:
             s.undeclare()
         self._subs = []
@@ -459,7 +528,14 @@ class BusSink:
         self.keys = bus.keys
         self.session = open_session(bus, hub=True)
         self.outputs = dict(outputs or {})
-        self._inbox = Inbox(self.session, self.keys, self.outputs) if self.outputs else None
+        from .bus_guard import SampleGuard
+
+        self.guard = SampleGuard(self.outputs)
+        self._inbox = (
+            Inbox(self.session, self.keys, self.outputs, guard=self.guard.check)
+            if self.outputs
+            else None
+        )
         self._ended: set[str] = set()
         self.timeout_s = timeout_s
         self.pubs = {t: TopicPublisher(self.session, self.keys, t, ty) for t, ty in topics.items()}

@@ -661,4 +661,3 @@ def describe_losses(stats: RecoverStats, t0: int | None = None) -> list[str]:
     for loss in stats.losses:
         lines.append(f"  why: {loss.why}")
     return lines
-

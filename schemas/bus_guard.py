@@ -1,0 +1,100 @@
+"""What a collecting node lets through from the bus: well-formed samples of its own stream.
+
+The hub's Zenoh authentication (``schemas.bus.bus_auth``) keeps foreign sessions off the
+bus; this guard is the second wall, at the file. A sample is written only when its
+attachment is the bus stamp (``<qqQB``: log time, publish time, sequence, kind) with a known
+kind, its payload carries a CDR encapsulation header, its log time is not negative and not
+earlier than what its topic already sent (each key has one publisher, in log-time order),
+and its topic has not ended. Everything else is counted per topic and reason, reported in
+the output's metadata, and never written.
+"""
+
+from __future__ import annotations
+
+import json
+import threading
+from collections.abc import Iterable
+
+from .bus import DATA, END, STAMP, WATERMARK
+
+Stamp = tuple[int, int, int, int]
+_CDR_HEADERS = {b"\x00\x00", b"\x00\x01", b"\x00\x02", b"\x00\x03"}  # CDR / PL_CDR, BE / LE
+
+
+def parse_stamp(attachment: bytes | None) -> Stamp | str:
+    """The bus stamp of an attachment, or why it is not one."""
+    if attachment is None:
+        return "no attachment"
+    if len(attachment) != STAMP.size:
+        return f"attachment of {len(attachment)} bytes, not {STAMP.size}"
+    stamp = STAMP.unpack(attachment)
+    if stamp[3] not in (DATA, WATERMARK, END):
+        return f"unknown sample kind {stamp[3]}"
+    return stamp
+
+
+class SampleGuard:
+    """Check every sample of ``topics`` before it may reach a log; count what is refused."""
+
+    def __init__(self, topics: Iterable[str]) -> None:
+        self.last: dict[str, int] = {t: -(2**63) for t in topics}
+        self.ended: set[str] = set()
+        self.rejected: dict[str, dict[str, int]] = {}
+        self._lock = threading.Lock()
+
+    def check(self, topic: str, attachment: bytes | None, payload: bytes) -> Stamp | None:
+        """The sample's stamp when it may pass, else None (counted under its reason)."""
+        why = self._why(topic, attachment, payload)
+        if why is None:  # a second end of stream (a dead node's, ended for it): no news
+            return None
+        if isinstance(why, str):
+            with self._lock:
+                reasons = self.rejected.setdefault(topic, {})
+                reasons[why] = reasons.get(why, 0) + 1
+            return None
+        return why
+
+    def _why(self, topic: str, attachment: bytes | None, payload: bytes) -> Stamp | str | None:
+        if topic not in self.last:
+            return "topic not in this session"
+        stamp = parse_stamp(attachment)
+        if isinstance(stamp, str):
+            return stamp
+        log_time, _pub, _seq, kind = stamp
+        if topic in self.ended:
+            return None if kind == END else "after end of stream"
+        if kind == END:
+            try:
+                doc = json.loads(payload or b"{}")
+            except ValueError:
+                return "end of stream with a malformed payload"
+            if not isinstance(doc, dict):
+                return "end of stream with a malformed payload"
+            self.ended.add(topic)
+            return stamp
+        if log_time < 0:
+            return "negative log time"
+        if kind == WATERMARK:  # a lower one tells nothing new, and harms nothing
+            self.last[topic] = max(self.last[topic], log_time)
+            return stamp
+        if log_time < self.last[topic]:
+            return "log time earlier than the topic's last sample"
+        if len(payload) < 4 or payload[:2] not in _CDR_HEADERS:
+            return "payload is not CDR"
+        self.last[topic] = log_time
+        return stamp
+
+    @property
+    def total(self) -> int:
+        return sum(sum(r.values()) for r in self.rejected.values())
+
+    def summary(self) -> str:
+        """``3 samples refused (/imu/pelvis: no attachment x2; ...)``, or empty."""
+        if not self.rejected:
+            return ""
+        parts = [
+            f"{topic}: {why} x{n}"
+            for topic, reasons in sorted(self.rejected.items())
+            for why, n in sorted(reasons.items())
+        ]
+        return f"{self.total} malformed bus samples refused ({'; '.join(parts)})"
