@@ -76,6 +76,7 @@ class RecoverStats:
     losses: list[Loss] = field(default_factory=list)
     notes: list[str] = field(default_factory=list)
     salvaged: int = 0  # messages kept from chunks cut by the end of the file
+    first_time: int | None = None  # the earliest log time kept or lost (for reports)
 
     @property
     def lossless(self) -> bool:
@@ -233,9 +234,15 @@ class _Recovery:
             return
         self.out.write(oid, log_time, pub, data, sequence=seq)
         self.stats.messages += 1
+        first = self.stats.first_time
+        if first is None or log_time < first:
+            self.stats.first_time = log_time
 
     def loss(self, why: str, topic: str | None, start, end, count, offset: int) -> None:
         self.stats.losses.append(Loss(why, topic, start, end, count, offset))
+        first = self.stats.first_time
+        if start is not None and (first is None or start < first):
+            self.stats.first_time = start
 
     # -- the scan -------------------------------------------------------------------
     def run(self) -> RecoverStats:
@@ -648,13 +655,15 @@ def recover(src: str | Path, dst: str | Path) -> RecoverStats:
 
 
 def describe_losses(stats: RecoverStats, t0: int | None = None) -> list[str]:
-    """One line per channel that lost messages: how many, which log-time range."""
+    """One line per channel that lost messages: how many, which log-time range (seconds
+    after ``t0``, by default the earliest log time seen)."""
     lines = []
+    t0 = stats.first_time if t0 is None else t0
     for topic, (count, lo, hi) in sorted(stats.lost_by_topic().items()):
         n = "an unknown number of" if count is None else str(count)
         if lo is not None and hi is not None:
             base = t0 if t0 is not None else lo
-            span = f" in log time {(lo - base) * 1e-9:.3f} to {(hi - base) * 1e-9:.3f} s"
+            span = f" from {(lo - base) * 1e-9:.3f} to {(hi - base) * 1e-9:.3f} s of log time"
         else:
             span = ""
         lines.append(f"  lost {n} messages on {topic}{span}")
