@@ -100,6 +100,8 @@ def handler(args: argparse.Namespace) -> int:
         return run_live(args)
     if args.file is None:
         raise MotionlogError("view: give a session log (FILE.mcap) or --live")
+    # Rerun's Rust side logs its own write errors; motionlog reports them in one line
+    os.environ.setdefault("RUST_LOG", "off")
     from motionlog.replay.view import convert, default_rrd_path, open_hint
     from motionlog.schemas.outputs import guard_outputs
 

@@ -174,6 +174,19 @@ def _messages(reader: LogReader, topics: list[str], start: int | None, end: int 
         yield m
 
 
+def _write_failure(rrd: Path, exc: Exception) -> str:
+    """One line for a failed .rrd write; Rerun's writer does not say why, the disk does."""
+    import shutil
+
+    try:
+        free = shutil.disk_usage(rrd.parent if str(rrd.parent) else ".").free
+    except OSError:
+        free = None
+    if free is not None and free < 1 << 20:
+        return f"{rrd}: cannot write (No space left on device)"
+    return f"{rrd}: cannot write ({getattr(exc, 'strerror', None) or exc})"
+
+
 def default_rrd_path(mcap: Path) -> Path:
     return mcap.with_suffix(".rrd")
 
@@ -228,9 +241,12 @@ def convert(
             log_overview(ctx, reader, buffers.counts)
             blueprint = default_blueprint(ctx.shown.values())
             rec.send_blueprint(blueprint)
-            rec.flush()
-            rec.disconnect()
-            os.replace(partial, rrd)
+            try:
+                rec.flush()
+                rec.disconnect()
+                os.replace(partial, rrd)
+            except (RuntimeError, OSError) as exc:  # Rerun's file writer stopped (a full disk)
+                raise MotionlogError(_write_failure(rrd, exc)) from None
             ok = True
         finally:
             if not ok:
