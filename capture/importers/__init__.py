@@ -108,6 +108,22 @@ def merge(sessions: Sequence[Session]) -> Session:
     return out
 
 
+def _guarded(path, name: str, mapping, bvh_unit: str) -> Session:
+    """One file's import; a damaged file that trips a reader library is one line too."""
+    try:
+        session = import_file(path, name, mapping, bvh_unit)
+    except MotionlogError:
+        raise
+    except Exception as exc:  # noqa: BLE001 - ezc3d, pyxdf, av raise many kinds on bad bytes
+        fmt = file_format(Path(path))
+        why = str(exc).splitlines()[0][:200] if str(exc) else type(exc).__name__
+        raise MotionlogError(f"{path}: damaged {fmt.upper()} file ({why})") from None
+    from .verify import verify_session
+
+    verify_session(session, Path(path))
+    return session
+
+
 def import_files(
     paths: Sequence[str | Path],
     device: str | None = None,
@@ -134,7 +150,7 @@ def import_files(
         while name in used:  # two files with the same stem
             name, n = f"{base}_{n}", n + 1
         used.add(name)
-        sessions.append(import_file(p, name, mapping, bvh_unit))
+        sessions.append(_guarded(p, name, mapping, bvh_unit))
     session = merge(sessions)
     from .bvh import add_bone_segments
 

@@ -181,8 +181,10 @@ def parse_bvh(path: str | Path, text: str | None = None) -> BvhMotion:
         frame_time = float(header["frame time"])
     except ValueError:
         raise MotionlogError(f"{path}:{i}: bad 'Frames:' or 'Frame Time:' value") from None
-    if frame_time <= 0:
+    if not np.isfinite(frame_time) or frame_time <= 0:
         raise MotionlogError(f"{path}:{i}: Frame Time must be positive, got {frame_time}")
+    if n_frames <= 0:
+        raise MotionlogError(f"{path}:{i}: 'Frames: {n_frames}': no motion to import")
     values = np.empty((n_frames, n_channels))
     f = 0
     for k in range(i, len(lines)):
@@ -356,6 +358,16 @@ def import_bvh(path: str | Path, device: str | None = None, unit: str = "auto") 
     scale = LENGTH_UNITS[unit]
     joints = bvh.joints
     pos = forward_kinematics(bvh) * scale
+    finite = np.isfinite(bvh.values).all(axis=1)  # a frame with NaN/inf: nothing of it known
+    visible = np.isfinite(pos).all(axis=2) & finite[:, None]
+    pos[~visible] = np.nan
+    warnings = []
+    if not finite.all():
+        bad = np.flatnonzero(~finite)
+        warnings.append(
+            f"{path.name}: {len(bad)} frames hold NaN/inf values (first: frame {bad[0]}); "
+            "their joints are marked not visible"
+        )
     skeleton = StreamSamples(
         topic="/mocap/skeleton",
         type=catalogue.JOINT_STATE,
@@ -371,7 +383,7 @@ def import_bvh(path: str | Path, device: str | None = None, unit: str = "auto") 
         device=dev,
         host_time=t,
         device_time=t.copy(),
-        columns={"positions": pos.reshape(n, -1), "visible": np.ones((n, len(joints)), bool)},
+        columns={"positions": pos.reshape(n, -1), "visible": visible},
         static={"names": [j.name for j in joints], "frame_id": "bvh_world"},
     )
     hier = hierarchy_json(bvh, unit)
@@ -400,9 +412,12 @@ def import_bvh(path: str | Path, device: str | None = None, unit: str = "auto") 
                 "channels": len(bvh.channel_names),
                 "joints": len(joints),
                 "hierarchy_attachment": f"bvh/{dev}/hierarchy.json",
-                "warnings": [f"{path.name}: length unit not recognised, assumed cm (--bvh-unit)"]
-                if unit_source == "assumed"
-                else [],
+                "warnings": warnings
+                + (
+                    [f"{path.name}: length unit not recognised, assumed cm (--bvh-unit)"]
+                    if unit_source == "assumed"
+                    else []
+                ),
             }
         },
         attachments=[

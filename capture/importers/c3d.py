@@ -57,6 +57,19 @@ def _param(params: Any, group: str, name: str, default: Any = None) -> Any:
         return default
 
 
+def _declared_frames(path: Path) -> int:
+    """Frames the writer declared in the raw header (words 4-5: first and last frame, 1-based;
+    ezc3d trims its own copy to what it could read). 0 when the header does not say."""
+    import struct
+
+    with open(path, "rb") as f:
+        head = f.read(10)
+    if len(head) < 10:
+        return 0
+    first, last = struct.unpack_from("<HH", head, 6)
+    return last - first + 1 if last >= first > 0 else 0
+
+
 def load_c3d(path: Path) -> Any:
     """The ezc3d object of ``path``, or an error naming the file."""
     try:
@@ -126,6 +139,13 @@ def import_c3d(path: str | Path, device: str | None = None) -> Session:
     points = np.asarray(c["data"]["points"], dtype=np.float64)  # (4, M, F)
     labels = [str(s).strip() for s in _param(params, "POINT", "LABELS", [])]
     n_markers, n_frames = points.shape[1], points.shape[2]
+    warnings = []
+    declared = max(n_frames, _declared_frames(path))
+    if n_frames < declared:
+        warnings.append(
+            f"{path.name}: the header declares {declared} frames, the file holds {n_frames} "
+            "(cut short?); only those are imported"
+        )
     labels = (labels + [f"marker_{i}" for i in range(len(labels), n_markers)])[:n_markers]
     residuals = np.asarray(c["data"]["meta_points"]["residuals"], dtype=np.float64)[0]  # (M, F)
     xyz = points[:3].transpose(2, 1, 0) * POINT_UNITS[units]  # (F, M, 3)
@@ -194,6 +214,8 @@ def import_c3d(path: str | Path, device: str | None = None) -> Session:
                 "analog_rate_hz": analog_rate,
                 "analog_topics": topics,
                 "parameters": parameters_json(params),
+                "frames_declared": declared,
+                "warnings": warnings,
             }
         },
     )

@@ -28,7 +28,12 @@ def _split(line: str) -> list[str]:
 def import_trc(path: str | Path, device: str | None = None) -> Session:
     """A session from one TRC file: /mocap/markers, one device."""
     path = Path(path)
-    lines = read_text(path).splitlines()
+    text = read_text(path)
+    lines = text.splitlines()
+    cut_row = None
+    if text and not text.endswith(("\n", "\r")) and len(lines) > 6:
+        cut_row = len(lines)  # no line end: the writer stopped inside this row
+        lines = lines[:-1]
     if len(lines) < 6 or not lines[0].startswith("PathFileType"):
         raise MotionlogError(f"{path}:1: not a TRC file (no PathFileType header)")
     keys, vals = _split(lines[1]), _split(lines[2])
@@ -92,9 +97,16 @@ def import_trc(path: str | Path, device: str | None = None) -> Session:
                 "markers": n_markers,
                 "units": units,
                 "header": info,
-                "warnings": [f"{path.name}: NumFrames says {n_declared}, the file holds {n} rows"]
-                if n != n_declared
-                else [],
+                "warnings": (
+                    [f"{path.name}: NumFrames says {n_declared}, the file holds {n} rows"]
+                    if n != n_declared
+                    else []
+                )
+                + (
+                    [f"{path.name}:{cut_row}: the last row is cut (no line end): dropped"]
+                    if cut_row is not None
+                    else []
+                ),
             }
         },
     )

@@ -16,8 +16,8 @@ from motionlog.schemas import bus as busmod
 from motionlog.schemas.bus import STAMP, BusConfig, BusSink
 from motionlog.schemas.log import LogReader
 from tests.conftest import ROOT
-from tests.replay.logs import free_port, write_log
 from tests.reliability.helpers import messages
+from tests.replay.logs import free_port, write_log
 
 
 @pytest.fixture(scope="module")
