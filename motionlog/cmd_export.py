@@ -195,7 +195,11 @@ def export(log: str | Path, fmt: str, outdir: str | Path, topics: list[str] | No
                 "metadata": info.metadata,
             }
         meta = reader.metadata()
+        skipped = dict(reader.undecodable)
     doc = {"source": str(log), "time_unit": "ns", "channels": index, "metadata": meta}
+    doc["undecodable"] = skipped  # messages left out: their payload did not decode
+    for topic, n in sorted(skipped.items()):
+        print(f"motionlog: warning: {topic}: {n} undecodable messages skipped", file=sys.stderr)
     (outdir / "channels.json").write_text(json.dumps(doc, indent=1, default=str))
     return done
 

@@ -31,9 +31,13 @@ def describe(path, as_json: bool = False) -> str:
     with LogReader(path) as reader:  # one open for the summary and the clock models
         s = summarize(path, reader)
         s["sync"] = sync_state(reader)
+        reader.metadata()
+        s["damaged_metadata"] = list(reader.damaged_metadata)
     if as_json:
         return json.dumps(s, indent=2)
     text = format_summary(s)
+    if s["damaged_metadata"]:
+        text += "\ndamaged metadata (not JSON, left out): " + ", ".join(s["damaged_metadata"])
     if s["sync"]:
         lines = [f"\nclock models (shared clock = {s['sync']['reference']}):"]
         for name, d in sorted(s["sync"]["devices"].items()):

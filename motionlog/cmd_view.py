@@ -116,6 +116,10 @@ def handler(args: argparse.Namespace) -> int:
         end_s=args.end,
         progress=not args.no_progress and sys.stderr.isatty(),
     )
+    from motionlog.replay.view_decode import SKIPPED
+
+    for topic, n in sorted(SKIPPED.items()):
+        print(f"motionlog: warning: {topic}: {n} undecodable messages skipped", file=sys.stderr)
     rows = sum(s.rows for s in report.shown)
     print(
         f"wrote {report.rrd}: {len(report.messages)} channels, {sum(report.messages.values())} "

@@ -6,7 +6,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from motionlog.schemas.log import Channel, payloads_to_columns
+from motionlog.schemas.log import Channel, decodable_columns
 
 
 def decode_batch(
@@ -23,6 +23,11 @@ def decode_batch(
     if not np.array_equal(order, np.arange(len(order))):
         log_time, publish_time = log_time[order], publish_time[order]
         data = [data[i] for i in order]
-    return Channel(
-        topic, typename, log_time, publish_time, payloads_to_columns(list(data), typename)
-    )
+    cols, keep = decodable_columns(list(data), typename)
+    if keep is not None:  # undecodable messages are skipped (the view counts them)
+        SKIPPED[topic] = SKIPPED.get(topic, 0) + len(data) - len(keep)
+        log_time, publish_time = log_time[keep], publish_time[keep]
+    return Channel(topic, typename, log_time, publish_time, cols)
+
+
+SKIPPED: dict[str, int] = {}  # per topic: messages no batch could decode, this process

@@ -405,6 +405,8 @@ class LogReader:
         self.message_count = stats.message_count if stats else 0
         # chunks that do not overlap in time read fast, in order (schemas/chunks.py)
         self._ordered = ordered_chunks(list(summary.chunk_indexes))
+        self.undecodable: dict[str, int] = {}  # per topic: messages channel() had to skip
+        self.damaged_metadata: list[str] = []  # metadata records whose JSON did not parse
 
     @property
     def topics(self) -> list[str]:
@@ -466,17 +468,28 @@ class LogReader:
         log_time = np.asarray(log_t, dtype=np.int64)
         order = np.argsort(log_time, kind="stable")
         payloads = [payloads[i] for i in order]
-        cols = payloads_to_columns(payloads, info.type)
-        return Channel(
-            topic, info.type, log_time[order], np.asarray(pub_t, dtype=np.int64)[order], cols
-        )
+        pub = np.asarray(pub_t, dtype=np.int64)[order]
+        cols, keep = decodable_columns(payloads, info.type)
+        log_time = log_time[order]
+        if keep is not None:  # undecodable messages: skipped, counted
+            self.undecodable[topic] = self.undecodable.get(topic, 0) + len(payloads) - len(keep)
+            log_time, pub = log_time[keep], pub[keep]
+        return Channel(topic, info.type, log_time, pub, cols)
 
     def metadata(self) -> dict[str, Any]:
-        """Metadata records by name; a ``json`` record is returned decoded."""
+        """Metadata records by name; a ``json`` record is returned decoded. A record whose
+        JSON does not parse is left out and named in :attr:`damaged_metadata`."""
         out: dict[str, Any] = {}
         for record in self._reader.iter_metadata():
             data = dict(record.metadata)
-            out[record.name] = json.loads(data["json"]) if set(data) == {"json"} else data
+            if set(data) != {"json"}:
+                out[record.name] = data
+                continue
+            try:
+                out[record.name] = json.loads(data["json"])
+            except ValueError:
+                if record.name not in self.damaged_metadata:
+                    self.damaged_metadata.append(record.name)
         return out
 
     def attachments(self) -> dict[str, tuple[str, bytes]]:
@@ -491,6 +504,47 @@ class LogReader:
 
     def __exit__(self, *exc) -> None:
         self.close()
+
+
+def decodes(data: bytes, typename: str) -> bool:
+    """Whether one CDR payload decodes as ``typename``."""
+    try:
+        typestore().deserialize_cdr(data, typename)
+    except Exception:  # noqa: BLE001 - rosbags raises SerdeError, struct.error, ...
+        return False
+    return True
+
+
+def decodable_columns(
+    payloads: list[bytes], typename: str
+) -> tuple[dict[str, np.ndarray], np.ndarray | None]:
+    """Columns of the payloads that decode, and their indexes (None: every one decoded).
+
+    The whole batch is decoded at once; only when that fails is each payload tried on its
+    own, so one damaged message costs a slow batch, never a crash."""
+    try:
+        return payloads_to_columns(payloads, typename), None
+    except Exception:  # noqa: BLE001 - a damaged payload somewhere in the batch
+        keep = np.array([i for i, p in enumerate(payloads) if decodes(p, typename)], np.int64)
+        return payloads_to_columns([payloads[i] for i in keep], typename), keep
+
+
+class DecodeCheck:
+    """Skips undecodable messages on a copy path (sync) at little cost: a payload as long as
+    the last good one of its topic passes, any other length is decoded once to be sure."""
+
+    def __init__(self) -> None:
+        self._good: dict[str, int] = {}
+        self.skipped: dict[str, int] = {}
+
+    def ok(self, topic: str, typename: str, data: bytes) -> bool:
+        if self._good.get(topic) == len(data):
+            return True
+        if decodes(data, typename):
+            self._good[topic] = len(data)
+            return True
+        self.skipped[topic] = self.skipped.get(topic, 0) + 1
+        return False
 
 
 def payloads_to_columns(payloads: list[bytes], typename: str) -> dict[str, np.ndarray]:

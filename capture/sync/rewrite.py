@@ -26,7 +26,7 @@ from rosbags.typesys.base import Nodetype
 
 from motionlog.schemas import catalogue
 from motionlog.schemas.errors import MotionlogError
-from motionlog.schemas.log import LogReader, LogWriter
+from motionlog.schemas.log import DecodeCheck, LogReader, LogWriter
 from motionlog.schemas.outputs import guard_outputs
 from motionlog.schemas.types import encode, msg_class, time_msg, typestore
 
@@ -128,6 +128,7 @@ def _merged_messages(
     path: Path,
     plan: dict[str, tuple[int, ClockModel, bool, bool]],
     lead_ns: int,
+    check: DecodeCheck | None = None,
 ) -> Iterator[tuple[int, int, int, int, bytes]]:
     """(new log time, rank, sequence, publish time, payload) of every planned topic, in new
     log-time order, from one pass over the raw file in its log-time order.
@@ -141,6 +142,8 @@ def _merged_messages(
     heap: list[tuple[int, int, int, int, bytes]] = []
     with LogReader(path) as reader:
         for m in reader.raw_messages(list(plan)):
+            if check is not None and not check.ok(m.topic, m.type, m.data):
+                continue  # undecodable: skipped, counted in the clock-models record
             rank, to_shared, by_device, stamped = maps[m.topic]
             if by_device:
                 t = to_shared(m.publish_time)
@@ -182,7 +185,12 @@ def sync_file(
     guard_outputs("sync", [src], [dst, report_path])
     with LogReader(src) as reader:
         meta = reader.metadata()
+        for name in reader.damaged_metadata:
+            log(f"{src}: metadata record {name} is damaged (not JSON); left out")
         rig = meta.get("motionlog.rig")
+        if rig is not None and not isinstance(rig, dict):
+            log(f"{src}: metadata record motionlog.rig is not a JSON object; left out")
+            rig = None
         devices = device_of_topics(rig, reader.topics)
         streams = streams_from_reader(reader, devices)
         channels = dict(reader.channels)
@@ -212,6 +220,7 @@ def sync_file(
             )
 
     host_to_shared = result.host_to_shared()
+    check = DecodeCheck()
     plan: dict[str, tuple[int, ClockModel, bool, bool]] = {}
     lead = []
     for rank, (topic, info) in enumerate(channels.items()):
@@ -229,7 +238,7 @@ def sync_file(
     ranks = {topic: p[0] for topic, p in plan.items()}
     stamp_rank = len(channels)
     merged = heapq.merge(
-        _merged_messages(src, plan, min(lead) - 1), _stamp_messages(result, stamp_rank)
+        _merged_messages(src, plan, min(lead) - 1, check), _stamp_messages(result, stamp_rank)
     )
 
     report: dict[str, Any] = {
@@ -264,11 +273,15 @@ def sync_file(
                 "models": {n: d.model.to_json() for n, d in sorted(result.devices.items())},
                 "host_to_shared": host_to_shared.to_json(),
                 "warnings": result.warnings,
+                "undecodable": dict(check.skipped),
             },
         )
         for name, (media, data) in attachments.items():
             writer.add_attachment(name, media, data)
     report["rewrite_s"] = round(time.perf_counter() - started, 3)
+    report["undecodable"] = dict(check.skipped)
+    for topic, n in sorted(check.skipped.items()):
+        log(f"{topic}: {n} undecodable messages skipped (counted in {CLOCK_MODELS})")
     for w in result.warnings:
         log(w)
     if report_path is not None:
