@@ -439,9 +439,16 @@ class LogReader:
             except ChunkError as exc:
                 raise MotionlogError(f"{self.path}: {exc}") from None
             return
-        for _schema, channel, m in self._reader.iter_messages(
+        it = self._reader.iter_messages(
             topics=wanted, starting_at=start, ending_before=end, log_time_order=log_time_order
-        ):
+        )
+        while True:
+            try:
+                _schema, channel, m = next(it)
+            except StopIteration:
+                return
+            except Exception as exc:  # noqa: BLE001 - mcap raises many kinds on damage
+                raise self._damaged("messages", exc) from None
             yield Message(
                 channel.topic,
                 self.channels[channel.topic].type,
@@ -480,7 +487,11 @@ class LogReader:
         """Metadata records by name; a ``json`` record is returned decoded. A record whose
         JSON does not parse is left out and named in :attr:`damaged_metadata`."""
         out: dict[str, Any] = {}
-        for record in self._reader.iter_metadata():
+        try:
+            records = list(self._reader.iter_metadata())
+        except Exception as exc:  # noqa: BLE001 - mcap raises many kinds on damage
+            raise self._damaged("metadata", exc) from None
+        for record in records:
             data = dict(record.metadata)
             if set(data) != {"json"}:
                 out[record.name] = data
@@ -494,7 +505,16 @@ class LogReader:
 
     def attachments(self) -> dict[str, tuple[str, bytes]]:
         """Attachments by name: ``(media type, data)``."""
-        return {a.name: (a.media_type, a.data) for a in self._reader.iter_attachments()}
+        try:
+            return {a.name: (a.media_type, a.data) for a in self._reader.iter_attachments()}
+        except Exception as exc:  # noqa: BLE001 - mcap raises many kinds on damage
+            raise self._damaged("attachments", exc) from None
+
+    def _damaged(self, what: str, exc: Exception) -> MotionlogError:
+        return MotionlogError(
+            f"{self.path}: damaged MCAP while reading {what} ({type(exc).__name__}); "
+            f"`motionlog recover {self.path} -o FIXED.mcap` rewrites what is readable"
+        )
 
     def close(self) -> None:
         self._file.close()

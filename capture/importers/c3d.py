@@ -70,6 +70,23 @@ def _declared_frames(path: Path) -> int:
     return last - first + 1 if last >= first > 0 else 0
 
 
+def _preflight(path: Path) -> None:
+    """Parse the file once in a child process first: ezc3d can crash the interpreter
+    (a segmentation fault) on damaged bytes, which must be one line, not a dead process."""
+    import subprocess
+    import sys
+
+    code = "import sys, ezc3d; ezc3d.c3d(sys.argv[1])"
+    try:
+        proc = subprocess.run(
+            [sys.executable, "-c", code, str(path)], capture_output=True, text=True, timeout=300
+        )
+    except subprocess.TimeoutExpired:
+        raise MotionlogError(f"{path}: damaged C3D (the reader did not finish)") from None
+    if proc.returncode < 0:
+        raise MotionlogError(f"{path}: damaged C3D (the C3D reader crashed on it)")
+
+
 def load_c3d(path: Path) -> Any:
     """The ezc3d object of ``path``, or an error naming the file."""
     try:
@@ -79,6 +96,7 @@ def load_c3d(path: Path) -> Any:
         raise MotionlogError(f"{path}: cannot read ({exc.strerror})") from None
     if len(head) < 2 or head[1] != C3D_PARAMETER_BYTE:
         raise MotionlogError(f"{path}: not a C3D file (byte 2 is not 0x50)")
+    _preflight(path)
     import ezc3d
 
     try:
