@@ -3,9 +3,11 @@ viewer."""
 
 from __future__ import annotations
 
+import signal
 import socket
 import subprocess
 import sys
+import threading
 import time
 import urllib.parse
 from pathlib import Path
@@ -77,13 +79,19 @@ def start_server(
     waiting for an SDK to stream in; returns the process and the gRPC URL, once listening."""
     host = "localhost" if bind in (LOOPBACK, "::1", "localhost") else bind
     grpc_url = f"rerun+http://{host}:{grpc_port}/proxy"
-    cmd = [sys.executable, "-m", "rerun", "--serve-web", "--bind", bind, "--port",
-           str(grpc_port), "--web-viewer-port", str(web_port)]  # fmt: skip
+    cmd = [rerun_binary(), "--serve-web", "--bind", bind, "--port", str(grpc_port),
+           "--web-viewer-port", str(web_port)]  # fmt: skip
     if rrd is not None:
         cmd.append(str(rrd))
     proc = subprocess.Popen(  # noqa: S603 - our own interpreter and the rerun module
-        cmd, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE
+        cmd,
+        stdin=subprocess.DEVNULL,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        preexec_fn=_die_with_parent if sys.platform.startswith("linux") else None,
     )
+    if threading.current_thread() is threading.main_thread():  # SIGTERM: stop it too
+        signal.signal(signal.SIGTERM, _exit_on_term)
     deadline = time.monotonic() + 60
     while not _listening(bind, web_port) or not _listening(bind, grpc_port):
         if proc.poll() is not None:
@@ -95,6 +103,36 @@ def start_server(
             raise MotionlogError(f"the Rerun server did not start on {bind} in 60 s")
         time.sleep(0.1)
     return proc, grpc_url
+
+
+def rerun_binary() -> str:
+    """The viewer binary itself (``python -m rerun`` is a wrapper whose child would outlive
+    a terminated wrapper)."""
+    import os
+
+    if "RERUN_CLI_PATH" in os.environ:
+        return os.environ["RERUN_CLI_PATH"]
+    try:
+        import rerun_cli
+
+        path = Path(rerun_cli.__file__).with_name("rerun")
+        if path.exists():
+            return str(path)
+    except ImportError:
+        pass
+    raise MotionlogError("view --serve: the Rerun viewer binary (rerun_cli) is not installed")
+
+
+def _die_with_parent() -> None:
+    """In the child: get SIGTERM when motionlog dies, however it dies (no orphan server)."""
+    import ctypes
+
+    PR_SET_PDEATHSIG = 1
+    ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGTERM)
+
+
+def _exit_on_term(*_args) -> None:
+    raise SystemExit(143)  # unwinds through stop_server
 
 
 def stop_server(proc: subprocess.Popen) -> None:

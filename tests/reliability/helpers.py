@@ -16,10 +16,26 @@ def write_small_log(path: Path, seconds: float = 3.0, seed: int = 0) -> Path:
 
 
 def run_cli(*args, timeout: float = 120, env=None, cwd=None) -> subprocess.CompletedProcess:
-    return subprocess.run(
-        [*MOTIONLOG, *map(str, args)],
-        capture_output=True, text=True, timeout=timeout, env=env, cwd=cwd or ROOT,
-    )  # fmt: skip
+    """``motionlog ARGS`` in this process (no interpreter start-up: the suite stays fast),
+    with its exit status and what it printed; ``env``/``cwd`` need a real child process."""
+    if env is not None or cwd is not None:
+        return subprocess.run(
+            [*MOTIONLOG, *map(str, args)],
+            capture_output=True, text=True, timeout=timeout, env=env, cwd=cwd or ROOT,
+        )  # fmt: skip
+    import contextlib
+    import io
+
+    from motionlog.cli import main
+
+    out, err = io.StringIO(), io.StringIO()
+    code = 0
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        try:
+            main([str(a) for a in args])
+        except SystemExit as exc:
+            code = exc.code if isinstance(exc.code, int) else 1
+    return subprocess.CompletedProcess(list(map(str, args)), code, out.getvalue(), err.getvalue())
 
 
 def assert_one_line(proc: subprocess.CompletedProcess, *words: str, code: int = 2) -> str:

@@ -57,34 +57,20 @@ def _wait_partial(out, proc, timeout=30.0):
     time.sleep(0.5)  # processors up, playing
 
 
-def test_a_foreign_client_cannot_join_and_its_puts_never_reach_the_file(log4, tmp_path):
-    out, port = tmp_path / "out.mcap", free_port()
-    proc = _replay(log4, out, port)
-    try:
-        _wait_partial(out, proc)
-        for password in (None, "guessed"):  # no credentials, wrong credentials: refused
-            with pytest.raises(Exception):  # noqa: B017 - zenoh's ZError
-                s = _client(f"tcp/127.0.0.1:{port}", password)
-                s.put("motionlog/imu/pelvis", b"\x00\x01\x00\x00forged",
-                      attachment=STAMP.pack(10**18, 0, 0, 0))  # fmt: skip
-                s.close()
-        _, err = proc.communicate(timeout=60)
-    finally:
-        proc.kill()
-    assert proc.returncode == 0, err
-    got = messages(out)
-    want = {(t, lt, d) for t, lt, _s, d in messages(log4)}
-    assert {(t, lt, d) for t, lt, _s, d in got if not t.startswith("/echo")} == want
-    assert all(d != b"\x00\x01\x00\x00forged" for *_x, d in got)
-
-
-def test_malformed_samples_from_an_authenticated_node_are_counted_not_written(log4, tmp_path):
-    """A node that holds the secret but sends garbage (a bug): refused and reported."""
+def test_foreign_clients_are_refused_and_malformed_samples_never_written(log4, tmp_path):
+    """A client without the session's credentials cannot join, so its puts never reach the
+    file; a node that holds them but sends garbage (a bug) is refused sample by sample."""
     out, port = tmp_path / "out.mcap", free_port()
     env = dict(os.environ, **{busmod.SECRET_ENV: "test-secret-123"})
     proc = _replay(log4, out, port, env=env)
     try:
         _wait_partial(out, proc)
+        for password in (None, "guessed"):  # no credentials, wrong credentials: refused
+            with pytest.raises(Exception):  # noqa: B017 - zenoh's ZError
+                foreign = _client(f"tcp/127.0.0.1:{port}", password)
+                foreign.put("motionlog/imu/pelvis", b"\x00\x01\x00\x00forged",
+                            attachment=STAMP.pack(10**18, 0, 0, 0))  # fmt: skip
+                foreign.close()
         s = _client(f"tcp/127.0.0.1:{port}", "test-secret-123")
         key = "motionlog/imu/pelvis"
         s.put(key, b"\x00\x01\x00\x00no-attachment")
@@ -112,6 +98,7 @@ def test_malformed_samples_from_an_authenticated_node_are_counted_not_written(lo
     got = messages(out)
     assert {(t, lt, d) for t, lt, _s, d in got if not t.startswith("/echo")} == want
     assert rec["partial"] is False
+    assert all(d != b"\x00\x01\x00\x00forged" for *_x, d in got)
 
 
 def test_live_recording_refuses_malformed_outputs(tmp_path):
@@ -141,29 +128,31 @@ def test_live_recording_refuses_malformed_outputs(tmp_path):
 
 
 def test_killed_collector_stops_the_replay_at_once_and_names_what_it_left(tmp_path):
-    log = write_log(tmp_path / "long.mcap", seconds=20.0, seed=4)
+    log = write_log(tmp_path / "long.mcap", seconds=12.0, seed=4)
     out, port = tmp_path / "out.mcap", free_port()
     proc = _replay(log, out, port)
     try:
         _wait_partial(out, proc)
         time.sleep(3.0)  # a few chunks of log time written
         kids = open(f"/proc/{proc.pid}/task/{proc.pid}/children").read().split()
-        collector = next(int(k) for k in kids
-                         if b"replay.collector" in open(f"/proc/{k}/cmdline", "rb").read())  # fmt: skip
+        cmdlines = {int(k): open(f"/proc/{k}/cmdline", "rb").read() for k in kids}
+        collector = next(k for k, cmd in cmdlines.items() if b"replay.collector" in cmd)
         t0 = time.monotonic()
         os.kill(collector, signal.SIGKILL)
         _, err = proc.communicate(timeout=30)
         stopped = time.monotonic() - t0
     finally:
         proc.kill()
-    assert proc.returncode == 2 and stopped < 10, (stopped, err)  # not after the 20 s of log
+    assert proc.returncode == 2 and stopped < 6, (stopped, err)  # not after the 12 s of log
     lines = [ln for ln in err.strip().splitlines() if ln.startswith("motionlog:")]
     assert len(lines) == 1 and "collector stopped (signal 9)" in lines[0], err
     assert "out.mcap.partial" in lines[0] and "motionlog recover" in lines[0]
     left = out.with_name("out.mcap.partial")
     fixed = tmp_path / "fixed.mcap"
-    rec = subprocess.run([sys.executable, "-m", "motionlog", "recover", str(left), "-o", str(fixed)],
-                         capture_output=True, text=True, cwd=ROOT)  # fmt: skip
+    rec = subprocess.run(
+        [sys.executable, "-m", "motionlog", "recover", str(left), "-o", str(fixed)],
+        capture_output=True, text=True, cwd=ROOT,
+    )  # fmt: skip
     assert rec.returncode in (0, 3) and "Traceback" not in rec.stderr, rec.stderr
     assert len(messages(fixed)) > 100
     kids_left = [k for k in kids if os.path.exists(f"/proc/{k}")

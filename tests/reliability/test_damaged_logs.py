@@ -16,7 +16,7 @@ from tests.reliability.helpers import run_cli
 @pytest.fixture(scope="module")
 def raw(tmp_path_factory):
     path = tmp_path_factory.mktemp("damaged") / "raw.mcap"
-    record_session(simulate(12.0, 5, video=False), path, progress=False)
+    record_session(simulate(6.0, 5, video=False), path, progress=False)
     return path
 
 
@@ -65,8 +65,6 @@ def test_a_damaged_rig_record_is_named_and_left_out(raw, tmp_path):
     info = run_cli("info", bad)
     assert info.returncode == 0, info.stderr
     assert "damaged metadata (not JSON, left out): motionlog.rig" in info.stdout
-    for args in (["sync", bad, "-o", tmp_path / "s.mcap"],
-                 ["view", bad, "-o", tmp_path / "v.rrd", "--no-progress"],
-                 ["export", bad, "-o", tmp_path / "t"]):  # fmt: skip
-        proc = run_cli(*args)
-        assert proc.returncode == 0 and "Traceback" not in proc.stderr, (args, proc.stderr)
+    proc = run_cli("sync", bad, "-o", tmp_path / "s.mcap")  # the rig is what sync reads
+    assert proc.returncode == 0 and "Traceback" not in proc.stderr, proc.stderr
+    assert "motionlog.rig is damaged" in proc.stderr

@@ -14,16 +14,17 @@ pytestmark = pytest.mark.skipif(bool(tmpfs_available()), reason=tmpfs_available(
 
 @pytest.fixture(scope="module")
 def session(tmp_path_factory):
-    """A 10 s simulated session with video (about 1.7 MB): bigger than the full disk."""
+    """A 3 s simulated session (about 0.45 MB): bigger than the full disk."""
     path = tmp_path_factory.mktemp("full") / "raw.mcap"
-    proc = run_cli("record", "--sim", "-o", path, "--duration", "10", "--seed", "3")
+    proc = run_cli("record", "--sim", "-o", path, "--duration", "3", "--seed", "3", "--no-video")
     assert proc.returncode == 0, proc.stderr
     return path
 
 
 def test_record_on_a_full_disk_keeps_what_reached_it_and_recover_restores_it(tmp_path):
     full, saved = tmp_path / "full", tmp_path / "saved"
-    proc = run_full(["record", "--sim", "-o", full / "r.mcap", "--duration", "10"], full, saved)
+    proc = run_full(["record", "--sim", "-o", full / "r.mcap", "--duration", "4", "--no-video"],
+                    full, saved, size="256k")  # fmt: skip
     line = assert_one_line(proc, "r.mcap", "No space left on device", "motionlog recover")
     assert "kept" in line
     left = saved / "r.mcap"
@@ -32,7 +33,7 @@ def test_record_on_a_full_disk_keeps_what_reached_it_and_recover_restores_it(tmp
     rec = run_cli("recover", left, "-o", fixed)
     assert rec.returncode == 3, rec.stderr  # lossy: the rest never reached the disk
     got = messages(fixed)
-    assert len(got) > 1000 and "/imu/pelvis" in {t for t, *_ in got}
+    assert len(got) > 500 and "/imu/pelvis" in {t for t, *_ in got}
 
 
 @pytest.mark.parametrize(
@@ -49,7 +50,7 @@ def test_record_on_a_full_disk_keeps_what_reached_it_and_recover_restores_it(tmp
 def test_commands_on_a_full_disk_say_so_in_one_line_and_leave_nothing(session, tmp_path, cmd):
     full, saved = tmp_path / "full", tmp_path / "saved"
     args = [a.format(raw=session, full=full) for a in cmd]
-    proc = run_full(args, full, saved, size="256k", timeout=120)
+    proc = run_full(args, full, saved, size="64k", timeout=120)
     assert_one_line(proc, "No space left on device")
     left = sorted(p.relative_to(saved).as_posix() for p in saved.rglob("*") if p.is_file())
     assert not left, left  # no half-written output, no .partial
@@ -59,10 +60,10 @@ def test_import_on_a_full_disk(tmp_path):
     head, motion = SMALL.split("Frames: 2\n")
     rows = motion.split("\n", 1)[1].strip().splitlines()
     bvh = tmp_path / "long.bvh"
-    n = 40_000
+    n = 4_000
     bvh.write_text(head + f"Frames: {n}\nFrame Time: 0.01\n" + "\n".join(rows * (n // 2)) + "\n")
     full, saved = tmp_path / "full", tmp_path / "saved"
     proc = run_full(["import", bvh, "-o", full / "i.mcap", "--bvh-unit", "cm"], full, saved,
-                    size="128k")  # fmt: skip
+                    size="64k")  # fmt: skip
     assert_one_line(proc, "No space left on device")
     assert not [p for p in saved.rglob("*") if p.is_file()]

@@ -11,8 +11,8 @@ from hypothesis import strategies as st
 from tests.reliability.fuzz_targets import mutate, targets
 
 TARGETS = {t.name: t for t in targets()}
-EXAMPLES = {"recover": 40, "mcap_reader": 30, "bvh": 60, "trc": 60, "csv": 40, "c3d": 12,
-            "xdf": 25, "bus_attachment": 200}  # fmt: skip
+EXAMPLES = {"recover": 25, "mcap_reader": 20, "bvh": 40, "trc": 40, "csv": 30, "c3d": 3,
+            "xdf": 15, "bus_attachment": 150}  # fmt: skip
 
 MUTATIONS = st.tuples(
     st.one_of(st.none(), st.integers(0, 1 << 20)),

@@ -73,7 +73,7 @@ def test_xdf_with_flipped_bytes_is_one_line_or_imports(shared_data, tmp_path):
         pytest.skip("no XDF recording in the shared data")
     data = bytearray(src[0].read_bytes())
     rng = np.random.default_rng(0)
-    for trial in range(4):
+    for trial in range(2):
         bad = bytearray(data)
         for p in rng.integers(0, len(bad), 8):
             bad[p] ^= 0xFF

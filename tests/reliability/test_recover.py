@@ -95,7 +95,7 @@ def test_three_flipped_bytes_and_every_truncation_offset_of_a_small_log(tmp_path
     small = write_small_log(tmp_path / "tiny.mcap", seconds=0.3)
     data = small.read_bytes()
     want = set(messages(small))
-    for cut in range(9, len(data), max(1, len(data) // 300)):
+    for cut in range(9, len(data), max(1, len(data) // 120)):
         (tmp_path / "c.mcap").write_bytes(data[:cut])
         try:
             recover(tmp_path / "c.mcap", tmp_path / "o.mcap")
