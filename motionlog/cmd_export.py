@@ -163,15 +163,38 @@ def write_table(table: dict[str, np.ndarray], path: Path, fmt: str) -> None:
 def export(log: str | Path, fmt: str, outdir: str | Path, topics: list[str] | None = None):
     """Write every (or the given) channel of ``log``; returns ``{topic: (file, rows)}``."""
     from motionlog.schemas.errors import MotionlogError
-    from motionlog.schemas.log import LogReader
     from motionlog.schemas.outputs import guard_outputs
 
     outdir = Path(outdir)
     guard_outputs("export", [log], [], folders=[outdir])
+    created = not outdir.exists()
     try:
         outdir.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise MotionlogError(f"{outdir}: cannot create ({exc.strerror})") from None
+    written: list[Path] = []  # removed again if the export fails: no half-written folder
+    try:
+        return _export(log, fmt, outdir, topics, written)
+    except BaseException as exc:
+        import shutil
+
+        for path in reversed(written):
+            if path.is_dir():
+                shutil.rmtree(path, ignore_errors=True)
+            else:
+                path.unlink(missing_ok=True)
+        if created:
+            shutil.rmtree(outdir, ignore_errors=True)
+        if isinstance(exc, OSError):
+            why = exc.strerror or str(exc)
+            raise MotionlogError(f"{outdir}: cannot write ({why}); nothing exported") from None
+        raise
+
+
+def _export(log, fmt: str, outdir: Path, topics, written: list[Path]):
+    from motionlog.schemas.log import LogReader
+    from motionlog.schemas.outputs import guard_outputs
+
     done: dict[str, tuple[str, int]] = {}
     index: dict[str, Any] = {}
     with LogReader(log) as reader:
@@ -182,8 +205,12 @@ def export(log: str | Path, fmt: str, outdir: str | Path, topics: list[str] | No
             info = reader.info(topic)
             name = table_name(topic)
             ch = reader.channel(topic)
-            table, static = flatten_channel(ch, outdir / f"{name}.files")
+            images = outdir / f"{name}.files"
+            if not images.exists():
+                written.append(images)
+            table, static = flatten_channel(ch, images)
             path = outdir / f"{name}.{fmt}"
+            written.append(path)
             write_table(table, path, fmt)
             done[topic] = (str(path), len(ch))
             index[topic] = {
@@ -200,6 +227,7 @@ def export(log: str | Path, fmt: str, outdir: str | Path, topics: list[str] | No
     doc["undecodable"] = skipped  # messages left out: their payload did not decode
     for topic, n in sorted(skipped.items()):
         print(f"motionlog: warning: {topic}: {n} undecodable messages skipped", file=sys.stderr)
+    written.append(outdir / "channels.json")
     (outdir / "channels.json").write_text(json.dumps(doc, indent=1, default=str))
     return done
 

@@ -37,23 +37,25 @@ def test_record_on_a_full_disk_keeps_what_reached_it_and_recover_restores_it(tmp
 
 
 @pytest.mark.parametrize(
-    "cmd",
+    "cmd, size",
     [
-        ["sync", "{raw}", "-o", "{full}/s.mcap"],
-        ["view", "{raw}", "-o", "{full}/v.rrd", "--no-progress"],
-        ["export", "{raw}", "-o", "{full}/tables"],
-        ["replay", "{raw}", "-o", "{full}/out.mcap", "--processors", "echo,window_mean", "--max",
-         "--no-progress"],
+        (["sync", "{raw}", "-o", "{full}/s.mcap"], "64k"),
+        (["view", "{raw}", "-o", "{full}/v.rrd", "--no-progress"], "64k"),
+        (["export", "{raw}", "-o", "{full}/tables"], "512k"),  # some tables fit, then not
+        (["export", "{raw}", "-o", "{full}/tables", "--format", "parquet"], "64k"),
+        (["replay", "{raw}", "-o", "{full}/out.mcap", "--processors", "echo,window_mean",
+          "--max", "--no-progress"], "64k"),
     ],
-    ids=["sync", "view", "export", "replay"],
+    ids=["sync", "view", "export", "export-parquet", "replay"],
 )  # fmt: skip
-def test_commands_on_a_full_disk_say_so_in_one_line_and_leave_nothing(session, tmp_path, cmd):
+def test_commands_on_a_full_disk_say_so_in_one_line_and_leave_nothing(session, tmp_path, cmd,
+                                                                      size):  # fmt: skip
     full, saved = tmp_path / "full", tmp_path / "saved"
     args = [a.format(raw=session, full=full) for a in cmd]
-    proc = run_full(args, full, saved, size="64k", timeout=120)
+    proc = run_full(args, full, saved, size=size, timeout=120)
     assert_one_line(proc, "No space left on device")
-    left = sorted(p.relative_to(saved).as_posix() for p in saved.rglob("*") if p.is_file())
-    assert not left, left  # no half-written output, no .partial
+    left = sorted(p.relative_to(saved).as_posix() for p in saved.rglob("*"))
+    assert not left, left  # no half-written output, no .partial, no half-filled folder
 
 
 def test_import_on_a_full_disk(tmp_path):
