@@ -20,7 +20,10 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def process(args: argparse.Namespace) -> int:
     from motionlog.processors.node import run_node
+    from motionlog.schemas.outputs import guard_outputs
 
+    if getattr(args, "in_file", None):  # never write over the log being processed
+        guard_outputs("process", [args.in_file], [getattr(args, "output", None)])
     return run_node(args)
 
 

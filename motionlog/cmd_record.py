@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 
 
@@ -43,6 +44,7 @@ def record(args: argparse.Namespace) -> int:
     check_seconds("record: --duration", args.duration, minimum=0.5)
     check_count("record: --seed", args.seed)
     guard_outputs("record", [args.config], [args.output], overwrite=args.overwrite)
+
     if args.config and not args.sim:
         from motionlog.capture.sources.rig import record_live
 
@@ -78,6 +80,12 @@ def record(args: argparse.Namespace) -> int:
         wait_for=wait_for,
         record_outputs=args.record_outputs,
     )
+    if args.publish and not os.environ.get("MOTIONLOG_BUS_SECRET") and not args.zenoh_config:
+        print(
+            "motionlog: warning: record --publish: the bus admitted any local client; set "
+            "MOTIONLOG_BUS_SECRET here and for the processors to lock it",
+            file=sys.stderr,
+        )
     print(
         f"{args.output}: {stats.messages} messages, {stats.bytes / 1e6:.1f} MB of payload, "
         f"{stats.duration_s:.1f} s recorded in {stats.wall_s:.1f} s ({stats.speed:.0f}x real time)",
