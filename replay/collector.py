@@ -162,8 +162,9 @@ class Collector:
             reasons=list(dict.fromkeys(reasons)),
             message_errors=errors,
             counts=counts,
-            rejected=self.guard.rejected,
         )
+        if self.guard.rejected:  # only when something was refused (same bytes as run_log)
+            doc["rejected"] = self.guard.rejected
         return doc
 
     def _copy_source(self, writer: LogWriter) -> None:

@@ -48,7 +48,7 @@ def guard_outputs(
         for src in ins:
             if same_file(out, src):
                 raise MotionlogError(
-                    f"{command}: output {out} is the input {src}; write somewhere else"
+                    f"{command}: {out} would overwrite the input {src}; write somewhere else"
                 )
         for other in outs[:i]:
             if same_file(out, other):
@@ -58,6 +58,6 @@ def guard_outputs(
     for folder in dirs:
         for src in ins:
             if same_file(folder, src):
-                raise MotionlogError(f"{command}: output {folder} is the input {src}")
+                raise MotionlogError(f"{command}: {folder} would overwrite the input {src}")
         if folder.exists() and not folder.is_dir():
             raise MotionlogError(f"{command}: output {folder} is a file, not a folder")

@@ -186,7 +186,7 @@ def test_bad_input_one_line_exit_2(tmp_path, make, words):
 def test_no_usable_model_exit_2(tmp_path, raw):
     out = tmp_path / "out.mcap"
     for args, words in (
-        (["-o", str(raw)], "is the input"),
+        (["-o", str(raw)], "would overwrite the input"),
         (["-o", str(out), "--reference", "nope"], "no such device"),
         (["-o", str(out), "--manual-stamp", "left_glove"], "expected DEVICE=TIME_S"),
         (["-o", str(out), "--manual-stamp", "nobody=1.0"], "unknown device"),

@@ -40,7 +40,10 @@ def test_view_sync_recover_replay_export_refuse_their_input(raw, tmp_path):
     for args in cases:
         proc = run_cli(*args)
         assert_one_line(proc)
-        assert "is the input" in proc.stderr or "same file" in proc.stderr, (args, proc.stderr)
+        assert "would overwrite the input" in proc.stderr or "same file" in proc.stderr, (
+            args,
+            proc.stderr,
+        )
     assert _sha(raw) == before  # the session is untouched
     assert not (tmp_path / "x.mcap").exists() and not (tmp_path / "s.mcap").exists()
 
@@ -51,14 +54,14 @@ def test_export_refuses_a_table_that_is_the_input(raw, tmp_path):
     victim = out / "imu.pelvis.csv"
     victim.write_bytes(raw.read_bytes())
     before = _sha(victim)
-    assert_one_line(run_cli("export", victim, "-o", out), "is the input")
+    assert_one_line(run_cli("export", victim, "-o", out), "would overwrite the input")
     assert _sha(victim) == before and sorted(p.name for p in out.iterdir()) == ["imu.pelvis.csv"]
 
 
 def test_import_refuses_its_input_and_an_existing_output(tmp_path):
     bvh = tmp_path / "w.bvh"
     bvh.write_text(SMALL)
-    assert_one_line(run_cli("import", bvh, "-o", bvh), "is the input")
+    assert_one_line(run_cli("import", bvh, "-o", bvh), "would overwrite the input")
     assert bvh.read_text() == SMALL
     out = tmp_path / "w.mcap"
     out.write_bytes(b"a session recorded earlier")
