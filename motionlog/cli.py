@@ -23,6 +23,10 @@ COMMAND_MODULES = (
     "motionlog.cmd_replay",
     "motionlog.cmd_process",
     "motionlog.cmd_view",
+    "motionlog.cmd_sim",
+    "motionlog.cmd_augment",
+    "motionlog.cmd_train",  # issue 14: motionlog train realism
+    "motionlog.cmd_keyframes",  # issue 14: keyframes -> /synth/keyframes
 )
 
 

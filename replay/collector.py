@@ -40,6 +40,7 @@ class CollectorJob:
     replay: dict[str, Any] = field(default_factory=dict)  # the motionlog.replay record
     parent_pid: int | None = None
     error_file: str | None = None  # where the collector leaves its one-line error
+    attach: list[tuple[str, str]] = field(default_factory=list)  # (name, file): model files
 
     def to_json(self) -> dict[str, Any]:
         b = self.bus
@@ -57,6 +58,7 @@ class CollectorJob:
             "replay": self.replay,
             "parent_pid": self.parent_pid,
             "error_file": self.error_file,
+            "attach": [list(a) for a in self.attach],
         }
 
     @staticmethod
@@ -71,6 +73,7 @@ class CollectorJob:
             doc.get("replay", {}),
             doc.get("parent_pid"),
             doc.get("error_file"),
+            attach=[(n, p) for n, p in doc.get("attach", [])],
         )
 
 
@@ -168,14 +171,19 @@ class Collector:
         return doc
 
     def _copy_source(self, writer: LogWriter) -> None:
-        if not self.job.source:
-            return
-        with LogReader(self.job.source) as reader:
-            for name, doc in reader.metadata().items():
-                if name != REPLAY_RECORD and name not in self.job.records:
-                    writer.add_metadata(name, doc)
-            for name, (media_type, data) in reader.attachments().items():
-                writer.add_attachment(name, media_type, data)
+        have: set[str] = set()
+        if self.job.source:
+            with LogReader(self.job.source) as reader:
+                for name, doc in reader.metadata().items():
+                    if name != REPLAY_RECORD and name not in self.job.records:
+                        writer.add_metadata(name, doc)
+                have = set(reader.attachments())
+                for name, (media_type, data) in reader.attachments().items():
+                    writer.add_attachment(name, media_type, data)
+        for name, path in self.job.attach:  # processors' model files (attach_model)
+            if name not in have:
+                have.add(name)
+                writer.add_attachment(name, "application/octet-stream", Path(path).read_bytes())
 
 
 def _watch_parent(pid: int, collector: Collector) -> None:
