@@ -8,6 +8,7 @@ import os
 import signal
 import subprocess
 import sys
+import threading
 import time
 
 import pytest
@@ -77,8 +78,12 @@ def test_foreign_clients_are_refused_and_malformed_samples_never_written(log4, t
         s.put(key, b"\x00\x01\x00\x00short", attachment=b"\x01\x02\x03")
         s.put(key, b"not cdr at all", attachment=STAMP.pack(2**62, 0, 0, 0))
         s.put(key, b"\x00\x01\x00\x00", attachment=STAMP.pack(5, 0, 0, 9))
-        time.sleep(1.0)  # the player has sent /imu/pelvis samples by now
+        seen = threading.Event()  # the player has sent /imu/pelvis samples (seen here too)
+        sub = s.declare_subscriber(key, lambda _sample: seen.set())
+        assert seen.wait(30)
+        time.sleep(0.3)
         s.put(key, b"\x00\x01\x00\x00x", attachment=STAMP.pack(1, 0, 0, 0))
+        sub.undeclare()
         time.sleep(0.5)
         s.close()
         _, err = proc.communicate(timeout=60)
