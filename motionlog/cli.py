@@ -25,7 +25,7 @@ COMMAND_MODULES = (
     "motionlog.cmd_view",
     "motionlog.cmd_sim",
     "motionlog.cmd_augment",
-    "motionlog.cmd_train",  # issue 14: motionlog train realism
+    "motionlog.cmd_train",  # issues 14/15: motionlog train MODEL
     "motionlog.cmd_keyframes",  # issue 14: keyframes -> /synth/keyframes
 )
 

@@ -96,4 +96,8 @@ def demo(args: argparse.Namespace) -> int:
         robot_rrd = robot_log.with_suffix(".rrd")
         convert(robot_log, robot_rrd, progress=False)
         print(f"the biped: {robot_rrd}")
+
+    from motionlog.demo_classify import demo_tasks  # issue 15: hand tasks, classify.motion
+
+    demo_tasks(out, args.duration, args.seed, stage)
     return 0

@@ -22,6 +22,12 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="simulated subject K >= 1: body, gait style (default 1, the original subject)",
     )
     p.add_argument("--realtime", action="store_true", help="pace to the wall clock")
+    p.add_argument(
+        "--protocol",
+        choices=("walk", "tasks"),
+        default="walk",
+        help="with --sim: walking (default) or standing hand tasks (issue 15)",
+    )
     p.add_argument("--no-video", action="store_true", help="leave the camera out")
     p.add_argument("--publish", action="store_true", help="put every sample on the Zenoh bus")
     p.add_argument(
@@ -85,6 +91,7 @@ def record(args: argparse.Namespace) -> int:
         publish=publish,
         wait_for=wait_for,
         record_outputs=args.record_outputs,
+        protocol=args.protocol,
         subject=args.subject,
     )
     if args.publish and not os.environ.get("MOTIONLOG_BUS_SECRET") and not args.zenoh_config:
@@ -111,6 +118,7 @@ def record_sim(
     publish=None,
     wait_for=(),
     record_outputs: bool = False,
+    protocol: str = "walk",
     subject: int = 1,
 ):
     """Simulate and record one session of simulated subject ``subject``; returns the
@@ -122,7 +130,16 @@ def record_sim(
 
     if subject < 1:
         raise MotionlogError(f"record: --subject must be an integer >= 1, got {subject}")
-    session = simulate(duration, seed, video=video, subject=subject)
+    if protocol == "tasks":
+        from motionlog.capture.sim.tasks import simulate_tasks
+
+        if duration < 5:
+            raise MotionlogError(
+                f"record: the tasks protocol needs --duration >= 5, got {duration}"
+            )
+        session = simulate_tasks(duration, seed, subject=subject)
+    else:
+        session = simulate(duration, seed, video=video, subject=subject)
     if publish is not None:
         from motionlog.schemas.bus import BusSink
 

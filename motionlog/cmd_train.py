@@ -12,6 +12,7 @@ import importlib
 TRAINERS = (
     "motionlog.cmd_train_realism",
     "motionlog.cmd_augment:register_trainer",
+    "motionlog.cmd_train_classify",  # issue 15
 )
 
 

@@ -203,13 +203,20 @@ class Replay:
         b = self.req.bus
         s = self.secret
         if b.connect or b.config_file:
-            hub = BusConfig(list(b.connect), list(b.listen), b.config_file, b.prefix, s)
-            return hub, BusConfig(list(b.connect), [], b.config_file, b.prefix, s)
+            hub = BusConfig(
+                list(b.connect), list(b.listen), b.config_file, b.prefix, batch=b.batch, secret=s
+            )
+            return hub, BusConfig(
+                list(b.connect), [], b.config_file, b.prefix, batch=b.batch, secret=s
+            )
         listen = list(b.listen) or (
             [busmod.DEFAULT_ENDPOINT] if self.req.attach else [f"tcp/127.0.0.1:{_free_port()}"]
         )
         child = [ep.replace("0.0.0.0", "127.0.0.1").replace("[::]", "[::1]") for ep in listen]
-        return BusConfig([], listen, None, b.prefix, s), BusConfig(child[:1], [], None, b.prefix, s)
+        return (
+            BusConfig([], listen, None, b.prefix, batch=b.batch, secret=s),
+            BusConfig(child[:1], [], None, b.prefix, batch=b.batch, secret=s),
+        )
 
     def _on_token(self, sample: Any) -> None:
         import zenoh
@@ -329,6 +336,7 @@ class Replay:
                     self.req.play,
                     announce=self.plan.types,
                     context=stream_context(reader, self.plan.processors),
+                    batch=self.req.bus.batch,
                 )
                 self.playing = True
                 stop = threading.Event()

@@ -26,7 +26,7 @@ from pathlib import Path
 import rerun as rr
 
 from motionlog.schemas import bus as busmod
-from motionlog.schemas import catalogue
+from motionlog.schemas import catalogue, framing
 from motionlog.schemas.bus_guard import parse_stamp
 from motionlog.schemas.errors import MotionlogError
 from motionlog.schemas.log import Channel, LogReader
@@ -140,6 +140,14 @@ class BusListener:
             if isinstance(stamp, str):  # malformed: counted, never shown
                 self.malformed += 1
                 return
+        if stamp[3] == framing.BATCH:  # many messages of one topic (schemas/framing.py)
+            try:
+                recs = framing.unpack_records(sample.payload.to_bytes())
+            except ValueError:
+                return
+            enc = str(sample.encoding)
+            self.inbox.extend((key, (lt, pt, seq, busmod.DATA), enc, d) for lt, pt, seq, d in recs)
+            return
         self.inbox.append((key, stamp, str(sample.encoding), sample.payload.to_bytes()))
 
     malformed = 0  # samples whose attachment is not a bus stamp

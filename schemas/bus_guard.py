@@ -15,7 +15,9 @@ import json
 import threading
 from collections.abc import Iterable
 
+from . import framing
 from .bus import DATA, END, STAMP, WATERMARK
+from .framing import BATCH
 
 Stamp = tuple[int, int, int, int]
 _CDR_HEADERS = {b"\x00\x00", b"\x00\x01", b"\x00\x02", b"\x00\x03"}  # CDR / PL_CDR, BE / LE
@@ -28,7 +30,7 @@ def parse_stamp(attachment: bytes | None) -> Stamp | str:
     if len(attachment) != STAMP.size:
         return f"attachment of {len(attachment)} bytes, not {STAMP.size}"
     stamp = STAMP.unpack(attachment)
-    if stamp[3] not in (DATA, WATERMARK, END):
+    if stamp[3] not in (DATA, WATERMARK, END, BATCH):
         return f"unknown sample kind {stamp[3]}"
     return stamp
 
@@ -77,11 +79,28 @@ class SampleGuard:
         if kind == WATERMARK:  # a lower one tells nothing new, and harms nothing
             self.last[topic] = max(self.last[topic], log_time)
             return stamp
+        if kind == BATCH:  # many messages in one sample: every one of them must pass
+            return self._batch(topic, stamp, payload)
         if log_time < self.last[topic]:
             return "log time earlier than the topic's last sample"
         if len(payload) < 4 or payload[:2] not in _CDR_HEADERS:
             return "payload is not CDR"
         self.last[topic] = log_time
+        return stamp
+
+    def _batch(self, topic: str, stamp: Stamp, payload: bytes) -> Stamp | str:
+        try:
+            records = framing.unpack_records(payload)
+        except ValueError:
+            return "malformed batch"
+        last = self.last[topic]
+        for log_time, _pub, _seq, data in records:
+            if log_time < 0 or log_time < last:
+                return "batch with a log time out of order"
+            if len(data) < 4 or data[:2] not in _CDR_HEADERS:
+                return "batch with a payload that is not CDR"
+            last = log_time
+        self.last[topic] = last
         return stamp
 
     @property
