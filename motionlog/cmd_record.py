@@ -3,12 +3,14 @@
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("record", help="record a session (simulated rig or real sources)")
     p.add_argument("-o", "--output", required=True, help="raw log to write (.mcap)")
+    p.add_argument("--overwrite", action="store_true", help="replace an existing output")
     p.add_argument("--sim", action="store_true", help="record the simulated rig")
     p.add_argument("--config", help="rig config (TOML) listing live sources (docs/import.md)")
     p.add_argument("--duration", type=float, default=60.0, help="seconds (default 60)")
@@ -48,6 +50,12 @@ def register(sub: argparse._SubParsersAction) -> None:
 def record(args: argparse.Namespace) -> int:
     from motionlog.schemas.errors import MotionlogError
     from motionlog.schemas.log import check_writable
+    from motionlog.schemas.outputs import guard_outputs
+    from motionlog.schemas.validate import check_count, check_seconds
+
+    check_seconds("record: --duration", args.duration, minimum=0.5)
+    check_count("record: --seed", args.seed)
+    guard_outputs("record", [args.config], [args.output], overwrite=args.overwrite)
 
     if args.config and not args.sim:
         from motionlog.capture.sources.rig import record_live
@@ -65,8 +73,6 @@ def record(args: argparse.Namespace) -> int:
         return 0
     if not args.sim:
         raise MotionlogError("record: give --sim (real sources come with --config)")
-    if args.duration <= 0:
-        raise MotionlogError(f"record: --duration must be positive, got {args.duration}")
     check_writable(args.output)
     publish = None
     if args.publish:
@@ -88,6 +94,12 @@ def record(args: argparse.Namespace) -> int:
         protocol=args.protocol,
         subject=args.subject,
     )
+    if args.publish and not os.environ.get("MOTIONLOG_BUS_SECRET") and not args.zenoh_config:
+        print(
+            "motionlog: warning: record --publish: the bus admitted any local client; set "
+            "MOTIONLOG_BUS_SECRET here and for the processors to lock it",
+            file=sys.stderr,
+        )
     print(
         f"{args.output}: {stats.messages} messages, {stats.bytes / 1e6:.1f} MB of payload, "
         f"{stats.duration_s:.1f} s recorded in {stats.wall_s:.1f} s ({stats.speed:.0f}x real time)",

@@ -56,6 +56,13 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--web-port", type=int, default=DEFAULT_WEB_PORT, help="--serve: HTTP port")
     p.add_argument("--grpc-port", type=int, default=DEFAULT_GRPC_PORT, help="--serve: data port")
     p.add_argument(
+        "--bind",
+        default="127.0.0.1",
+        metavar="ADDR",
+        help="--serve: address to listen on (default 127.0.0.1, this machine only; "
+        "0.0.0.0 for every interface)",
+    )
+    p.add_argument(
         "--until-end",
         action="store_true",
         help="live: stop when every announced topic has ended (the replay is over)",
@@ -74,6 +81,12 @@ def has_display() -> bool:
 
 
 def handler(args: argparse.Namespace) -> int:
+    from motionlog.schemas.validate import check_count, check_seconds, check_window
+
+    check_window("view", args.start, args.end)
+    check_seconds("view: --duration", args.duration, minimum=0.01)
+    check_count("view: --web-port", args.web_port, maximum=65535)
+    check_count("view: --grpc-port", args.grpc_port, maximum=65535)
     if args.live:
         from motionlog.replay.view_live import run_live
 
@@ -87,7 +100,13 @@ def handler(args: argparse.Namespace) -> int:
         return run_live(args)
     if args.file is None:
         raise MotionlogError("view: give a session log (FILE.mcap) or --live")
-    from motionlog.replay.view import convert, open_hint
+    # Rerun's Rust side logs its own write errors; motionlog reports them in one line
+    os.environ.setdefault("RUST_LOG", "off")
+    from motionlog.replay.view import convert, default_rrd_path, open_hint
+    from motionlog.schemas.outputs import guard_outputs
+
+    rrd = args.output if args.output is not None else default_rrd_path(args.file)
+    guard_outputs("view", [args.file], [rrd])
 
     report = convert(
         args.file,
@@ -97,6 +116,10 @@ def handler(args: argparse.Namespace) -> int:
         end_s=args.end,
         progress=not args.no_progress and sys.stderr.isatty(),
     )
+    from motionlog.replay.view_decode import SKIPPED
+
+    for topic, n in sorted(SKIPPED.items()):
+        print(f"motionlog: warning: {topic}: {n} undecodable messages skipped", file=sys.stderr)
     rows = sum(s.rows for s in report.shown)
     print(
         f"wrote {report.rrd}: {len(report.messages)} channels, {sum(report.messages.values())} "
@@ -111,6 +134,7 @@ def handler(args: argparse.Namespace) -> int:
             grpc_port=args.grpc_port,
             blueprint=report.blueprint,
             duration_s=args.duration,
+            bind=args.bind,
         )
         return 0
     if args.spawn and has_display():

@@ -21,6 +21,7 @@ from typing import Any
 
 from motionlog.schemas import bus as busmod
 from motionlog.schemas.bus import DATA, WATERMARK, BusConfig, Inbox, OrderedMerge, StreamEnd
+from motionlog.schemas.bus_guard import SampleGuard
 from motionlog.schemas.errors import MotionlogError
 from motionlog.schemas.log import LogReader, LogWriter
 
@@ -38,6 +39,7 @@ class CollectorJob:
     records: dict[str, Any] = field(default_factory=dict)  # name -> JSON document
     replay: dict[str, Any] = field(default_factory=dict)  # the motionlog.replay record
     parent_pid: int | None = None
+    error_file: str | None = None  # where the collector leaves its one-line error
     attach: list[tuple[str, str]] = field(default_factory=list)  # (name, file): model files
 
     def to_json(self) -> dict[str, Any]:
@@ -55,6 +57,7 @@ class CollectorJob:
             "records": self.records,
             "replay": self.replay,
             "parent_pid": self.parent_pid,
+            "error_file": self.error_file,
             "attach": [list(a) for a in self.attach],
         }
 
@@ -68,6 +71,8 @@ class CollectorJob:
             doc.get("source"),
             doc.get("records", {}),
             doc.get("replay", {}),
+            doc.get("parent_pid"),
+            doc.get("error_file"),
             attach=[(n, p) for n, p in doc.get("attach", [])],
         )
 
@@ -82,6 +87,7 @@ class Collector:
         self.written = 0
         self._stop = False
         self._abort = False
+        self.guard = SampleGuard(c[0] for c in job.channels)
 
     def request_stop(self, *_args: Any) -> None:
         """Stop now and close the file, flagged partial (SIGTERM)."""
@@ -100,7 +106,7 @@ class Collector:
         writer = LogWriter(job.out, atomic=True, flush_interval_s=float("inf"))
         try:
             cids = {t: writer.add_channel(t, ty, meta) for t, ty, meta in job.channels}
-            inbox = Inbox(session, keys, topics)
+            inbox = Inbox(session, keys, topics, guard=self.guard.check)
             token = session.liveliness().declare_token(keys.node_key("collector", "collector"))
             merge = OrderedMerge(topics)
             counts = dict.fromkeys(topics, 0)
@@ -167,6 +173,8 @@ class Collector:
             message_errors=errors,
             counts=counts,
         )
+        if self.guard.rejected:  # only when something was refused (same bytes as run_log)
+            doc["rejected"] = self.guard.rejected
         return doc
 
     def _copy_source(self, writer: LogWriter) -> None:
@@ -219,7 +227,17 @@ def main(argv: list[str] | None = None) -> None:
         finally:
             session.close()
     except MotionlogError as exc:
-        print(f"motionlog: collector: {exc}", file=sys.stderr)
+        if job.error_file:  # the replay reports it, in its own one line
+            Path(job.error_file).write_text(str(exc))
+        else:
+            print(f"motionlog: collector: {exc}", file=sys.stderr)
+        raise SystemExit(2) from None
+    except OSError as exc:
+        msg = f"{job.out}: cannot write ({exc.strerror or exc})"
+        if job.error_file:
+            Path(job.error_file).write_text(msg)
+        else:
+            print(f"motionlog: collector: {msg}", file=sys.stderr)
         raise SystemExit(2) from None
     except _Stop:
         raise SystemExit(3) from None

@@ -50,6 +50,16 @@ def check_writable(path: str | Path) -> Path:
     return path
 
 
+class LogWriteError(MotionlogError):
+    """The operating system refused a write (disk full, quota, I/O error)."""
+
+
+def describe_os_error(path: str | Path, exc: OSError) -> str:
+    """``PATH: cannot write (No space left on device)`` and the like."""
+    why = exc.strerror or type(exc).__name__
+    return f"{path}: cannot write ({why})"
+
+
 class LogWriter:
     """Writes one session log.
 
@@ -64,6 +74,10 @@ class LogWriter:
 
     With ``atomic=True`` the file is written as ``<path>.partial`` and renamed on a clean
     close; a failure removes it, so no half-written output is left looking finished.
+
+    An OS error on write (a full disk) raises :class:`LogWriteError`, one line; the writer is
+    then ``broken``: later calls raise the same error and :meth:`abort` only closes the
+    file. A non-atomic log (a recording) keeps what reached the disk for ``recover``.
     """
 
     def __init__(
@@ -97,10 +111,34 @@ class LogWriter:
         self._chunk_start: int | None = None
         self._last_flush = time.monotonic()
         self.closed = False
+        self.broken: LogWriteError | None = None
+
+    def _failed(self, exc: OSError) -> LogWriteError:
+        """Remember the first OS error; every later call fails with the same line."""
+        if self.broken is None:
+            msg = describe_os_error(self.path, exc)
+            if not self._atomic:
+                msg += (
+                    f"; what reached the disk is kept: `motionlog recover {self.path} "
+                    "-o FIXED.mcap` rewrites it into a valid log"
+                )
+            self.broken = LogWriteError(msg)
+        return self.broken
+
+    def _check(self) -> None:
+        if self.broken is not None:
+            raise self.broken
 
     # -- channels -------------------------------------------------------------------
     def add_channel(self, topic: str, typename: str, metadata: dict[str, str] | None = None) -> int:
         """Register ``topic`` carrying ``typename``; returns the channel id (idempotent)."""
+        self._check()
+        try:
+            return self._add_channel(topic, typename, metadata)
+        except OSError as exc:
+            raise self._failed(exc) from None
+
+    def _add_channel(self, topic: str, typename: str, metadata: dict[str, str] | None) -> int:
         if topic in self._channels:
             if self._types[topic] != typename:
                 raise MotionlogError(
@@ -131,28 +169,74 @@ class LogWriter:
         self._sequence[cid] = 0
         return cid
 
+    def add_channel_raw(
+        self,
+        topic: str,
+        schema_name: str,
+        schema_encoding: str,
+        schema_data: bytes,
+        message_encoding: str,
+        metadata: dict[str, str],
+    ) -> int:
+        """A channel copied as it is from another file (``recover``): its schema verbatim,
+        even one the typestore does not know; several channels may share a topic."""
+        self._check()
+        try:
+            sid = 0
+            if schema_name:
+                key = f"{schema_encoding}\0{schema_name}\0{schema_data.hex()}"
+                if key not in self._schemas:
+                    self._schemas[key] = self._writer.register_schema(
+                        name=schema_name, encoding=schema_encoding, data=schema_data
+                    )
+                sid = self._schemas[key]
+            cid = self._writer.register_channel(
+                topic=topic, message_encoding=message_encoding, schema_id=sid, metadata=metadata
+            )
+        except OSError as exc:
+            raise self._failed(exc) from None
+        self._channels.setdefault(topic, cid)
+        self._types.setdefault(topic, schema_name)
+        self._sequence[cid] = 0
+        return cid
+
     def channel_id(self, topic: str) -> int:
         """The id of a registered channel."""
         return self._channels[topic]
 
     # -- messages -------------------------------------------------------------------
-    def write(self, channel_id: int, log_time: int, publish_time: int, data: bytes) -> None:
-        """Append already-encoded CDR bytes on a registered channel (the hot path)."""
+    def write(
+        self,
+        channel_id: int,
+        log_time: int,
+        publish_time: int,
+        data: bytes,
+        sequence: int | None = None,
+    ) -> None:
+        """Append already-encoded CDR bytes on a registered channel (the hot path);
+        ``sequence`` keeps a copied message's own sequence number."""
+        if self.broken is not None:
+            raise self.broken
         seq = self._sequence[channel_id]
         self._sequence[channel_id] = seq + 1
+        if sequence is not None:
+            seq = sequence
         start = self._chunk_start
         if start is not None and (log_time - start >= self._chunk_duration or log_time < start):
             self.flush()
         if self._chunk_start is None:
             self._chunk_start = log_time
         fast = self._fast
-        if fast is None:
-            self._writer.add_message(channel_id, log_time, data, publish_time, seq)
-            size = self._writer._Writer__chunk_builder.count  # noqa: SLF001
-        else:
-            fast.add_one(channel_id, seq, log_time, publish_time, data)
-            chunkwrite.count_one(self._writer, channel_id, log_time)
-            size = fast.count
+        try:
+            if fast is None:
+                self._writer.add_message(channel_id, log_time, data, publish_time, seq)
+                size = self._writer._Writer__chunk_builder.count  # noqa: SLF001
+            else:
+                fast.add_one(channel_id, seq, log_time, publish_time, data)
+                chunkwrite.count_one(self._writer, channel_id, log_time)
+                size = fast.count
+        except OSError as exc:
+            raise self._failed(exc) from None
         if size >= self._chunk_size:
             self.flush()
         elif seq % 256 == 0 and time.monotonic() - self._last_flush >= self._flush_interval:
@@ -224,33 +308,54 @@ class LogWriter:
 
     def flush(self) -> None:
         """Close the open chunk and hand everything written so far to the OS."""
-        self._writer.flush()
+        self._check()
+        try:
+            self._writer.flush()
+            self._file.flush()
+        except OSError as exc:
+            raise self._failed(exc) from None
         self._chunk_start = None
         self._last_flush = time.monotonic()
 
     # -- records --------------------------------------------------------------------
     def add_metadata(self, name: str, document: Any) -> None:
         """A metadata record holding ``document`` as JSON under the key ``json``."""
-        self._writer.add_metadata(name, {"json": json.dumps(document, sort_keys=True)})
+        self.add_metadata_strings(name, {"json": json.dumps(document, sort_keys=True)})
 
     def add_metadata_strings(self, name: str, data: dict[str, str]) -> None:
         """A plain MCAP metadata record (string to string), e.g. copied from another file."""
-        self._writer.add_metadata(name, data)
+        self._check()
+        try:
+            self._writer.add_metadata(name, data)
+        except OSError as exc:
+            raise self._failed(exc) from None
 
     def add_attachment(self, name: str, media_type: str, data: bytes, log_time: int = 0) -> None:
-        self._writer.add_attachment(
-            create_time=log_time, log_time=log_time, name=name, media_type=media_type, data=data
-        )
+        self._check()
+        try:
+            self._writer.add_attachment(
+                create_time=log_time, log_time=log_time, name=name, media_type=media_type, data=data
+            )
+        except OSError as exc:
+            raise self._failed(exc) from None
 
     # -- lifetime -------------------------------------------------------------------
     def close(self) -> None:
         """Write the summary and index; publish the file under its final name."""
         if self.closed:
             return
-        self._writer.finish()
-        self._file.flush()
-        os.fsync(self._file.fileno())
-        self._file.close()
+        if self.broken is not None:
+            self.abort()
+            raise self.broken
+        try:
+            self._writer.finish()
+            self._file.flush()
+            os.fsync(self._file.fileno())
+            self._file.close()
+        except OSError as exc:
+            err = self._failed(exc)
+            self.abort()
+            raise err from None
         self.closed = True
         if self._atomic:
             os.replace(self._target, self.path)
@@ -259,10 +364,14 @@ class LogWriter:
         """Give up: remove an atomic output; a non-atomic one is finished so it stays valid."""
         if self.closed:
             return
-        if self._atomic:
-            self._file.close()
+        if self._atomic or self.broken is not None:
             self.closed = True
-            self._target.unlink(missing_ok=True)
+            try:
+                self._file.close()
+            except OSError:  # the buffer could not reach a full disk either
+                pass
+            if self._atomic:
+                self._target.unlink(missing_ok=True)
         else:
             self.close()
 
@@ -368,6 +477,8 @@ class LogReader:
         self.message_count = stats.message_count if stats else 0
         # chunks that do not overlap in time read fast, in order (schemas/chunks.py)
         self._ordered = ordered_chunks(list(summary.chunk_indexes))
+        self.undecodable: dict[str, int] = {}  # per topic: messages channel() had to skip
+        self.damaged_metadata: list[str] = []  # metadata records whose JSON did not parse
 
     @property
     def topics(self) -> list[str]:
@@ -400,9 +511,16 @@ class LogReader:
             except ChunkError as exc:
                 raise MotionlogError(f"{self.path}: {exc}") from None
             return
-        for _schema, channel, m in self._reader.iter_messages(
+        it = self._reader.iter_messages(
             topics=wanted, starting_at=start, ending_before=end, log_time_order=log_time_order
-        ):
+        )
+        while True:
+            try:
+                _schema, channel, m = next(it)
+            except StopIteration:
+                return
+            except Exception as exc:  # noqa: BLE001 - mcap raises many kinds on damage
+                raise self._damaged("messages", exc) from None
             yield Message(
                 channel.topic,
                 self.channels[channel.topic].type,
@@ -429,22 +547,46 @@ class LogReader:
         log_time = np.asarray(log_t, dtype=np.int64)
         order = np.argsort(log_time, kind="stable")
         payloads = [payloads[i] for i in order]
-        cols = payloads_to_columns(payloads, info.type)
-        return Channel(
-            topic, info.type, log_time[order], np.asarray(pub_t, dtype=np.int64)[order], cols
-        )
+        pub = np.asarray(pub_t, dtype=np.int64)[order]
+        cols, keep = decodable_columns(payloads, info.type)
+        log_time = log_time[order]
+        if keep is not None:  # undecodable messages: skipped, counted
+            self.undecodable[topic] = self.undecodable.get(topic, 0) + len(payloads) - len(keep)
+            log_time, pub = log_time[keep], pub[keep]
+        return Channel(topic, info.type, log_time, pub, cols)
 
     def metadata(self) -> dict[str, Any]:
-        """Metadata records by name; a ``json`` record is returned decoded."""
+        """Metadata records by name; a ``json`` record is returned decoded. A record whose
+        JSON does not parse is left out and named in :attr:`damaged_metadata`."""
         out: dict[str, Any] = {}
-        for record in self._reader.iter_metadata():
+        try:
+            records = list(self._reader.iter_metadata())
+        except Exception as exc:  # noqa: BLE001 - mcap raises many kinds on damage
+            raise self._damaged("metadata", exc) from None
+        for record in records:
             data = dict(record.metadata)
-            out[record.name] = json.loads(data["json"]) if set(data) == {"json"} else data
+            if set(data) != {"json"}:
+                out[record.name] = data
+                continue
+            try:
+                out[record.name] = json.loads(data["json"])
+            except ValueError:
+                if record.name not in self.damaged_metadata:
+                    self.damaged_metadata.append(record.name)
         return out
 
     def attachments(self) -> dict[str, tuple[str, bytes]]:
         """Attachments by name: ``(media type, data)``."""
-        return {a.name: (a.media_type, a.data) for a in self._reader.iter_attachments()}
+        try:
+            return {a.name: (a.media_type, a.data) for a in self._reader.iter_attachments()}
+        except Exception as exc:  # noqa: BLE001 - mcap raises many kinds on damage
+            raise self._damaged("attachments", exc) from None
+
+    def _damaged(self, what: str, exc: Exception) -> MotionlogError:
+        return MotionlogError(
+            f"{self.path}: damaged MCAP while reading {what} ({type(exc).__name__}); "
+            f"`motionlog recover {self.path} -o FIXED.mcap` rewrites what is readable"
+        )
 
     def close(self) -> None:
         self._file.close()
@@ -454,6 +596,47 @@ class LogReader:
 
     def __exit__(self, *exc) -> None:
         self.close()
+
+
+def decodes(data: bytes, typename: str) -> bool:
+    """Whether one CDR payload decodes as ``typename``."""
+    try:
+        typestore().deserialize_cdr(data, typename)
+    except Exception:  # noqa: BLE001 - rosbags raises SerdeError, struct.error, ...
+        return False
+    return True
+
+
+def decodable_columns(
+    payloads: list[bytes], typename: str
+) -> tuple[dict[str, np.ndarray], np.ndarray | None]:
+    """Columns of the payloads that decode, and their indexes (None: every one decoded).
+
+    The whole batch is decoded at once; only when that fails is each payload tried on its
+    own, so one damaged message costs a slow batch, never a crash."""
+    try:
+        return payloads_to_columns(payloads, typename), None
+    except Exception:  # noqa: BLE001 - a damaged payload somewhere in the batch
+        keep = np.array([i for i, p in enumerate(payloads) if decodes(p, typename)], np.int64)
+        return payloads_to_columns([payloads[i] for i in keep], typename), keep
+
+
+class DecodeCheck:
+    """Skips undecodable messages on a copy path (sync) at little cost: a payload as long as
+    the last good one of its topic passes, any other length is decoded once to be sure."""
+
+    def __init__(self) -> None:
+        self._good: dict[str, int] = {}
+        self.skipped: dict[str, int] = {}
+
+    def ok(self, topic: str, typename: str, data: bytes) -> bool:
+        if self._good.get(topic) == len(data):
+            return True
+        if decodes(data, typename):
+            self._good[topic] = len(data)
+            return True
+        self.skipped[topic] = self.skipped.get(topic, 0) + 1
+        return False
 
 
 def payloads_to_columns(payloads: list[bytes], typename: str) -> dict[str, np.ndarray]:

@@ -57,6 +57,36 @@ def _param(params: Any, group: str, name: str, default: Any = None) -> Any:
         return default
 
 
+def _declared_frames(path: Path) -> int:
+    """Frames the writer declared in the raw header (words 4-5: first and last frame, 1-based;
+    ezc3d trims its own copy to what it could read). 0 when the header does not say."""
+    import struct
+
+    with open(path, "rb") as f:
+        head = f.read(10)
+    if len(head) < 10:
+        return 0
+    first, last = struct.unpack_from("<HH", head, 6)
+    return last - first + 1 if last >= first > 0 else 0
+
+
+def _preflight(path: Path) -> None:
+    """Parse the file once in a child process first: ezc3d can crash the interpreter
+    (a segmentation fault) on damaged bytes, which must be one line, not a dead process."""
+    import subprocess
+    import sys
+
+    code = "import sys, ezc3d; ezc3d.c3d(sys.argv[1])"
+    try:
+        proc = subprocess.run(
+            [sys.executable, "-c", code, str(path)], capture_output=True, text=True, timeout=300
+        )
+    except subprocess.TimeoutExpired:
+        raise MotionlogError(f"{path}: damaged C3D (the reader did not finish)") from None
+    if proc.returncode < 0:
+        raise MotionlogError(f"{path}: damaged C3D (the C3D reader crashed on it)")
+
+
 def load_c3d(path: Path) -> Any:
     """The ezc3d object of ``path``, or an error naming the file."""
     try:
@@ -66,6 +96,7 @@ def load_c3d(path: Path) -> Any:
         raise MotionlogError(f"{path}: cannot read ({exc.strerror})") from None
     if len(head) < 2 or head[1] != C3D_PARAMETER_BYTE:
         raise MotionlogError(f"{path}: not a C3D file (byte 2 is not 0x50)")
+    _preflight(path)
     import ezc3d
 
     try:
@@ -126,6 +157,13 @@ def import_c3d(path: str | Path, device: str | None = None) -> Session:
     points = np.asarray(c["data"]["points"], dtype=np.float64)  # (4, M, F)
     labels = [str(s).strip() for s in _param(params, "POINT", "LABELS", [])]
     n_markers, n_frames = points.shape[1], points.shape[2]
+    warnings = []
+    declared = max(n_frames, _declared_frames(path))
+    if n_frames < declared:
+        warnings.append(
+            f"{path.name}: the header declares {declared} frames, the file holds {n_frames} "
+            "(cut short?); only those are imported"
+        )
     labels = (labels + [f"marker_{i}" for i in range(len(labels), n_markers)])[:n_markers]
     residuals = np.asarray(c["data"]["meta_points"]["residuals"], dtype=np.float64)[0]  # (M, F)
     xyz = points[:3].transpose(2, 1, 0) * POINT_UNITS[units]  # (F, M, 3)
@@ -194,6 +232,8 @@ def import_c3d(path: str | Path, device: str | None = None) -> Session:
                 "analog_rate_hz": analog_rate,
                 "analog_topics": topics,
                 "parameters": parameters_json(params),
+                "frames_declared": declared,
+                "warnings": warnings,
             }
         },
     )
