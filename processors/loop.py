@@ -626,15 +626,7 @@ def _close_sink(sink: _Sink, reader: Any, stages: list[Stage], log: Path, derive
                for s in stages}  # fmt: skip
     for doc in records.values():
         doc["attached"] = False
-    reasons, errors = [], {}
-    for topic in merge.bound:
-        info = merge.ends.get(topic)
-        if info is None:
-            reasons.append(f"{topic}: no end of stream")
-        elif not info.complete:
-            reasons.append(info.reason or f"{topic}: ended early")
-        if info is not None and info.errors:
-            errors[topic] = info.errors
+    reasons, errors = merge.end_report()
     record = {
         "source": log.name,
         "processors": [s.name for s in stages],

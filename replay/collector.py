@@ -156,16 +156,7 @@ class Collector:
             raise
 
     def _replay_record(self, merge: OrderedMerge, counts: dict[str, int]) -> dict[str, Any]:
-        reasons = []
-        errors = {}
-        for topic in merge.bound:
-            info = merge.ends.get(topic)
-            if info is None:
-                reasons.append(f"{topic}: no end of stream")
-            elif not info.complete:
-                reasons.append(info.reason or f"{topic}: ended early")
-            if info is not None and info.errors:
-                errors[topic] = info.errors
+        reasons, errors = merge.end_report()
         doc = dict(self.job.replay)
         doc.update(
             partial=bool(reasons),

@@ -498,6 +498,20 @@ class OrderedMerge:
     def live(self) -> list[str]:
         return [t for t in self.bound if t not in self.ends]
 
+    def end_report(self) -> tuple[list[str], dict[str, int]]:
+        """Why the stream is incomplete (one reason per topic) and the errors per topic."""
+        reasons: list[str] = []
+        errors: dict[str, int] = {}
+        for topic in self.bound:
+            info = self.ends.get(topic)
+            if info is None:
+                reasons.append(f"{topic}: no end of stream")
+            elif not info.complete:
+                reasons.append(info.reason or f"{topic}: ended early")
+            if info is not None and info.errors:
+                errors[topic] = info.errors
+        return reasons, errors
+
     @property
     def done(self) -> bool:
         return len(self.ends) == len(self.bound) and not self._heap
