@@ -12,8 +12,11 @@ from typing import Any, ClassVar
 
 import numpy as np
 
+from motionlog.schemas import catalogue as cat
+
+from .gait.stream import MARKER_TOPIC, protocol_template, select_rows
 from .gait.windowed import TickScheduler
-from .runtime import Batch, Context, Outputs, Processor
+from .runtime import Batch, Context, Outputs, Port, Processor
 
 WINDOW_S = 30.0  # s of inputs each run sees
 HOP_S = 2.0  # s of log time between runs
@@ -83,3 +86,33 @@ def foot_notes(topics: dict[str, str], buffers: dict, counts: dict[str, int]) ->
         elif not counts.get(foot):
             out.append(f"no {foot}-foot gait events in {topic} (no walking found)")
     return out
+
+
+class MarkerProtocolProcessor(WindowedGaitProcessor):
+    """Base of the processors that fit the rig's marker protocol (``marker_set.json``).
+
+    The protocol is read once per stream; a subclass gives ``window_columns(window)`` (the
+    output rows of one window, or None) and ``frame_id``; the rows of the settled stretch
+    are stamped at their own instant on the one declared output.
+    """
+
+    inputs = (Port(MARKER_TOPIC, cat.MARKERS),)
+    context = ("marker_set.json",)
+    fields = ("positions", "names")
+    frame_id: ClassVar[str] = ""
+
+    def reset(self) -> None:
+        super().reset()
+        self.template, self.half = protocol_template(self.ctx.attachments)
+
+    def window_columns(self, window: Any) -> dict[str, np.ndarray] | None:
+        raise NotImplementedError
+
+    def emit(self, window: Any, lo: int, hi: int) -> dict[str, dict[str, np.ndarray]]:
+        cols = self.window_columns(window)
+        if cols is None:
+            return {}
+        cols = select_rows(cols, lo, hi)
+        cols["stamp"] = cols["log_time"]
+        cols["frame_id"] = np.array([self.frame_id] * len(cols["log_time"]), dtype=object)
+        return {self.outputs[0].topic: cols}

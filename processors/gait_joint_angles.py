@@ -13,31 +13,20 @@ import numpy as np
 
 from motionlog.schemas import catalogue as cat
 
-from .gait.stream import MARKER_TOPIC, joint_window, protocol_template, select_rows
-from .gait_base import WindowedGaitProcessor
+from .gait.stream import joint_window
+from .gait_base import MarkerProtocolProcessor
 from .runtime import Port
 
 
-class JointAngles(WindowedGaitProcessor):
+class JointAngles(MarkerProtocolProcessor):
     name = "gait.joint_angles"
     version = "1"
     description = "hip, knee, ankle flexion from the markers (LEG_JOINTS), static calibration"
-    inputs = (Port(MARKER_TOPIC, cat.MARKERS),)
     outputs = (Port("/gait/joint_angles_mocap", cat.JOINT_STATE),)
-    context = ("marker_set.json",)
-    fields = ("positions", "names")
+    frame_id = "body"
 
-    def reset(self) -> None:
-        super().reset()
-        self.template, self.half = protocol_template(self.ctx.attachments)
-
-    def emit(self, window, lo, hi):
+    def window_columns(self, window):
         cols = joint_window(window, self.template, self.half)
-        if cols is None:
-            return {}
-        cols = select_rows(cols, lo, hi)
-        n = len(cols["log_time"])
-        cols["stamp"] = cols["log_time"]
-        cols["frame_id"] = np.array(["body"] * n, dtype=object)
-        cols["name"] = np.array([list(cat.LEG_JOINTS)] * n, dtype=object)
-        return {"/gait/joint_angles_mocap": cols}
+        if cols is not None:
+            cols["name"] = np.array([list(cat.LEG_JOINTS)] * len(cols["log_time"]), dtype=object)
+        return cols

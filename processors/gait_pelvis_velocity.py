@@ -10,34 +10,19 @@ m/s with one heading per walk (start to end of the walk as far as the window see
 
 from __future__ import annotations
 
-import numpy as np
-
 from motionlog.schemas import catalogue as cat
 
-from .gait.stream import MARKER_TOPIC, protocol_template, select_rows, velocity_window
-from .gait_base import WindowedGaitProcessor
+from .gait.stream import velocity_window
+from .gait_base import MarkerProtocolProcessor
 from .runtime import Port
 
 
-class PelvisVelocity(WindowedGaitProcessor):
+class PelvisVelocity(MarkerProtocolProcessor):
     name = "gait.pelvis_velocity"
     version = "1"
     description = "pelvis velocity from the pelvis markers, v_x along each walk, v_z up"
-    inputs = (Port(MARKER_TOPIC, cat.MARKERS),)
     outputs = (Port("/gait/velocity_mocap", cat.GAIT_STATE),)
-    context = ("marker_set.json",)
-    fields = ("positions", "names")
+    frame_id = "walk"
 
-    def reset(self) -> None:
-        super().reset()
-        self.template, self.half = protocol_template(self.ctx.attachments)
-
-    def emit(self, window, lo, hi):
-        cols = velocity_window(window, self.template, self.half)
-        if cols is None:
-            return {}
-        cols = select_rows(cols, lo, hi)
-        n = len(cols["log_time"])
-        cols["stamp"] = cols["log_time"]
-        cols["frame_id"] = np.array(["walk"] * n, dtype=object)
-        return {"/gait/velocity_mocap": cols}
+    def window_columns(self, window):
+        return velocity_window(window, self.template, self.half)
