@@ -14,7 +14,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.ndimage import gaussian_filter1d, maximum_filter1d, minimum_filter1d
+from scipy.ndimage import gaussian_filter1d, maximum_filter1d
 from scipy.signal import lfilter
 
 from .feet import FootGrid, Footprint, render_foot
@@ -26,6 +26,9 @@ GRID_DT = 0.002  # s
 GRID_PAD = 1.0  # s of grid before 0 and after the duration
 PELVIS_TILT = np.radians(5.0)  # anterior tilt at rest
 G = 9.81
+STAND_KNEE = 2.0 * np.arccos(0.996)  # knee flexion at the standing height (Body.stand_height)
+SOFT_MIN_M = 0.004  # how softly the legs' height limits join (m)
+COM_SMOOTH_S = 0.04  # low-pass (gaussian sigma) of the walking pelvis height
 
 
 @dataclass
@@ -94,7 +97,6 @@ def build_motion(
     speed = np.zeros(n)
     walking = np.zeros(n, dtype=bool)
     walk_env = np.zeros(n)
-    knee_margin = np.zeros(n)
     fw = body.foot_half_width
     prints = {
         "left": [Footprint(0.0, fw, 0.0, -np.inf)],
@@ -212,7 +214,6 @@ def build_motion(
                 speed,
                 walking,
                 walk_env,
-                knee_margin,
                 prints,
                 step,
                 to_world,
@@ -223,11 +224,14 @@ def build_motion(
     # postural sway and small irregularities on top of the plan
     pelvis[:, 0] += _lowpass_noise(rng, n, 0.003, 0.4)
     pelvis[:, 1] += _lowpass_noise(rng, n, 0.003, 0.4)
-    pelvis[:, 2] += _lowpass_noise(rng, n, 0.0015, 0.6)
+    z_noise = _lowpass_noise(rng, n, 0.0015, 0.6)
     ypr[:, 0] += _lowpass_noise(rng, n, np.radians(0.6), 0.4)
     ypr[:, 2] += _lowpass_noise(rng, n, np.radians(0.4), 0.5)
     feet = {side: render_foot(prints[side], t, body) for side in ("left", "right")}
-    _cap_pelvis_height(pelvis, ypr, feet, walk_env, knee_margin, body)
+    # walking: the height the stance legs hold (the plan only eases walks in and out)
+    z_stance = _stance_height(t, pelvis, ypr, feet, prints, body)
+    pelvis[:, 2] += walk_env * (z_stance - pelvis[:, 2]) + z_noise
+    _cap_pelvis_height(pelvis, ypr, feet, body)
     _swing_ankle(pelvis, ypr, feet, body)
     for ti in jolts:  # the body jolts when a stamp lands
         m = (t > ti) & (t < ti + 0.3)
@@ -248,7 +252,6 @@ def _walk(
     speed,
     walking,
     walk_env,
-    knee_margin,
     prints,
     step,
     to_world,
@@ -266,12 +269,11 @@ def _walk(
     w = (0.03 - 0.008 * vbar) * env * np.cos(2 * np.pi * (phi - 0.2))
     px, py = to_world(seg.x0, seg.y0, seg.heading, u, w)
     pelvis[sl, 0], pelvis[sl, 1] = px, py
-    # height: planned double sinusoid, later blended with the legs' reach (see _cap_pelvis_height)
+    # height: a double sinusoid, blended into the stance legs' height (see _stance_height)
     pelvis[sl, 2] = body.stand_height - env * (
         0.004 + 0.006 * vbar + (0.006 + 0.01 * vbar) * np.cos(4 * np.pi * (phi - 0.45))
     )
     walk_env[sl] = env
-    knee_margin[sl] = env * (0.006 + 0.006 * vbar) * knee_f
     ypr[sl, 0] = seg.heading + env * np.radians(2 + 3 * vbar / 1.5) * np.cos(
         2 * np.pi * (phi - 0.4)
     )
@@ -326,6 +328,8 @@ def _walk(
                     impulse=6.0 * v_down,
                     swing="walk",
                     lift=(0.03 + 0.02 * v / 1.5) * lift_f,
+                    knee_min=np.radians(3.0 + 2.5 * knee_f),
+                    knee_load=np.radians((5.0 + 8.0 * v / 1.5) * (0.7 + 0.3 * knee_f)),
                 ),
                 off_kind="toe",
                 th_off=th_off,
@@ -337,33 +341,77 @@ def _walk(
     events("left", 0.5 + asym, n)
 
 
-def _cap_pelvis_height(pelvis, ypr, feet, walk_env, knee_margin, body: Body) -> None:
-    """Keep both ankles within the legs' reach.
+def _stance_knee(fp: Footprint, ts: np.ndarray) -> np.ndarray:
+    """Least knee flexion (rad) the leg standing on ``fp`` keeps at times ``ts`` of its stance.
 
-    The planned path (standing height, or the double sinusoid while walking) is lowered,
-    smoothly and stride by stride, until it clears the reach of the stance leg(s) with a
-    margin that keeps the stance knee flexed; what still touches the limit in double support
-    is rounded off. Longer, faster strides so walk lower, as people do.
+    A walking stance (Perry & Burnfield 2010; Winter 2009): near-extended at heel strike, a
+    loading-response peak a quarter into stance, near-extended again through mid and terminal
+    stance (pre-swing flexion follows from the geometry as the other leg takes the weight). A
+    standing foot keeps the standing knee; the walk's last step settles back to it.
     """
+    if fp.on_kind != "heel" or not np.isfinite(fp.knee_min):
+        return np.full(len(ts), STAND_KNEE)
+    u = (ts - fp.t_on) / (6.0 * fp.d_on)  # share of stance (weight acceptance: a sixth)
+    base = fp.knee_min
+    if fp.off_kind != "toe":
+        base = base + (STAND_KNEE - base) * smoothstep5(2.0 * u - 1.0)
+    return base + fp.knee_load * np.where(u < 0.5, np.sin(2.0 * np.pi * u) ** 2, 0.0)
+
+
+def _stance_height(t, pelvis, ypr, feet, prints, body: Body) -> np.ndarray:
+    """Pelvis height that keeps each leg at least as flexed as its knee profile (see
+    :func:`_stance_knee`; a swinging leg reaches for its next footprint at the knee it lands
+    with): in single support the stance leg sets it, late in swing the leg reaching forward
+    lowers it into double support. The legs' limits join in a smooth minimum, low-passed as
+    the centre of mass moves."""
+    rot = rot_zyx(ypr[:, 0], ypr[:, 1], ypr[:, 2])
+    l1, l2 = body.thigh, body.shank
+    dt = t[1] - t[0]
+    limits = []
+    for side, sign in (("left", 1.0), ("right", -1.0)):
+        foot = feet[side]
+        knee = np.full(len(t), STAND_KNEE)
+        ankle = foot.ankle.copy()
+        t_prev = -np.inf
+        for fp in prints[side]:
+            i_sw, i_on, i_off = (
+                int(np.clip(np.ceil((x - t[0]) / dt - 1e-9), 0, len(t)))
+                for x in (t_prev, fp.t_on, fp.t_off)
+            )
+            knee[i_sw:i_on] = _stance_knee(fp, np.array([fp.t_on]))[0]
+            knee[i_on:i_off] = _stance_knee(fp, t[i_on:i_off])
+            # in terminal stance the body falls forward over the forefoot while the heel rises:
+            # the leg holds the pelvis as if the ankle stayed down, until the other foot lands
+            i_rise = int(np.clip(np.ceil((fp.t_heeloff - t[0]) / dt - 1e-9), i_on, i_off))
+            keep = smoothstep5((t[i_rise:i_off] - fp.t_off + 2.0 * fp.d_off) / fp.d_off)
+            flat = np.array([fp.x, fp.y, body.ankle_height])
+            ankle[i_rise:i_off] = flat + keep[:, None] * (ankle[i_rise:i_off] - flat)
+            t_prev = fp.t_off
+        leg = np.sqrt(l1 * l1 + l2 * l2 + 2 * l1 * l2 * np.cos(knee))  # hip-ankle distance
+        off = rot[:, :, 1] * (sign * body.hip_half_width)
+        d2 = np.sum((ankle[:, :2] - pelvis[:, :2] - off[:, :2]) ** 2, axis=1)
+        limits.append(ankle[:, 2] + np.sqrt(np.maximum(leg * leg - d2, 0.0)) - off[:, 2])
+    lo = np.minimum(limits[0], limits[1])
+    z = lo - SOFT_MIN_M * np.log1p(np.exp(-np.abs(limits[0] - limits[1]) / SOFT_MIN_M))
+    return gaussian_filter1d(z, COM_SMOOTH_S / dt)
+
+
+def _cap_pelvis_height(pelvis, ypr, feet, body: Body) -> None:
+    """Keep both ankles within the legs' reach: where the path would overstretch a leg it is
+    lowered by a smooth bump just large enough (the stance model rarely needs it; standing,
+    turning and stamping are planned within reach)."""
     rot = rot_zyx(ypr[:, 0], ypr[:, 1], ypr[:, 2])
     reach = body.reach()
     caps = []
     for side, sign in (("left", 1.0), ("right", -1.0)):
         off = rot[:, :, 1] * (sign * body.hip_half_width)
-        hip_xy = pelvis[:, :2] + off[:, :2]
-        d2 = np.sum((feet[side].ankle[:, :2] - hip_xy) ** 2, axis=1)
-        dz = np.sqrt(np.maximum(reach**2 - d2, 0.0))
-        caps.append(feet[side].ankle[:, 2] + dz - off[:, 2])
-    cap = np.minimum(caps[0], caps[1]) - knee_margin
-    # lower the planned path stride by stride until it clears the reach limit ...
-    over = np.maximum(pelvis[:, 2] - cap, 0.0)
-    half = int(0.5 / GRID_DT)
-    drop = gaussian_filter1d(maximum_filter1d(over, 2 * half + 1), 0.15 / GRID_DT)
-    target = np.minimum(pelvis[:, 2] - drop, cap)
-    # ... and round what still touches it
+        d2 = np.sum((feet[side].ankle[:, :2] - pelvis[:, :2] - off[:, :2]) ** 2, axis=1)
+        caps.append(feet[side].ankle[:, 2] + np.sqrt(np.maximum(reach**2 - d2, 0.0)) - off[:, 2])
+    cap = np.minimum(caps[0], caps[1])
     sigma = 0.03 / GRID_DT
-    smooth = gaussian_filter1d(minimum_filter1d(target, 2 * int(2 * sigma) + 1), sigma)
-    pelvis[:, 2] = np.minimum(smooth, cap + knee_margin - 1e-4)
+    over = np.maximum(pelvis[:, 2] - cap, 0.0)
+    bump = gaussian_filter1d(maximum_filter1d(over, 2 * int(2 * sigma) + 1), sigma)
+    pelvis[:, 2] = np.minimum(pelvis[:, 2] - bump, cap)
 
 
 def _swing_ankle(pelvis, ypr, feet, body: Body) -> None:
@@ -384,10 +432,11 @@ def _swing_ankle(pelvis, ypr, feet, body: Body) -> None:
 
 
 def _ground_forces(t, pelvis, feet, body: Body) -> dict[str, np.ndarray]:
-    """Vertical ground reaction force per foot: body weight plus the pelvis' vertical
-    acceleration, shared by the feet that can carry it, plus landing impacts."""
-    k = 10  # 20 ms smoothing of the centre-of-mass acceleration
-    z = np.convolve(pelvis[:, 2], np.ones(k) / k, mode="same")
+    """Vertical ground reaction force per foot: body weight plus the centre of mass' vertical
+    acceleration, shared by the feet that can carry it, plus landing impacts. The centre of
+    mass follows the pelvis height, smoothed (the swinging limbs even out its ripples)."""
+    k = int(COM_SMOOTH_S / GRID_DT)
+    z = gaussian_filter1d(pelvis[:, 2], k, mode="nearest")
     acc = np.gradient(np.gradient(z, GRID_DT), GRID_DT)
     acc[:k] = acc[-k:] = 0.0
     total = np.maximum(body.mass_kg * (G + acc), 0.0)

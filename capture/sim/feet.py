@@ -37,6 +37,8 @@ class Footprint:
     th_off: float = 0.0  # heel-up angle at toe-off (rad)
     t_heeloff: float = np.inf
     d_off: float = 0.1  # weight release time before lift-off (s)
+    knee_min: float = np.nan  # walking stance: near-extended knee flexion (rad); nan: standing
+    knee_load: float = 0.0  # walking stance: loading-response knee flexion above knee_min (rad)
 
 
 def _hermite5(s: np.ndarray, p0, v0, p1, v1) -> np.ndarray:
