@@ -63,10 +63,13 @@ class Motion:
 
 
 def _lowpass_noise(rng: np.random.Generator, n: int, sigma: float, fc: float) -> np.ndarray:
-    """Smooth random wander (twice one-pole filtered white noise), std about ``sigma``."""
+    """Smooth random wander, std about ``sigma``: white noise twice one-pole filtered at
+    ``fc``, then gaussian-smoothed (50 ms) so that its acceleration stays small and bounded
+    (two poles alone leave white, broadband acceleration: 0.2-0.3 m/s^2 of pelvis 'sway' in
+    quiet standing, ten times the real one)."""
     a = np.exp(-2 * np.pi * fc * GRID_DT)
     x = lfilter([1 - a], [1, -a], rng.normal(0, 1, n))
-    x = lfilter([1 - a], [1, -a], x)
+    x = gaussian_filter1d(lfilter([1 - a], [1, -a], x), 0.05 / GRID_DT)
     s = x.std()
     return x * (sigma / s if s > 0 else 0.0)
 

@@ -34,11 +34,17 @@ FOOT_IMU_AT = (0.06, 0.0, 0.015)  # on the instep, foot frame (origin at the ank
 
 
 def _wander(rng: np.random.Generator, n: int, sigma: float, fc_hz: float, rate_hz: float):
+    """Stationary smooth wander of std ``sigma``: white noise through two one-pole low-passes
+    at ``fc_hz``, started ten time constants early and scaled by the process' own std, so a
+    slow wander is as slow in a short session as in a long one (scaled by the std of the
+    samples drawn, a 0.01 Hz wander still rising from its zero start turned into a steep
+    ramp: a 0.3 deg pelvis tilt drift in 40 s)."""
     a = np.exp(-2 * np.pi * fc_hz / rate_hz)
-    x = lfilter([1 - a], [1, -a], rng.normal(0, 1, n))
-    x = lfilter([1 - a], [1, -a], x)  # two poles: smooth, not jagged
-    s = x.std() if n > 1 else 1.0
-    return x * (sigma / s if s > 0 else 0.0)
+    burn = int(10 * rate_hz / (2 * np.pi * fc_hz))
+    x = lfilter([1 - a], [1, -a], rng.normal(0, 1, n + burn))
+    x = lfilter([1 - a], [1, -a], x)[burn:]  # two poles: smooth, not jagged
+    std = np.sqrt((1 - a) ** 4 * (1 + a * a) / (1 - a * a) ** 3)  # stationary, unit input
+    return x * (sigma / std)
 
 
 @dataclass(frozen=True)
