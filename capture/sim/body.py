@@ -185,7 +185,7 @@ def build_motion(
             pelvis[sl, 2] = z0 - 0.006 * (1 - np.cos(8 * np.pi * s)) / 2
             first = seg.foot
             second = "right" if first == "left" else "left"
-            swing = 0.45
+            swing = 0.35  # each step lands >= 0.13 s before the other foot lifts
             gap = (seg.t1 - seg.t0 - 0.2 - swing) / 3
             for j, side in enumerate([first, second, first, second]):
                 t_off = seg.t0 + 0.1 + j * gap
@@ -200,6 +200,7 @@ def build_motion(
                         float(fy),
                         yaw_j,
                         t_off + swing,
+                        d_on=0.15,  # the weight shifts onto the landed foot
                         land_vel=np.array([0.0, 0.0, -0.12]),
                         impulse=1.0,
                         swing="step",
