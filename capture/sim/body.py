@@ -28,7 +28,8 @@ PELVIS_TILT = np.radians(5.0)  # anterior tilt at rest
 G = 9.81
 STAND_KNEE = 2.0 * np.arccos(0.996)  # knee flexion at the standing height (Body.stand_height)
 SOFT_MIN_M = 0.004  # how softly the legs' height limits join (m)
-COM_SMOOTH_S = 0.04  # low-pass (gaussian sigma) of the walking pelvis height
+PELVIS_SMOOTH_S = 0.03  # low-pass (gaussian sigma) of the walking pelvis height
+COM_SMOOTH_S = 0.05  # the centre of mass: the pelvis height low-passed further
 
 
 @dataclass
@@ -234,7 +235,7 @@ def build_motion(
     feet = {side: render_foot(prints[side], t, body) for side in ("left", "right")}
     # walking: the height the stance legs hold (the plan only eases walks in and out)
     z_stance = _stance_height(t, pelvis, ypr, feet, prints, body)
-    pelvis[:, 2] += walk_env * (z_stance - pelvis[:, 2]) + z_noise
+    pelvis[:, 2] += walk_env * (z_stance - pelvis[:, 2]) + (1.0 - walk_env) * z_noise
     _cap_pelvis_height(pelvis, ypr, feet, body)
     _swing_ankle(pelvis, ypr, feet, body)
     for ti in jolts:  # the body jolts when a stamp lands
@@ -397,7 +398,16 @@ def _stance_height(t, pelvis, ypr, feet, prints, body: Body) -> np.ndarray:
         limits.append(ankle[:, 2] + np.sqrt(np.maximum(leg * leg - d2, 0.0)) - off[:, 2])
     lo = np.minimum(limits[0], limits[1])
     z = lo - SOFT_MIN_M * np.log1p(np.exp(-np.abs(limits[0] - limits[1]) / SOFT_MIN_M))
-    return gaussian_filter1d(z, COM_SMOOTH_S / dt)
+    return _smooth_below(z, PELVIS_SMOOTH_S / dt)
+
+
+def _smooth_below(z: np.ndarray, sigma: float) -> np.ndarray:
+    """``z`` gaussian-smoothed (``sigma`` samples), lowered by a smooth bump wherever the
+    smoothing lifted it above ``z`` (in the valleys), so it stays (nearly) below ``z``."""
+    smooth = gaussian_filter1d(z, sigma)
+    over = np.maximum(smooth - z, 0.0)
+    half = int(sigma / 2)
+    return smooth - gaussian_filter1d(maximum_filter1d(over, 4 * half + 1), half)
 
 
 def _cap_pelvis_height(pelvis, ypr, feet, body: Body) -> None:
