@@ -11,8 +11,10 @@ follows those two virtual points through the session:
   stance falls about linearly (it lands with a speed), so a line through the last samples
   before it rests meets zero at the contact (between samples);
 * toe-off = the toe point leaving: it starts from rest with a finite acceleration, so its
-  distance from rest grows quadratically; the square root of that distance is a line in
-  time that meets zero at the toe-off.
+  distance from rest grows quadratically; a quadratic fitted to its first ``departure_m``
+  meets zero at the toe-off. The fit lags the lift-off by less the faster the foot rolls
+  off its toes, so the lag is removed as a linear function of the foot's pitch rate there
+  (fitted on tuning subjects only).
 
 A foot event is a walking event when the foot travels at least ``min_travel`` between
 toe-off and heel strike (stamps, turning steps and shuffles do not). References: Zeni et al.
@@ -128,9 +130,11 @@ class MarkerEventDetector:
         high (a heel-first landing, a toe-last lift-off: not a flat step or a stamp).
     min_travel
         m the foot travels between toe-off and the next heel strike in a walking step.
-    fit_range
-        (m, m): samples whose distance from the rest position lies in this range time the
-        edges.
+    departure_m
+        m: a toe-off is fitted to the toe point's first ``departure_m`` away from rest.
+    to_offset_s, to_rate_s
+        the toe-off fit's lag behind the true lift-off, s, and its change per deg/s of the
+        foot's heel-up pitch rate there (a faster roll-off lags less).
 
     Attributes
     ----------
@@ -141,7 +145,6 @@ class MarkerEventDetector:
 
     rest_speed: float = 0.1
     min_travel: float = 0.2
-    fit_range: tuple[float, float] = (0.004, 0.03)
     min_rest_s: float = 0.08
     max_height: float = 0.04
     rocker_lift: float = 0.01
@@ -149,7 +152,10 @@ class MarkerEventDetector:
     hs_speed: float = 0.2
     to_speed: float = 0.2
     hs_offset_s: float = -0.002  # mean lag on the tuning subjects (1-4, seeds 3-5)
-    to_offset_s: float = 0.0102  # mean lag on the tuning subjects (5-24, seeds 5-6, 8)
+    # toe-off lag = to_offset_s + to_rate_s * the foot's pitch rate (deg/s) at toe-off, a
+    # least-absolute-deviation fit on the tuning subjects (1-24, seeds 3-8)
+    to_offset_s: float = 0.0254
+    to_rate_s: float = -4.79e-5
 
     def detect(
         self, time_ns: np.ndarray, heel: np.ndarray, toe: np.ndarray, ankle: np.ndarray, foot: str
@@ -204,8 +210,9 @@ class MarkerEventDetector:
             to = _crossing(t, v1t, e - 1, +1, self.to_speed)
             if to is not None:  # refine: where the toe point's departure from rest begins
                 to = _departure(t, pt, to, self.departure_m)
+                # the departure fit lags less the faster the foot rolls off its toes
+                to -= self.to_offset_s + self.to_rate_s * foot_pitch_rate(t, heel, toe, to)
             hs = None if hs is None else hs - self.hs_offset_s
-            to = None if to is None else to - self.to_offset_s
             # walking: heel first (toes still up at the landing), toes last (heel up)
             if hs is not None and not _above(t, zt, hs, self.rocker_lift):
                 hs = None
@@ -238,29 +245,6 @@ class MarkerEventDetector:
         d = np.linalg.norm(p[m, :2] - rest[:2], axis=1)
         d = d[np.isfinite(d)]
         return float(d.max()) if len(d) else 0.0
-
-    def _edge(self, t, p, rest, i, direction: int) -> float | None:
-        """Time the point leaves (``direction`` +1) or reaches (-1) its rest position."""
-        d = np.linalg.norm(p - rest, axis=1)
-        lo, hi = self.fit_range
-        # walk away from the rest run until the distance passes ``hi``
-        idx, j = [], i
-        while 0 <= j < len(t) and abs(t[j] - t[i]) < 0.15:
-            if np.isfinite(d[j]) and lo <= d[j] <= hi:
-                idx.append(j)
-            if np.isfinite(d[j]) and d[j] > hi:
-                break
-            j += direction
-        if len(idx) < 2:
-            return None
-        ts, ds = t[idx], d[idx]
-        if direction > 0:  # leaving from rest: quadratic start
-            slope, icpt = np.polyfit(ts, np.sqrt(ds), 1)
-        else:  # arriving with a speed: linear
-            slope, icpt = np.polyfit(ts, ds, 1)
-        if slope == 0:
-            return None
-        return float(-icpt / slope)
 
 
 def _crossing(t, v, i: int, direction: int, level: float, limit_s: float = 0.2) -> float | None:
@@ -314,6 +298,17 @@ def _departure(t, p, near: float, reach_m: float, back_s: float = 0.12) -> float
     c = (u * d).sum(axis=1) / np.maximum((u * u).sum(axis=1), 1e-12)
     sse = ((d[None, :] - c[:, None] * u) ** 2).sum(axis=1)
     return float(grid[int(np.argmin(sse))])
+
+
+def foot_pitch_rate(t, heel, toe, at: float, half_s: float = 0.025) -> float:
+    """Heel-up pitch rate (deg/s) of the heel->toe line over ``at`` +- ``half_s``."""
+    d = toe - heel
+    pitch = np.degrees(np.arctan2(-d[:, 2], np.hypot(d[:, 0], d[:, 1])))
+    ok = np.isfinite(pitch)
+    if ok.sum() < 2:
+        return 0.0
+    lo, hi = np.interp([at - half_s, at + half_s], t[ok], pitch[ok])
+    return float((hi - lo) / (2 * half_s))
 
 
 def _above(t, z, at: float, level: float) -> bool:
