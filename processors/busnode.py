@@ -24,19 +24,25 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
+import numpy as np
+
 from motionlog.schemas import bus as busmod
-from motionlog.schemas.bus import DATA, WATERMARK, BusConfig, Inbox, OrderedMerge, StreamEnd
+from motionlog.schemas.bus import (
+    DATA,
+    WATERMARK,
+    BusConfig,
+    Inbox,
+    OrderedMerge,
+    SequenceCheck,
+    StreamEnd,
+)
+from motionlog.schemas.framing import BATCH
 
 from .base import Binding, Processor, bind, make_context
-from .loop import StreamRunner, begin_stream
+from .loop import Run, StreamRunner, begin_stream
 
 FAIL_FAST_EXIT = 3  # a node stopped by --fail-fast (its outputs ended as incomplete)
-# Outputs go one message per sample. Batched samples published by a node (a Zenoh client
-# that is also receiving its inputs) were measured lost on the way to the collector under
-# CPU load with eclipse-zenoh 1.10 (samples of 3-16 KB, the end marker after them arriving),
-# also in a plain Zenoh script; the player's batches (published by the hub itself) never
-# were. ARCHITECTURE.md, "Batched samples".
-OUTPUT_BATCHES = False
+COLLECTED_TIMEOUT_S = 300.0  # how long a --once node waits for the collectors to finish
 
 
 @dataclass
@@ -103,6 +109,9 @@ class ProcessorNode:
             while True:
                 code = self._one_stream(session, inbox, streams, pubs)
                 if code or self.opts.once:
+                    # outputs still on their way die with this session: wait until every
+                    # collector has them all (ARCHITECTURE.md, "Batched samples")
+                    busmod.wait_collected(session, self.keys, COLLECTED_TIMEOUT_S)
                     return code
         finally:
             token.undeclare()
@@ -147,57 +156,82 @@ class ProcessorNode:
         for port in binding.outputs:
             if port.topic not in pubs:
                 pubs[port.topic] = busmod.TopicPublisher(
-                    session, self.keys, port.topic, port.type, batch=OUTPUT_BATCHES
+                    session, self.keys, port.topic, port.type, batch=self.opts.bus.batch
                 )
-            pubs[port.topic].ended = False
+            pubs[port.topic].restart()
         out_pubs = [pubs[p.topic] for p in binding.outputs]
-        seq = {p.topic: 0 for p in binding.outputs}
         self.errors = 0
         runner = StreamRunner(
             self.proc, binding, fail_fast=self.opts.fail_fast, report=self._report
         )
         merge = OrderedMerge(types)
+        # a live node may join a stream already running: its numbering counts from the first
+        received = SequenceCheck(types, from_zero=ordered)
         complete = True
         reasons: list[str] = []
 
-        def emit(items: list) -> None:
-            for log_time, topic, publish_time, data in items:
-                pubs[topic].put(data, log_time, publish_time, seq[topic])
-                seq[topic] += 1
+        live_names = list(types)
+        live_index = {t: k for k, t in enumerate(live_names)}
+
+        def emit(runs: list[Run]) -> None:
+            for run in runs:
+                pub = pubs[run.topic]
+                if len(run.data) == 1:
+                    pub.put(run.data[0], int(run.log_time[0]), int(run.publish_time[0]))
+                else:
+                    pub.put_many(run.log_time, run.publish_time, run.data)
+
+        def process(lt: np.ndarray, rank: np.ndarray, names: list[str], items: list) -> None:
+            if items:
+                pts = np.fromiter((it[0] for it in items), np.int64, len(items))
+                emit(runner.process_columns(lt, rank, names, pts, [it[1] for it in items]))
 
         while not runner.failed and not merge.done:
-            batch = self._pending or inbox.get_batch()
+            samples = self._pending or inbox.get_samples()
             self._pending = []
-            arrived = []
-            for i, (topic, (log_time, publish_time, _seq, kind), data) in enumerate(batch):
+            arrived: tuple[list, list, list] = ([], [], [])  # live: arrival order, per round
+            for i, (topic, (log_time, publish_time, sequence, kind), body) in enumerate(samples):
                 if topic not in types:
                     continue
-                if kind == DATA:
-                    if ordered:
-                        merge.push(topic, log_time, (publish_time, data))
+                if kind == BATCH or kind == DATA:
+                    if kind == BATCH:
+                        received.batch(topic, body.sequence)
+                        lts = body.log_time
+                        pairs = list(zip(body.publish_time.tolist(), body.data, strict=True))
                     else:
-                        arrived.append((log_time, topic, publish_time, data))
+                        received.data(topic, sequence)
+                        lts, pairs = [log_time], [(publish_time, body)]
+                    if ordered:
+                        merge.push_many(topic, lts, pairs)
+                    else:
+                        arrived[0].extend(lts.tolist() if kind == BATCH else lts)
+                        arrived[1].extend([live_index[topic]] * len(pairs))
+                        arrived[2].extend(pairs)
                 elif kind == WATERMARK:
                     merge.advance(topic, log_time)
                 else:
-                    info = StreamEnd.parse(data)
+                    info = StreamEnd.parse(body)
+                    received.end(topic, info)
                     if not info.complete:
                         complete = False
                         reasons.append(info.reason or f"{topic} ended early")
                     merge.end(topic, info)
                     if len(merge.ends) == len(types):  # the stream is over; keep the rest
-                        self._pending = batch[i + 1 :]
+                        self._pending = samples[i + 1 :]
                         break
-            if arrived:
-                emit(runner.process(arrived))
-            rel = [(t, tp, pt, d) for t, tp, (pt, d) in merge.ready()]
-            if rel:
-                emit(runner.process(rel))
+            if arrived[2]:
+                lt_a, rank_a = (np.array(a, dtype=np.int64) for a in arrived[:2])
+                process(lt_a, rank_a, live_names, arrived[2])
+            lt, rank, items = merge.ready_batch()
+            process(lt, rank, merge.names, items)
             if runner.processed:
                 busmod.advance_lagging(out_pubs, runner.bound(merge.low()))
             busmod.flush_all(out_pubs)  # what this round produced leaves now
         if not runner.failed:
-            emit(runner.end())
+            emit(runner.end_columns())
+        if received.lost:
+            complete = False
+            reasons += [f"processor {self.opts.name} input {r}" for r in received.reasons()]
         self.processed += runner.processed
         ok = not runner.failed
         if not ok:

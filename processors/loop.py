@@ -15,6 +15,7 @@ import subprocess
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from functools import cache
+from itertools import repeat
 from pathlib import Path
 from typing import Any
 
@@ -105,6 +106,24 @@ def begin_stream(proc: Processor, ctx: Context, first: bool) -> None:
     proc.reset()
 
 
+@dataclass
+class Run:
+    """Encoded outputs of one topic from one call, in order, as columns."""
+
+    topic: str
+    log_time: np.ndarray  # int64 (N,)
+    publish_time: np.ndarray  # int64 (N,)
+    data: list[bytes]
+
+
+def run_items(runs: Iterable[Run]) -> list[Item]:
+    """Runs as ``(log_time, topic, publish_time, data)`` items, in order."""
+    out: list[Item] = []
+    for r in runs:
+        out.extend(zip(r.log_time.tolist(), repeat(r.topic), r.publish_time.tolist(), r.data))
+    return out
+
+
 class StreamRunner:
     """Calls one bound processor on released inputs; returns encoded outputs.
 
@@ -112,7 +131,9 @@ class StreamRunner:
     processors get, per released run of at most ``batch_size`` messages, one batch per
     topic (topics in order of their first message in the run), so a processor combining
     topics must not assume they interleave (the contract test runs batch sizes 1, 7 and
-    4096). Outputs keep the order they were returned in.
+    4096). Outputs keep the order they were returned in. Inputs and outputs go as rows
+    (:meth:`process`, :meth:`end`) or as columns (:meth:`process_columns`,
+    :meth:`end_columns`, what the bus node uses): the same outputs either way.
     """
 
     def __init__(
@@ -148,23 +169,51 @@ class StreamRunner:
     def process(self, items: Sequence[Item]) -> list[Item]:
         """Outputs of ``items`` (released inputs in order). Stops early on a failure with
         ``fail_fast`` (then :attr:`failed` is set)."""
-        out: list[Item] = []
-        for i in range(0, len(items), self.batch_size):
-            piece = items[i : i + self.batch_size]
+        if not items:
+            return []
+        names = list(dict.fromkeys(it[1] for it in items))
+        index = {t: k for k, t in enumerate(names)}
+        n = len(items)
+        return run_items(
+            self.process_columns(
+                np.fromiter((it[0] for it in items), np.int64, n),
+                np.fromiter((index[it[1]] for it in items), np.int64, n),
+                names,
+                np.fromiter((it[2] for it in items), np.int64, n),
+                [it[3] for it in items],
+            )
+        )
+
+    def process_columns(
+        self,
+        log_time: np.ndarray,
+        topic_index: np.ndarray,
+        names: Sequence[str],
+        publish_time: np.ndarray,
+        data: list[bytes],
+    ) -> list[Run]:
+        """Outputs of released inputs given as columns (message ``i`` is on topic
+        ``names[topic_index[i]]``), as runs."""
+        out: list[Run] = []
+        for i in range(0, len(data), self.batch_size):
+            sl = slice(i, i + self.batch_size)
+            piece = (log_time[sl], topic_index[sl], names, publish_time[sl], data[sl])
             if self.columnar:
-                self._batches(piece, out)
+                self._batches(*piece, out)
             else:
-                self._messages(piece, out)
+                self._messages(*piece, out)
             if self.failed:
                 break
         return out
 
-    def _messages(self, items: Sequence[Item], out: list[Item]) -> None:
+    def _messages(self, lt, rank, names, pt, data, out: list[Run]) -> None:
         proc, types, raw = self.proc, self.types, self.raw
-        for log_time, topic, publish_time, data in items:
+        for log_time, k, publish_time, d in zip(lt.tolist(), rank.tolist(), pt.tolist(), data,
+                                                strict=True):  # fmt: skip
+            topic = names[k]
             self.last = (log_time, publish_time)
             try:
-                msg = data if raw else decode(data, types[topic])
+                msg = d if raw else decode(d, types[topic])
                 res = proc.on_message(topic, msg, log_time)
                 if res:
                     self._collect(res, log_time, log_time, publish_time, out)
@@ -175,29 +224,38 @@ class StreamRunner:
                     return
             self.processed += 1
 
-    def _batches(self, items: Sequence[Item], out: list[Item]) -> None:
-        groups: dict[str, list[Item]] = {}
-        for it in items:
-            groups.setdefault(it[1], []).append(it)
-        for topic, group in groups.items():
-            lt = np.fromiter((g[0] for g in group), np.int64, len(group))
-            pt = np.fromiter((g[2] for g in group), np.int64, len(group))
-            batch = Batch(topic, self.types[topic], lt, pt, [g[3] for g in group])
-            self.last = (int(lt[-1]), int(pt[-1]))
+    def _batches(self, lt, rank, names, pt, data, out: list[Run]) -> None:
+        if len(rank) and rank[0] == rank[-1] and np.all(rank == rank[0]):
+            groups = [(int(rank[0]), None)]
+        else:  # topics in order of their first message in the run
+            ks, first = np.unique(rank, return_index=True)
+            groups = [(int(k), np.flatnonzero(rank == k)) for k in ks[np.argsort(first)]]
+        for k, sel in groups:
+            topic = names[k]
+            if sel is None:
+                glt, gpt, gdata = lt, pt, data
+            else:
+                glt, gpt, gdata = lt[sel], pt[sel], [data[i] for i in sel.tolist()]
+            batch = Batch(topic, self.types[topic], glt, gpt, gdata)
+            self.last = (int(glt[-1]), int(gpt[-1]))
             try:
                 res = self.proc.on_batch(topic, batch)
                 if res:
-                    self._collect(res, int(lt[0]), int(lt[-1]), int(pt[-1]), out)
+                    self._collect(res, int(glt[0]), int(glt[-1]), int(gpt[-1]), out)
             except Exception as exc:
-                self._error(topic, int(lt[0]), exc, len(group))
+                self._error(topic, int(glt[0]), exc, len(gdata))
                 if self.fail_fast:
                     self.failed = True
                     return
-            self.processed += len(group)
+            self.processed += len(gdata)
 
     def end(self) -> list[Item]:
         """Outputs of ``on_end`` (stamped with the last input's time)."""
-        out: list[Item] = []
+        return run_items(self.end_columns())
+
+    def end_columns(self) -> list[Run]:
+        """:meth:`end` as runs."""
+        out: list[Run] = []
         try:
             res = self.proc.on_end()
             if res:
@@ -218,7 +276,7 @@ class StreamRunner:
         """Validate and encode one call's outputs; all or nothing."""
         floor = first - self.delay_ns
         last = dict(self.last_out)
-        new: list[Item] = []
+        new: list[Run] = []
         for item in res:
             topic = item[0]
             typename = self.out_types.get(topic)
@@ -226,25 +284,33 @@ class StreamRunner:
                 raise MotionlogError(f"output {topic} is not a declared output")
             if len(item) == 3:
                 t = int(item[2])
-                times: Iterable[tuple[int, int, bytes]] = [(t, t, self._encode(item[1], typename))]
+                lts = pts = np.array([t], dtype=np.int64)
+                datas = [self._encode(item[1], typename)]
             elif isinstance(item[1], Mapping):
                 lts, pts, datas = encode_columns(typename, item[1])
-                times = zip(lts.tolist(), pts.tolist(), datas, strict=True)
             else:
-                times = [(log_time, publish_time, self._encode(item[1], typename))]
-            for t, p, d in times:
-                if t < floor:
-                    raise MotionlogError(
-                        f"output {topic} at {t} is {(first - t) / 1e9:.3f} s before its input; "
-                        f"max_delay is {self.proc.max_delay:g} s"
-                    )
-                if t < last[topic]:
-                    raise MotionlogError(
-                        f"output {topic} at {t} is before the previous one at {last[topic]} "
-                        "(outputs of one topic must be in log-time order)"
-                    )
-                last[topic] = t
-                new.append((t, topic, p, d))
+                lts = np.array([log_time], dtype=np.int64)
+                pts = np.array([publish_time], dtype=np.int64)
+                datas = [self._encode(item[1], typename)]
+            if not len(lts):
+                continue
+            early = np.flatnonzero(lts < floor)
+            if len(early):
+                t = int(lts[early[0]])
+                raise MotionlogError(
+                    f"output {topic} at {t} is {(first - t) / 1e9:.3f} s before its input; "
+                    f"max_delay is {self.proc.max_delay:g} s"
+                )
+            back = np.flatnonzero(lts[1:] < lts[:-1])
+            if lts[0] < last[topic] or len(back):
+                at = 0 if lts[0] < last[topic] else int(back[0]) + 1
+                prev = last[topic] if at == 0 else int(lts[at - 1])
+                raise MotionlogError(
+                    f"output {topic} at {int(lts[at])} is before the previous one at {prev} "
+                    "(outputs of one topic must be in log-time order)"
+                )
+            last[topic] = int(lts[-1])
+            new.append(Run(topic, lts, pts, datas))
         self.last_out = last
         out.extend(new)
 

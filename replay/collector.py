@@ -19,10 +19,21 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from motionlog.schemas import bus as busmod
-from motionlog.schemas.bus import DATA, WATERMARK, BusConfig, Inbox, OrderedMerge, StreamEnd
+from motionlog.schemas.bus import (
+    DATA,
+    WATERMARK,
+    BusConfig,
+    Inbox,
+    OrderedMerge,
+    SequenceCheck,
+    StreamEnd,
+)
 from motionlog.schemas.bus_guard import SampleGuard
 from motionlog.schemas.errors import MotionlogError
+from motionlog.schemas.framing import BATCH
 from motionlog.schemas.log import LogReader, LogWriter
 
 REPLAY_RECORD = "motionlog.replay"
@@ -109,41 +120,49 @@ class Collector:
             inbox = Inbox(session, keys, topics, guard=self.guard.check)
             token = session.liveliness().declare_token(keys.node_key("collector", "collector"))
             merge = OrderedMerge(topics)
-            counts = dict.fromkeys(topics, 0)
+            received = SequenceCheck(topics)
+            totals = np.zeros(len(merge.names), dtype=np.int64)
+            channel_of = np.array([cids[t] for t in merge.names], dtype=np.int64)
 
-            def write(released) -> None:
-                """One batch into the log's chunks (LogWriter.write_batch)."""
-                ids, lts, pts, datas = [], [], [], []
-                for t, tp, (pt, d) in released:
-                    ids.append(cids[tp])
-                    lts.append(t)
-                    pts.append(pt)
-                    datas.append(d)
-                    counts[tp] += 1
-                writer.write_batch(ids, lts, pts, datas)
+            def write(released: tuple[np.ndarray, np.ndarray, list]) -> None:
+                """One released run into the log's chunks (LogWriter.write_batch)."""
+                lts, rank, items = released
+                if items:
+                    pts = [it[0] for it in items]
+                    writer.write_batch(channel_of[rank], lts, pts, [it[1] for it in items])
+                    totals[:] += np.bincount(rank, minlength=len(totals))
 
             try:
                 while not merge.done:
-                    batch = inbox.get_batch(timeout=0.2)
-                    if not batch and self._stop:
+                    samples = inbox.get_samples(timeout=0.2)
+                    if not samples and self._stop:
                         break
-                    for topic, (log_time, publish_time, _s, kind), data in batch:
-                        if kind == DATA:
-                            merge.push(topic, log_time, (publish_time, data))
+                    for topic, (log_time, publish_time, sequence, kind), body in samples:
+                        if kind == BATCH:
+                            received.batch(topic, body.sequence)
+                            pairs = list(zip(body.publish_time.tolist(), body.data, strict=True))
+                            merge.push_many(topic, body.log_time, pairs)
+                        elif kind == DATA:
+                            received.data(topic, sequence)
+                            merge.push(topic, log_time, (publish_time, body))
                         elif kind == WATERMARK:
                             merge.advance(topic, log_time)
                         else:
-                            merge.end(topic, StreamEnd.parse(data))
-                    write(merge.ready())
+                            info = StreamEnd.parse(body)
+                            received.end(topic, info)
+                            merge.end(topic, info)
+                    write(merge.ready_batch())
                     if self._stop:
                         break
                 if self._abort:
                     raise _Stop
-                write(merge.drain())
+                write(merge.ready_batch(drain=True))
             finally:
                 token.undeclare()
                 inbox.close()
-            record = self._replay_record(merge, counts)
+            counts = dict.fromkeys(topics, 0)  # channel order, as run_log's
+            counts.update(zip(merge.names, totals.tolist(), strict=True))
+            record = self._replay_record(merge, received, counts)
             self._copy_source(writer)
             for name, doc in job.records.items():
                 writer.add_metadata(name, doc)
@@ -155,8 +174,11 @@ class Collector:
             writer.abort()
             raise
 
-    def _replay_record(self, merge: OrderedMerge, counts: dict[str, int]) -> dict[str, Any]:
+    def _replay_record(
+        self, merge: OrderedMerge, received: SequenceCheck, counts: dict[str, int]
+    ) -> dict[str, Any]:
         reasons, errors = merge.end_report()
+        reasons += received.reasons()  # a loss on the bus makes the file partial, never silent
         doc = dict(self.job.replay)
         doc.update(
             partial=bool(reasons),

@@ -292,7 +292,6 @@ class Replay:
                 path = Path(self._tmp.name) / "collector.json"
                 path.write_text(json.dumps(job.to_json()))
                 self._spawn("collector", ["-m", "motionlog.replay.collector", str(path)])
-                self._wait_tokens(["collector/collector"], "the collector")
             for pp in self.plan.processors:
                 if self.req.attach:
                     continue
@@ -326,6 +325,8 @@ class Replay:
                     + ", ".join(pp.name for pp in self.plan.processors),
                     file=sys.stderr,
                 )
+            if job is not None:  # started alongside the processors: they load in parallel
+                self._wait_tokens(["collector/collector"], "the collector")
             self._wait_tokens([f"processor/{pp.name}" for pp in self.plan.processors], "processors")
             with LogReader(self.req.source) as reader:
                 player = Player(

@@ -11,12 +11,15 @@ from __future__ import annotations
 import fnmatch
 import threading
 import time
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass
 from typing import Any
 
+import numpy as np
+
 from motionlog.schemas import bus as busmod
 from motionlog.schemas.bus import WATERMARK_INTERVAL_NS, KeyMap, TopicPublisher
+from motionlog.schemas.chunks import ChunkColumns
 from motionlog.schemas.errors import MotionlogError
 from motionlog.schemas.log import LogReader
 
@@ -104,8 +107,7 @@ class Player:
                     break
                 self._end_all(True, "")
                 for p in self.pubs.values():
-                    p.ended = False
-                    p.last_time = -(2**63)
+                    p.restart()
         except KeyboardInterrupt:
             reason = "interrupted"
             raise
@@ -124,6 +126,10 @@ class Player:
             self.session, self.keys, self.announce, ordered=True, context=self.context
         )
         rate = self.opts.rate
+        if rate is None:
+            chunks = self.reader.raw_chunks(self.topics, self.opts.start, self.opts.end)
+            if chunks is not None:
+                return self._chunks_pass(chunks, stop, progress)
         pubs = self.pubs
         pub_list = list(pubs.values())
         wall0 = time.monotonic()
@@ -140,7 +146,7 @@ class Player:
                 if delay > 0.0005:
                     busmod.flush_all(pub_list)  # nothing waits in a buffer while we sleep
                     time.sleep(delay)
-            pubs[m.topic].put(m.data, t, m.publish_time, m.sequence)
+            pubs[m.topic].put(m.data, t, m.publish_time)
             n += 1
             if t >= next_check:
                 busmod.advance_lagging(pub_list, t)
@@ -156,4 +162,36 @@ class Player:
         self.sent += n & 1023
         if progress is not None:
             progress(n & 1023)
+        return True
+
+    def _chunks_pass(
+        self,
+        chunks: Iterator[ChunkColumns],
+        stop: threading.Event | None,
+        progress: Callable[[int], None] | None,
+    ) -> bool:
+        """As fast as possible, a chunk at a time: each topic's messages of a chunk leave
+        as full batch samples (headers packed with numpy), then every quiet topic gets a
+        watermark at the chunk's last time (chunks do not overlap in time)."""
+        by_id = {self.reader.channels[t].id: self.pubs[t] for t in self.topics}
+        pub_list = list(self.pubs.values())
+        for cols in chunks:
+            n = len(cols)
+            if not n:
+                continue
+            ch = cols.channel
+            if ch[0] == ch[-1] and np.all(ch == ch[0]):
+                groups = [(int(ch[0]), slice(None))]
+            else:
+                ids, first = np.unique(ch, return_index=True)
+                groups = [(int(c), np.flatnonzero(ch == c)) for c in ids[np.argsort(first)]]
+            for cid, sel in groups:
+                data = cols.data if isinstance(sel, slice) else [cols.data[i] for i in sel.tolist()]
+                by_id[cid].put_many(cols.log_time[sel], cols.publish_time[sel], data)
+            busmod.advance_lagging(pub_list, int(cols.log_time[-1]))
+            self.sent += n
+            if progress is not None:
+                progress(n)
+            if stop is not None and stop.is_set():
+                return False
         return True

@@ -146,7 +146,9 @@ class BusListener:
             except ValueError:
                 return
             enc = str(sample.encoding)
-            self.inbox.extend((key, (lt, pt, seq, busmod.DATA), enc, d) for lt, pt, seq, d in recs)
+            self.inbox.extend(
+                (key, (lt, pt, seq, busmod.DATA), enc, d) for lt, pt, seq, d in recs.rows()
+            )
             return
         self.inbox.append((key, stamp, str(sample.encoding), sample.payload.to_bytes()))
 

@@ -27,7 +27,8 @@ advanced past them (by data, watermark or end), whatever the arrival interleavin
 
 from __future__ import annotations
 
-import heapq
+import bisect
+import itertools
 import json
 import os
 import queue
@@ -35,9 +36,11 @@ import struct
 import threading
 import time
 from collections import deque
-from collections.abc import Iterable, Iterator, Mapping
+from collections.abc import Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
+
+import numpy as np
 
 from . import framing
 from .errors import MotionlogError
@@ -236,6 +239,10 @@ def open_session(bus: BusConfig, *, hub: bool) -> Any:
 class TopicPublisher:
     """One topic on the bus: data, watermarks and end of stream on the same key.
 
+    Messages are numbered 0, 1, 2, ... per stream (the stamp's ``sequence``) and the end of
+    stream says how many were sent, so a receiver can tell when any went missing
+    (:class:`SequenceCheck`).
+
     With ``batch`` (the default) :meth:`put` buffers and sends up to
     ``framing.BATCH_COUNT`` messages per sample; a sample leaves when full, when its first
     message waited ``framing.BATCH_WAIT_S``, on :meth:`flush`, and before any marker. The
@@ -251,10 +258,12 @@ class TopicPublisher:
         "last_time",
         "ended",
         "batch",
+        "_heads",
         "_buf",
         "_bytes",
         "_since",
         "_first",
+        "count",
     )
 
     def __init__(
@@ -274,12 +283,22 @@ class TopicPublisher:
         self.last_time = -(2**63)
         self.ended = False
         self.batch = batch
-        self._buf: list[bytes] = []
+        self._heads: list[bytes] = []  # the buffered messages' framing headers
+        self._buf: list[bytes] = []  # and their CDR payloads
         self._bytes = 0
         self._since = 0.0
         self._first = 0
+        self.count = 0  # messages sent in this stream: the next one's sequence number
 
-    def put(self, data: bytes, log_time: int, publish_time: int, sequence: int) -> None:
+    def restart(self) -> None:
+        """A new stream on the same key (numbering starts again)."""
+        self.ended = False
+        self.last_time = -(2**63)
+        self.count = 0
+
+    def put(self, data: bytes, log_time: int, publish_time: int) -> None:
+        sequence = self.count
+        self.count = sequence + 1
         if not self.batch:
             self._put(data, attachment=STAMP.pack(log_time, publish_time, sequence, DATA))
             self.last_time = log_time
@@ -288,24 +307,53 @@ class TopicPublisher:
         if not buf:
             self._since = time.monotonic()
             self._first = log_time
-        buf.append(framing.RECORD.pack(log_time, publish_time, sequence, len(data)))
+        self._heads.append(framing.RECORD.pack(log_time, publish_time, sequence, len(data)))
         buf.append(data)
         self._bytes += len(data) + framing.RECORD.size
         self.last_time = log_time
         if (
-            len(buf) >= 2 * framing.BATCH_COUNT
+            len(buf) >= framing.BATCH_COUNT
             or self._bytes >= framing.BATCH_BYTES
             or time.monotonic() - self._since >= framing.BATCH_WAIT_S
         ):
             self.flush()
+
+    def put_many(self, log_times: np.ndarray, publish_times: np.ndarray, data: list) -> None:
+        """Many messages at once (in log-time order): what is buffered leaves first, then
+        these as full samples, headers packed with numpy."""
+        n = len(data)
+        if not n:
+            return
+        if not self.batch:
+            for lt, pt, d in zip(log_times.tolist(), publish_times.tolist(), data, strict=True):
+                self.put(d, lt, pt)
+            return
+        self.flush()
+        sizes = np.fromiter(map(len, data), np.int64, n)
+        seqs = np.arange(self.count, self.count + n, dtype=np.int64)
+        ends = np.cumsum(sizes + framing.RECORD.size)
+        i = 0
+        while i < n:
+            done = int(ends[i - 1]) if i else 0
+            j = int(np.searchsorted(ends, done + framing.BATCH_BYTES, side="right"))
+            j = max(i + 1, min(j, i + framing.BATCH_COUNT, n))
+            head = framing.pack_headers(log_times[i:j], publish_times[i:j], seqs[i:j],
+                                        sizes[i:j])  # fmt: skip
+            att = STAMP.pack(int(log_times[j - 1]), int(log_times[i]), j - i, BATCH)
+            self._put(head + b"".join(data[i:j]), attachment=att)
+            i = j
+        self.count += n
+        self.last_time = int(log_times[-1])
 
     def flush(self) -> None:
         """Send the buffered messages as one sample (nothing when empty)."""
         buf = self._buf
         if not buf:
             return
-        att = STAMP.pack(self.last_time, self._first, len(buf) // 2, BATCH)
-        self._put(b"".join(buf), attachment=att)
+        att = STAMP.pack(self.last_time, self._first, len(buf), BATCH)
+        head = framing.COUNT.pack(len(buf)) + b"".join(self._heads)
+        self._put(head + b"".join(buf), attachment=att)
+        self._heads = []
         self._buf = []
         self._bytes = 0
 
@@ -319,8 +367,10 @@ class TopicPublisher:
         if self.ended:
             return
         self.flush()
-        doc = json.dumps({"complete": complete, "reason": reason, "errors": errors})
-        self._put(doc.encode(), attachment=STAMP.pack(self.last_time, 0, 0, END))
+        doc = json.dumps(
+            {"complete": complete, "reason": reason, "errors": errors, "messages": self.count}
+        )
+        self._put(doc.encode(), attachment=STAMP.pack(self.last_time, 0, self.count, END))
         self.ended = True
 
     def undeclare(self) -> None:
@@ -366,10 +416,13 @@ class BusMessage:
 class Inbox:
     """Subscribers on some topics feeding one bounded queue (in arrival order).
 
-    Items are ``(topic, (log_time, publish_time, sequence, kind), payload)``. A full queue
-    blocks Zenoh's receiving thread, which back-pressures the sources (reliable + BLOCK)
-    instead of dropping samples. The queue is a deque (appends are atomic under the GIL)
-    read in batches, which costs far less per message than ``queue.Queue``.
+    :meth:`get_samples` hands over what arrived as ``(topic, stamp, body)``: ``stamp`` is
+    ``(log_time, publish_time, sequence, kind)``, ``body`` the payload, or for a batch
+    sample (kind ``BATCH``) its :class:`~motionlog.schemas.framing.Records` (columns);
+    :meth:`get_batch` the same one message per item. A full queue (``capacity``
+    messages) blocks Zenoh's receiving thread, which back-pressures the sources
+    (reliable + BLOCK) instead of dropping samples. The queue is a deque (appends are
+    atomic under the GIL) read in batches, which costs far less than ``queue.Queue``.
     """
 
     def __init__(
@@ -380,8 +433,8 @@ class Inbox:
         capacity: int = QUEUE_CAPACITY,
         guard: Any = None,
     ) -> None:
-        """``guard(topic, attachment bytes | None, payload) -> stamp | None`` (a
-        :class:`~motionlog.schemas.bus_guard.SampleGuard`'s ``check``) vets every sample
+        """``guard(topic, attachment bytes | None, payload) -> (stamp, records) | None``
+        (a :class:`~motionlog.schemas.bus_guard.SampleGuard`'s ``check``) vets every sample
         before it is queued; None drops it."""
         self._items: deque = deque()
         self._guard = guard
@@ -389,6 +442,10 @@ class Inbox:
         self._ready = threading.Event()
         self._waiting = False
         self._subs = []
+        self._lock = threading.Lock()
+        self._added = 0  # messages queued so far (callbacks, under the lock)
+        self._taken = 0  # messages handed over (the reader only)
+        self._pending: deque = deque()  # messages of a batch that get() has not handed over
         self.capacity = capacity
         self.rejected: list[str] = []  # samples dropped as malformed (one line each)
         for topic in topics:
@@ -396,37 +453,40 @@ class Inbox:
 
     def _callback(self, topic: str) -> Any:
         items, unpack, ready, cap = self._items, STAMP.unpack, self._ready, self.capacity
-        sleep, guard = time.sleep, self._guard
+        sleep, guard, lock = time.sleep, self._guard, self._lock
 
         def on_sample(sample: Any) -> None:
-            while len(items) >= cap:  # bounded: hold Zenoh's receive thread
+            while self._added - self._taken >= cap:  # bounded: hold Zenoh's receive thread
                 if self._closed:  # nobody reads any more: let Zenoh's thread go
                     return
                 sleep(0.0002)
             att = sample.attachment
             payload = sample.payload.to_bytes()
+            recs = None
             if guard is not None:  # vets the sample (a batch: every record in it)
-                stamp = guard(topic, att.to_bytes() if att is not None else None, payload)
-                if stamp is None:
+                checked = guard(topic, att.to_bytes() if att is not None else None, payload)
+                if checked is None:
                     return
+                stamp, recs = checked
             else:
                 stamp = unpack(att.to_bytes()) if att is not None else (0, 0, 0, DATA)
-            if stamp[3] == BATCH:
-                try:
-                    recs = framing.unpack_records(payload)
-                except ValueError as exc:  # a foreign client's bad sample: say so, drop it
-                    self.rejected.append(f"{topic}: bad batch sample ({exc})")
-                    return
-                items.extend((topic, (lt, pt, seq, DATA), d) for lt, pt, seq, d in recs)
-            else:
-                items.append((topic, stamp, payload))
+                if stamp[3] == BATCH:
+                    try:
+                        recs = framing.unpack_records(payload)
+                    except ValueError as exc:  # a foreign client's bad sample: say so, drop it
+                        self.rejected.append(f"{topic}: bad batch sample ({exc})")
+                        return
+            with lock:
+                self._added += 1 if recs is None else len(recs)
+            items.append((topic, stamp, payload if recs is None else recs))
             if self._waiting:
                 ready.set()
 
         return on_sample
 
-    def get_batch(self, timeout: float | None = None, limit: int = 1024) -> list:
-        """What has arrived (at least one item, waiting up to ``timeout``; [] on timeout)."""
+    def get_samples(self, timeout: float | None = None, limit: int = 256) -> list:
+        """What has arrived, one item per sample (at least one, waiting up to ``timeout``;
+        [] on timeout)."""
         items = self._items
         if not items:
             deadline = None if timeout is None else time.monotonic() + timeout
@@ -441,16 +501,29 @@ class Inbox:
                     return []
                 self._ready.wait(left if left is not None else 0.5)
             self._waiting = False
-        n = min(len(items), limit)
         pop = items.popleft
-        return [pop() for _ in range(n)]
+        out = [pop() for _ in range(min(len(items), limit))]
+        self._taken += sum(1 if s[1][3] != BATCH else len(s[2]) for s in out)
+        return out
+
+    def get_batch(self, timeout: float | None = None, limit: int = 1024) -> list:
+        """What has arrived, one item per message: ``(topic, stamp, payload)``, a batch's
+        messages with kind DATA (at least one, waiting up to ``timeout``; [] on timeout)."""
+        out: list = []
+        for topic, stamp, body in self.get_samples(timeout, limit):
+            if stamp[3] == BATCH:
+                out.extend((topic, (lt, pt, sq, DATA), d) for lt, pt, sq, d in body.rows())
+            else:
+                out.append((topic, stamp, body))
+        return out
 
     def get(self, timeout: float | None = None) -> tuple[str, tuple[int, int, int, int], bytes]:
-        """One item; raises ``queue.Empty`` on timeout."""
-        batch = self.get_batch(timeout, limit=1)
-        if not batch:
+        """One message; raises ``queue.Empty`` on timeout."""
+        if not self._pending:
+            self._pending = deque(self.get_batch(timeout, limit=1))
+        if not self._pending:
             raise queue.Empty
-        return batch[0]
+        return self._pending.popleft()
 
     def close(self) -> None:
         self._closed = True
@@ -461,11 +534,12 @@ class Inbox:
 
 @dataclass(frozen=True)
 class StreamEnd:
-    """End-of-stream details of one topic."""
+    """End-of-stream details of one topic (``messages``: how many its publisher sent)."""
 
     complete: bool
     reason: str
     errors: int
+    messages: int | None = None
 
     @staticmethod
     def parse(payload: bytes) -> StreamEnd:
@@ -473,9 +547,63 @@ class StreamEnd:
             doc = json.loads(payload or b"{}")
         except ValueError:
             doc = {}
+        sent = doc.get("messages")
         return StreamEnd(
-            bool(doc.get("complete", True)), str(doc.get("reason", "")), int(doc.get("errors", 0))
+            bool(doc.get("complete", True)),
+            str(doc.get("reason", "")),
+            int(doc.get("errors", 0)),
+            None if sent is None else int(sent),
         )
+
+
+class SequenceCheck:
+    """Counts messages lost on the bus, per topic, from the publishers' numbering.
+
+    Every :class:`TopicPublisher` numbers a stream's messages 0, 1, 2, ... and its end of
+    stream says how many it sent; a jump in the numbers or fewer arrivals than the end
+    announces means messages never arrived. :meth:`reasons` names each such topic, so a
+    loss marks the output partial instead of passing unnoticed.
+    """
+
+    def __init__(self, topics: Iterable[str], from_zero: bool = True) -> None:
+        """``from_zero``: the receiver was there when the stream began (else the first
+        message of each topic sets where its numbering starts)."""
+        self.next: dict[str, int | None] = dict.fromkeys(topics, 0 if from_zero else None)
+        self.lost: dict[str, int] = {}
+
+    def data(self, topic: str, sequence: int) -> None:
+        """One arrived data message of ``topic``."""
+        expected = self.next[topic]
+        if expected is not None and sequence != expected:
+            self._lose(topic, sequence - expected)
+        self.next[topic] = sequence + 1
+
+    def batch(self, topic: str, sequences: np.ndarray) -> None:
+        """The messages of one arrived batch sample of ``topic``."""
+        n = len(sequences)
+        if not n:
+            return
+        first, last = int(sequences[0]), int(sequences[-1])
+        self.data(topic, first)
+        if last - first != n - 1:  # numbers missing (or repeated) inside the batch
+            self._lose(topic, last - first - (n - 1))
+        self.next[topic] = last + 1
+
+    def end(self, topic: str, info: StreamEnd) -> None:
+        """``topic``'s end of stream: what it says was sent against what arrived."""
+        arrived = self.next[topic]
+        if info.messages is not None and arrived is not None and info.messages > arrived:
+            self._lose(topic, info.messages - arrived)
+
+    def _lose(self, topic: str, n: int) -> None:
+        # n < 0: numbers went back (a restarted publisher); count it as one gap
+        self.lost[topic] = self.lost.get(topic, 0) + max(n, 1)
+
+    def reasons(self) -> list[str]:
+        return [
+            f"{topic}: {n} messages lost on the bus (sequence numbers missing)"
+            for topic, n in self.lost.items()
+        ]
 
 
 class OrderedMerge:
@@ -486,13 +614,23 @@ class OrderedMerge:
     released once every other live topic ``u`` has ``(t, a) < (bound(u), u)``: nothing that
     could still arrive on ``u`` sorts before it. The released sequence depends only on
     the messages, never on how they interleaved on the way in.
+
+    Each topic buffers its messages in arrival order; a release cuts each topic's buffer
+    at its limit (a bisection) and merges the pieces with one stable numpy sort, so the
+    cost per message is a few list operations (no heap of tuples). A topic whose times
+    arrive out of order is sorted (stably) before it is cut: the same order a heap of
+    ``(t, topic, arrival)`` gives.
     """
 
     def __init__(self, topics: Iterable[str]) -> None:
         self.bound: dict[str, int] = {t: -(2**63) for t in topics}
         self.ends: dict[str, StreamEnd] = {}
-        self._heap: list[tuple[int, str, int, Any]] = []
-        self._n = 0
+        self.names = sorted(self.bound)  # index = a topic's rank in the tie-break
+        self._times: dict[str, list[int]] = {t: [] for t in self.names}  # in name order
+        self._items: dict[str, list[Any]] = {t: [] for t in self.names}
+        self._rank = {t: i for i, t in enumerate(self.names)}
+        self._unsorted: set[str] = set()
+        self._count = 0
 
     @property
     def live(self) -> list[str]:
@@ -514,13 +652,33 @@ class OrderedMerge:
 
     @property
     def done(self) -> bool:
-        return len(self.ends) == len(self.bound) and not self._heap
+        return len(self.ends) == len(self.bound) and not self._count
 
     def push(self, topic: str, log_time: int, item: Any) -> None:
+        times = self._times[topic]
+        if times and log_time < times[-1]:
+            self._unsorted.add(topic)
+        times.append(log_time)
+        self._items[topic].append(item)
+        self._count += 1
         if log_time > self.bound[topic]:
             self.bound[topic] = log_time
-        self._n += 1
-        heapq.heappush(self._heap, (log_time, topic, self._n, item))
+
+    def push_many(self, topic: str, log_times: Sequence[int], items: Sequence[Any]) -> None:
+        """Many messages of one topic, in arrival order (``log_times`` a list or array)."""
+        if not len(items):
+            return
+        arr = np.asarray(log_times, dtype=np.int64)
+        lts = arr.tolist()
+        times = self._times[topic]
+        if (times and lts[0] < times[-1]) or bool(np.any(arr[1:] < arr[:-1])):
+            self._unsorted.add(topic)
+        times.extend(lts)
+        self._items[topic].extend(items)
+        self._count += len(lts)
+        top = int(arr.max())
+        if top > self.bound[topic]:
+            self.bound[topic] = top
 
     def advance(self, topic: str, log_time: int) -> None:
         if log_time > self.bound[topic]:
@@ -531,43 +689,87 @@ class OrderedMerge:
 
     def low(self) -> int:
         """Every message still to be released has log_time >= this."""
-        live = [self.bound[t] for t in self.bound if t not in self.ends]
-        head = self._heap[0][0] if self._heap else None
-        cands = live + ([head] if head is not None else [])
+        cands = [self.bound[t] for t in self.bound if t not in self.ends]
+        for t, times in self._times.items():
+            if times:
+                cands.append(min(times) if t in self._unsorted else times[0])
         return min(cands) if cands else 2**63 - 1
+
+    def _sort(self, topic: str) -> None:
+        times, items = self._times[topic], self._items[topic]
+        order = sorted(range(len(times)), key=times.__getitem__)  # stable: arrival breaks ties
+        self._times[topic] = [times[i] for i in order]
+        self._items[topic] = [items[i] for i in order]
+        self._unsorted.discard(topic)
+
+    def ready_batch(self, drain: bool = False) -> tuple[np.ndarray, np.ndarray, list[Any]]:
+        """Pop every releasable message (``drain``: every buffered one) at once:
+        ``(log_time int64 (N,), topic index into names (N,), items)`` in release order."""
+        if not self._count:
+            return _NO_TIMES, _NO_TIMES, []
+        ends = self.ends
+        first = second = (2**63, "\uffff")
+        if not drain:  # the two smallest (bound, topic) of the live topics
+            for t, b in self.bound.items():
+                if t in ends:
+                    continue
+                bt = (b, t)
+                if bt < first:
+                    first, second = bt, first
+                elif bt < second:
+                    second = bt
+        parts_t: list[list[int]] = []
+        parts_k: list[int] = []
+        parts_i: list[list[Any]] = []
+        for topic, times in self._times.items():
+            if not times:
+                continue
+            if topic in self._unsorted:
+                self._sort(topic)
+                times = self._times[topic]
+            b, other = second if first[1] == topic else first
+            if b >= 2**63:
+                cut = len(times)
+            else:  # (t, topic) < (b, other): t < b, or t == b and topic sorts first
+                cut = bisect.bisect_left(times, b + 1 if topic < other else b)
+            if not cut:
+                continue
+            items = self._items[topic]
+            parts_t.append(times[:cut])
+            parts_i.append(items[:cut])
+            parts_k.append(self._rank[topic])
+            del times[:cut]
+            del items[:cut]
+            self._count -= cut
+        if not parts_t:
+            return _NO_TIMES, _NO_TIMES, []
+        if len(parts_t) == 1:
+            lt = np.array(parts_t[0], dtype=np.int64)
+            return lt, np.full(len(lt), parts_k[0], dtype=np.int64), parts_i[0]
+        lens = [len(p) for p in parts_t]
+        lt = np.fromiter(itertools.chain.from_iterable(parts_t), np.int64, sum(lens))
+        rank = np.repeat(np.array(parts_k, dtype=np.int64), lens)
+        order = np.argsort(lt, kind="stable")  # parts are in name order: ties keep it
+        items_all = list(itertools.chain.from_iterable(parts_i))
+        return lt[order], rank[order], [items_all[i] for i in order.tolist()]
 
     def ready(self) -> Iterator[tuple[int, str, Any]]:
         """Pop every releasable message as ``(log_time, topic, item)``."""
-        heap = self._heap
-        if not heap:
-            return
-        # the two smallest (bound, topic) of the live topics: a message's constraint is the
-        # smallest one of a topic other than its own
-        ends = self.ends
-        first = second = (2**63, "\uffff")
-        for t, b in self.bound.items():
-            if t in ends:
-                continue
-            bt = (b, t)
-            if bt < first:
-                first, second = bt, first
-            elif bt < second:
-                second = bt
-        pop = heapq.heappop
-        while heap:
-            head = heap[0]
-            t, topic = head[0], head[1]
-            other = second if first[1] == topic else first
-            if not (t, topic) < other:
-                return
-            pop(heap)
-            yield t, topic, head[3]
+        return self._rows(self.ready_batch())
 
     def drain(self) -> Iterator[tuple[int, str, Any]]:
         """Everything still buffered, in order (used when a run is cut short)."""
-        while self._heap:
-            t, topic, _, item = heapq.heappop(self._heap)
-            yield t, topic, item
+        return self._rows(self.ready_batch(drain=True))
+
+    def _rows(self, released: tuple[np.ndarray, np.ndarray, list[Any]]):
+        lt, rank, items = released
+        names = self.names
+        return iter(
+            [(t, names[k], it) for t, k, it in zip(lt.tolist(), rank.tolist(), items, strict=True)]
+        )
+
+
+_NO_TIMES = np.zeros(0, dtype=np.int64)
 
 
 def announce_stream(
@@ -591,6 +793,41 @@ def announce_stream(
         doc.encode(),
         congestion_control=zenoh.CongestionControl.BLOCK,
     )
+
+
+def wait_collected(session: Any, keys: KeyMap, timeout_s: float) -> bool:
+    """Block until no collector is on the bus (each leaves once it has every message).
+
+    A node calls this before closing its session: samples still on their way through the
+    hub were measured lost (with Zenoh 1.10) when the session that published them closed
+    first, while the end of stream after them arrived. True when none is left."""
+    import zenoh
+
+    gone: set[str] = set()
+    lock = threading.Lock()
+
+    def on_token(sample: Any) -> None:
+        if sample.kind == zenoh.SampleKind.DELETE:
+            with lock:
+                gone.add(str(sample.key_expr))
+
+    pattern = keys.node_key("collector", "*")
+    sub = session.liveliness().declare_subscriber(pattern, on_token)  # leaving from now on
+    try:
+        alive = {  # the collectors on the bus now, asked of the hub (blocks for the answer)
+            str(r.ok.key_expr)
+            for r in session.liveliness().get(pattern, timeout=timeout_s)
+            if r.ok is not None
+        }
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            with lock:
+                if alive <= gone:
+                    return True
+            time.sleep(0.01)
+        return False
+    finally:
+        sub.undeclare()
 
 
 def wait_for_nodes(session: Any, keys: KeyMap, names: Iterable[str], timeout_s: float) -> None:
@@ -663,10 +900,12 @@ class BusSink:
     def publish(
         self, topic: str, typename: str, log_time: int, publish_time: int, seq: int, data: bytes
     ) -> None:
+        """One recorded message onto the bus (``seq``, the source's count, stays in the log:
+        the bus numbers its own messages)."""
         pub = self.pubs.get(topic)
         if pub is None:
             return  # not announced: nobody waits for it
-        pub.put(data, log_time, publish_time, seq)
+        pub.put(data, log_time, publish_time)
 
     def collect(self, timeout: float = 0.0) -> list[tuple[str, str, int, int, bytes]]:
         """Processor outputs received so far: ``(topic, type, log_time, publish_time, data)``."""

@@ -15,12 +15,15 @@ import json
 import threading
 from collections.abc import Iterable
 
+import numpy as np
+
 from . import framing
 from .bus import DATA, END, STAMP, WATERMARK
-from .framing import BATCH
+from .framing import BATCH, Records
 
 Stamp = tuple[int, int, int, int]
 _CDR_HEADERS = {b"\x00\x00", b"\x00\x01", b"\x00\x02", b"\x00\x03"}  # CDR / PL_CDR, BE / LE
+Checked = tuple[Stamp, Records | None]  # a passed sample's stamp, and a batch's messages
 
 
 def parse_stamp(attachment: bytes | None) -> Stamp | str:
@@ -44,8 +47,9 @@ class SampleGuard:
         self.rejected: dict[str, dict[str, int]] = {}
         self._lock = threading.Lock()
 
-    def check(self, topic: str, attachment: bytes | None, payload: bytes) -> Stamp | None:
-        """The sample's stamp when it may pass, else None (counted under its reason)."""
+    def check(self, topic: str, attachment: bytes | None, payload: bytes) -> Checked | None:
+        """The sample's stamp (and a batch's messages) when it may pass, else None
+        (counted under its reason)."""
         why = self._why(topic, attachment, payload)
         if why is None:  # a second end of stream (a dead node's, ended for it): no news
             return None
@@ -56,7 +60,7 @@ class SampleGuard:
             return None
         return why
 
-    def _why(self, topic: str, attachment: bytes | None, payload: bytes) -> Stamp | str | None:
+    def _why(self, topic: str, attachment: bytes | None, payload: bytes) -> Checked | str | None:
         if topic not in self.last:
             return "topic not in this session"
         stamp = parse_stamp(attachment)
@@ -73,12 +77,12 @@ class SampleGuard:
             if not isinstance(doc, dict):
                 return "end of stream with a malformed payload"
             self.ended.add(topic)
-            return stamp
+            return stamp, None
         if log_time < 0:
             return "negative log time"
         if kind == WATERMARK:  # a lower one tells nothing new, and harms nothing
             self.last[topic] = max(self.last[topic], log_time)
-            return stamp
+            return stamp, None
         if kind == BATCH:  # many messages in one sample: every one of them must pass
             return self._batch(topic, stamp, payload)
         if log_time < self.last[topic]:
@@ -86,22 +90,23 @@ class SampleGuard:
         if len(payload) < 4 or payload[:2] not in _CDR_HEADERS:
             return "payload is not CDR"
         self.last[topic] = log_time
-        return stamp
+        return stamp, None
 
-    def _batch(self, topic: str, stamp: Stamp, payload: bytes) -> Stamp | str:
+    def _batch(self, topic: str, stamp: Stamp, payload: bytes) -> Checked | str:
+        """Every message of a batch, checked at once (numpy over its header table)."""
         try:
             records = framing.unpack_records(payload)
         except ValueError:
             return "malformed batch"
-        last = self.last[topic]
-        for log_time, _pub, _seq, data in records:
-            if log_time < 0 or log_time < last:
+        lt = records.log_time
+        if len(lt):
+            if lt[0] < max(self.last[topic], 0) or np.any(lt[1:] < lt[:-1]):
                 return "batch with a log time out of order"
-            if len(data) < 4 or data[:2] not in _CDR_HEADERS:
+            first = records.first_bytes
+            if np.any(records.sizes < 4) or np.any(first[:, 0] != 0) or np.any(first[:, 1] > 3):
                 return "batch with a payload that is not CDR"
-            last = log_time
-        self.last[topic] = last
-        return stamp
+            self.last[topic] = int(lt[-1])
+        return stamp, records
 
     @property
     def total(self) -> int:

@@ -12,6 +12,7 @@ from __future__ import annotations
 import struct
 import zlib
 from collections.abc import Iterator
+from dataclasses import dataclass
 from typing import BinaryIO
 
 import numpy as np
@@ -69,16 +70,34 @@ def _indexed_offsets(f: BinaryIO, chunk: ChunkIndex, channels: set[int]) -> np.n
     return np.sort(np.concatenate(parts)).astype(np.int64)
 
 
-def chunk_messages(
-    f: BinaryIO, chunk: ChunkIndex, channels: set[int] | None, start: int | None, end: int | None
-) -> list[tuple[int, int, int, int, bytes]]:
-    """``(log_time, channel_id, sequence, publish_time, data)`` of one chunk, in log-time order.
+_HEAD_DTYPE = np.dtype(
+    [("op", "u1"), ("len", "<u8"), ("ch", "<u2"), ("seq", "<u4"), ("lt", "<u8"), ("pt", "<u8")]
+)  # a message record's opcode, length and fixed fields (31 bytes)
 
-    With ``channels`` and message indexes, only the records the indexes point at are parsed
-    (a processor reading 3 of 12 channels parses a quarter of the records)."""
-    offsets = _indexed_offsets(f, chunk, channels) if channels is not None else None
-    if offsets is not None and len(offsets) == 0:
-        return []
+
+@dataclass
+class ChunkColumns:
+    """The messages of one chunk as columns, in log-time order (equal times: file order)."""
+
+    log_time: np.ndarray  # int64 (N,)
+    channel: np.ndarray  # int64 (N,) channel ids
+    sequence: np.ndarray  # int64 (N,)
+    publish_time: np.ndarray  # int64 (N,)
+    data: list[bytes]
+
+    def __len__(self) -> int:
+        return len(self.data)
+
+    def rows(self) -> list[tuple[int, int, int, int, bytes]]:
+        """``(log_time, channel_id, sequence, publish_time, data)`` per message."""
+        return list(
+            zip(self.log_time.tolist(), self.channel.tolist(), self.sequence.tolist(),
+                self.publish_time.tolist(), self.data, strict=True)
+        )  # fmt: skip
+
+
+def _chunk_data(f: BinaryIO, chunk: ChunkIndex) -> bytes:
+    """The chunk's records, decompressed and CRC-checked."""
     f.seek(chunk.chunk_start_offset + 9)  # opcode + record length
     raw = f.read(chunk.chunk_length - 9)
     try:
@@ -95,43 +114,84 @@ def chunk_messages(
         raise ChunkError(chunk, str(exc)) from None
     if len(data) != size or (crc and zlib.crc32(data) != crc):
         raise ChunkError(chunk, "checksum mismatch")
+    return data
+
+
+def _walk(data: bytes) -> np.ndarray:
+    """Offsets of every message record, walking the records one by one."""
     out = []
     pos, total = 0, len(data)
-    unpack_len, unpack_head = _U64.unpack_from, _MSG_HEAD.unpack_from
-    if offsets is not None:
-        try:
-            for pos in offsets.tolist():
-                if data[pos] != MESSAGE:
-                    raise ChunkError(chunk, "message index points at no message")
-                (length,) = unpack_len(data, pos + 1)
-                body = pos + 9
-                cid, seq, log_time, publish_time = unpack_head(data, body)
-                if cid not in channels:
-                    raise ChunkError(chunk, "message index names the wrong channel")
-                if (start is not None and log_time < start) or (
-                    end is not None and log_time >= end
-                ):
-                    continue
-                out.append((log_time, cid, seq, publish_time, data[body + 22 : body + length]))
-        except (IndexError, struct.error):
-            raise ChunkError(chunk, "message index past the chunk") from None
-        out.sort(key=lambda m: m[0])
-        return out
+    unpack_len = _U64.unpack_from
     while pos < total:
         opcode = data[pos]
         (length,) = unpack_len(data, pos + 1)
-        body = pos + 9
-        pos = body + length
-        if opcode != MESSAGE:
+        if opcode == MESSAGE:
+            out.append(pos)
+        pos += 9 + length
+    return np.array(out, dtype=np.int64)
+
+
+def chunk_columns(
+    f: BinaryIO, chunk: ChunkIndex, channels: set[int] | None, start: int | None, end: int | None
+) -> ChunkColumns:
+    """The messages of one chunk (of ``channels``, in ``[start, end)``) as columns.
+
+    With ``channels`` and message indexes, only the records the indexes point at are read;
+    the fixed fields of all of them are parsed at once with numpy."""
+    offsets = _indexed_offsets(f, chunk, channels) if channels is not None else None
+    if offsets is not None and len(offsets) == 0:
+        return _EMPTY
+    data = _chunk_data(f, chunk)
+    indexed = offsets is not None
+    if not indexed:
+        offsets = _walk(data)
+    raw = np.frombuffer(data, dtype=np.uint8)
+    if len(offsets) and int(offsets[-1]) + _HEAD_DTYPE.itemsize > len(raw):
+        raise ChunkError(chunk, "message index past the chunk")
+    head = raw[offsets[:, None] + np.arange(_HEAD_DTYPE.itemsize)].view(_HEAD_DTYPE)[:, 0]
+    if indexed and np.any(head["op"] != MESSAGE):
+        raise ChunkError(chunk, "message index points at no message")
+    ch = head["ch"].astype(np.int64)
+    keep = np.ones(len(head), dtype=bool)
+    if channels is not None:
+        wanted = np.isin(ch, np.fromiter(channels, np.int64, len(channels)))
+        if indexed and not wanted.all():
+            raise ChunkError(chunk, "message index names the wrong channel")
+        keep &= wanted
+    lt = head["lt"].astype(np.int64)
+    if start is not None:
+        keep &= lt >= start
+    if end is not None:
+        keep &= lt < end
+    stop = offsets + 9 + head["len"].astype(np.int64)
+    if len(stop) and int(stop.max()) > len(raw):
+        raise ChunkError(chunk, "message index past the chunk")
+    sel = np.flatnonzero(keep)
+    sel = sel[np.argsort(lt[sel], kind="stable")]  # log-time order, file order on ties
+    begin = (offsets + _HEAD_DTYPE.itemsize)[sel].tolist()  # the payload follows
+    return ChunkColumns(
+        lt[sel], ch[sel], head["seq"].astype(np.int64)[sel], head["pt"].astype(np.int64)[sel],
+        [data[a:b] for a, b in zip(begin, stop[sel].tolist(), strict=True)],
+    )  # fmt: skip
+
+
+_EMPTY = ChunkColumns(*(np.zeros(0, dtype=np.int64),) * 4, [])
+
+
+def iter_chunks(
+    f: BinaryIO,
+    chunks: list[ChunkIndex],
+    channels: set[int] | None,
+    start: int | None,
+    end: int | None,
+) -> Iterator[ChunkColumns]:
+    """The (non-overlapping, sorted) ``chunks`` one after another, as columns."""
+    for chunk in chunks:
+        if (end is not None and chunk.message_start_time >= end) or (
+            start is not None and chunk.message_end_time < start
+        ):
             continue
-        cid, seq, log_time, publish_time = unpack_head(data, body)
-        if channels is not None and cid not in channels:
-            continue
-        if (start is not None and log_time < start) or (end is not None and log_time >= end):
-            continue
-        out.append((log_time, cid, seq, publish_time, data[body + 22 : pos]))
-    out.sort(key=lambda m: m[0])  # stable: equal times keep file order
-    return out
+        yield chunk_columns(f, chunk, channels, start, end)
 
 
 def iter_ordered(
@@ -142,9 +202,5 @@ def iter_ordered(
     end: int | None,
 ) -> Iterator[tuple[int, int, int, int, bytes]]:
     """Every message of the (non-overlapping, sorted) ``chunks`` in log-time order."""
-    for chunk in chunks:
-        if (end is not None and chunk.message_start_time >= end) or (
-            start is not None and chunk.message_end_time < start
-        ):
-            continue
-        yield from chunk_messages(f, chunk, channels, start, end)
+    for cols in iter_chunks(f, chunks, channels, start, end):
+        yield from cols.rows()

@@ -1,21 +1,17 @@
 """Batched bus samples: many messages of one topic in one Zenoh sample.
 
-One Zenoh sample per message costs about 50 µs of CPU on the player, the nodes and the
-collector together (bench/replay.py), so the player (and anything publishing from the hub
-session) puts up to
-:data:`BATCH_COUNT` messages (or :data:`BATCH_BYTES`, or whatever waited
+One Zenoh sample per message costs tens of µs of CPU on the player, the nodes and the
+collector together (bench/replay.py), so every motionlog publisher (the player, processor
+nodes) puts up to :data:`BATCH_COUNT` messages (or :data:`BATCH_BYTES`, or whatever waited
 :data:`BATCH_WAIT_S` of wall time) of one topic into one sample:
 
 * key: the topic's ordinary key (``<prefix>/<topic>``), so markers and data keep their
   per-key order;
 * attachment: the usual ``<qqQB`` stamp with ``kind = BATCH`` (3), ``log_time`` = the last
   message's, ``publish_time`` = the first message's log time, ``sequence`` = the count;
-* payload: per message ``<qqQI`` (log_time, publish_time, sequence, CDR length) then the
-  CDR bytes, back to back, little-endian.
-
-Processor nodes publish their outputs one message per sample (see
-``processors/busnode.py``: batches from a Zenoh client that also receives were measured
-lost under load with Zenoh 1.10).
+* payload, little-endian: ``<I`` count N, then N headers ``<qqQI`` (log_time, publish_time,
+  sequence, CDR length), then the N CDR payloads back to back. The header table comes
+  first so a receiver parses a whole sample with one ``numpy.frombuffer``.
 
 The per-message form (``kind = DATA``, payload = the CDR bytes alone) stays available for
 other Zenoh clients: give the replay or recorder ``--per-message``
@@ -26,37 +22,97 @@ the attachment's last byte (0 = one message, 3 = a batch). Every receiver here a
 from __future__ import annotations
 
 import struct
+from dataclasses import dataclass
+
+import numpy as np
 
 BATCH = 3  # attachment kind of a batched sample
+COUNT = struct.Struct("<I")
 RECORD = struct.Struct("<qqQI")  # log_time, publish_time, sequence, CDR length
+RECORD_DTYPE = np.dtype([("lt", "<i8"), ("pt", "<i8"), ("seq", "<u8"), ("len", "<u4")])
 BATCH_COUNT = 256  # messages per sample at most
-BATCH_BYTES = 16 * 1024  # payload bytes per sample at most (about; stays in one Zenoh batch)
+BATCH_BYTES = 48 * 1024  # payload bytes per sample at most (about; stays in one Zenoh batch)
 BATCH_WAIT_S = 0.002  # a message waits at most this long (wall) for others to join it
+
+
+@dataclass
+class Records:
+    """The messages of one batch sample, as columns (one row per message)."""
+
+    log_time: np.ndarray  # int64 (N,)
+    publish_time: np.ndarray  # int64 (N,)
+    sequence: np.ndarray  # int64 (N,)
+    data: list[bytes]  # the CDR payloads
+    first_bytes: np.ndarray  # uint8 (N, 2): each payload's first two bytes (0 when shorter)
+    sizes: np.ndarray  # int64 (N,): each payload's length
+
+    def __len__(self) -> int:
+        return len(self.data)
+
+    def rows(self) -> list[tuple[int, int, int, bytes]]:
+        """``(log_time, publish_time, sequence, data)`` per message."""
+        return list(
+            zip(self.log_time.tolist(), self.publish_time.tolist(), self.sequence.tolist(),
+                self.data, strict=True)
+        )  # fmt: skip
+
+
+def pack_headers(
+    log_times: np.ndarray, publish_times: np.ndarray, sequences: np.ndarray, sizes: np.ndarray
+) -> bytes:
+    """The count and header table of a batch payload (the payloads follow it)."""
+    n = len(sizes)
+    head = np.empty(n, dtype=RECORD_DTYPE)
+    head["lt"] = log_times
+    head["pt"] = publish_times
+    head["seq"] = sequences
+    head["len"] = sizes
+    return COUNT.pack(n) + head.tobytes()
 
 
 def pack_records(items: list[tuple[int, int, int, bytes]]) -> bytes:
     """``(log_time, publish_time, sequence, data)`` items as one batch payload."""
-    pack = RECORD.pack
-    parts = []
-    for lt, pt, seq, data in items:
-        parts.append(pack(lt, pt, seq, len(data)))
-        parts.append(data)
-    return b"".join(parts)
+    cols = list(zip(*items, strict=True)) if items else [(), (), (), ()]
+    sizes = np.fromiter((len(d) for d in cols[3]), np.int64, len(items))
+    return pack_headers(
+        np.asarray(cols[0], np.int64), np.asarray(cols[1], np.int64),
+        np.asarray(cols[2], np.uint64), sizes,
+    ) + b"".join(cols[3])  # fmt: skip
 
 
-def unpack_records(payload: bytes) -> list[tuple[int, int, int, bytes]]:
-    """The items of a batch payload (raises ValueError on a malformed one)."""
-    out = []
-    pos, end = 0, len(payload)
-    unpack, size = RECORD.unpack_from, RECORD.size
-    try:
-        while pos < end:
-            lt, pt, seq, n = unpack(payload, pos)
-            pos += size
-            if pos + n > end:
-                raise ValueError("record runs past the end of the sample")
-            out.append((lt, pt, seq, payload[pos : pos + n]))
-            pos += n
-    except struct.error as exc:
-        raise ValueError(f"truncated batch record ({exc})") from None
-    return out
+def unpack_records(payload: bytes) -> Records:
+    """The messages of a batch payload (raises ValueError on a malformed one)."""
+    if len(payload) < COUNT.size:
+        raise ValueError("truncated batch (no count)")
+    (n,) = COUNT.unpack_from(payload)
+    data_at = COUNT.size + n * RECORD_DTYPE.itemsize
+    if data_at > len(payload):
+        raise ValueError(f"truncated batch: {n} headers do not fit in {len(payload)} bytes")
+    head = np.frombuffer(payload, dtype=RECORD_DTYPE, count=n, offset=COUNT.size)
+    sizes = head["len"].astype(np.int64)
+    ends = data_at + np.cumsum(sizes)
+    if n and int(ends[-1]) != len(payload):
+        raise ValueError(
+            f"batch payloads take {int(ends[-1]) - data_at} bytes, the sample has "
+            f"{len(payload) - data_at}"
+        )
+    if not n and data_at != len(payload):
+        raise ValueError("empty batch with trailing bytes")
+    starts = ends - sizes
+    data = _slices(payload, starts, ends)
+    raw = np.frombuffer(payload, dtype=np.uint8)
+    first = np.zeros((n, 2), dtype=np.uint8)
+    if n:
+        ok0 = sizes >= 1
+        ok1 = sizes >= 2
+        first[ok0, 0] = raw[starts[ok0]]
+        first[ok1, 1] = raw[starts[ok1] + 1]
+    return Records(
+        head["lt"].astype(np.int64), head["pt"].astype(np.int64),
+        head["seq"].astype(np.int64), data, first, sizes,
+    )  # fmt: skip
+
+
+def _slices(payload: bytes, starts: np.ndarray, ends: np.ndarray) -> list[bytes]:
+    """``payload[s:e]`` for each pair."""
+    return [payload[s:e] for s, e in zip(starts.tolist(), ends.tolist(), strict=True)]

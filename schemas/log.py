@@ -24,7 +24,7 @@ from mcap.writer import CompressionType, Writer
 from rosbags.typesys import get_types_from_msg
 
 from . import catalogue, chunkwrite
-from .chunks import ChunkError, iter_ordered, ordered_chunks
+from .chunks import ChunkColumns, ChunkError, iter_chunks, iter_ordered, ordered_chunks
 from .columns import flatten, to_columns
 from .errors import MotionlogError
 from .layout import decode_fixed
@@ -529,6 +529,24 @@ class LogReader:
                 m.sequence,
                 m.data,
             )
+
+    def raw_chunks(
+        self, topics: Iterable[str], start: int | None = None, end: int | None = None
+    ) -> Iterator[ChunkColumns] | None:
+        """``topics``' messages in ``[start, end)`` chunk by chunk, as columns, in log-time
+        order (channel ids: ``channels[topic].id``); None when the file's chunks overlap in
+        time (then only :meth:`raw_messages` gives the order)."""
+        if self._ordered is None:
+            return None
+        ids = {self.info(t).id for t in topics}
+
+        def chunks() -> Iterator[ChunkColumns]:
+            try:
+                yield from iter_chunks(self._file, self._ordered, ids, start, end)
+            except ChunkError as exc:
+                raise MotionlogError(f"{self.path}: {exc}") from None
+
+        return chunks()
 
     def messages(self, topics=None, start=None, end=None) -> Iterator[tuple[Message, Any]]:
         """``(message, decoded object)`` pairs in log-time order."""

@@ -334,7 +334,7 @@ def test_live_view_streams_the_bus_into_an_rrd(session, tmp_path):
         token.undeclare()
         busmod.announce_stream(hub, bus.keys, types, ordered=True)
         for m in msgs:
-            pubs[m.topic].put(m.data, m.log_time, m.publish_time, m.sequence)
+            pubs[m.topic].put(m.data, m.log_time, m.publish_time)
             sent[m.topic].append((m.log_time, m.publish_time))
         for p in pubs.values():
             p.end(True, "")

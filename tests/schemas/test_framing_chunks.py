@@ -15,12 +15,18 @@ from motionlog.schemas.types import encode
 
 def test_batch_framing_round_trip_and_bad_payloads():
     items = [(10, 5, 0, b"abc"), (-3, 2**62, 7, b""), (11, 6, 1, bytes(range(256)))]
-    assert unpack_records(pack_records(items)) == items
+    recs = unpack_records(pack_records(items))
+    assert recs.rows() == items
+    assert recs.sizes.tolist() == [3, 0, 256]
+    assert recs.first_bytes.tolist() == [[97, 98], [0, 0], [0, 1]]  # 0 past a payload's end
+    assert unpack_records(pack_records([])).rows() == []
     raw = pack_records(items)
-    with pytest.raises(ValueError, match="truncated|past the end"):
+    with pytest.raises(ValueError, match="payloads take 259 bytes, the sample has 258"):
         unpack_records(raw[:-1])
-    with pytest.raises(ValueError):
+    with pytest.raises(ValueError, match="truncated batch: 3 headers"):
         unpack_records(raw[:10])
+    with pytest.raises(ValueError, match="no count"):
+        unpack_records(b"\x01")
 
 
 def _messages(n: int, seed: int = 0):

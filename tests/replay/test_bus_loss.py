@@ -1,0 +1,134 @@
+"""Messages lost on the bus make the collected file partial, never a silent hole.
+
+A test publisher on a real hub session sends numbered batches (schemas/framing.py) and
+leaves one out; the collector (its own Zenoh session, in a thread) must flag the file.
+"""
+
+from __future__ import annotations
+
+import json
+import threading
+import time
+
+import pytest
+
+from motionlog.replay.collector import Collector, CollectorJob
+from motionlog.schemas import framing
+from motionlog.schemas.bus import (
+    DATA,
+    END,
+    STAMP,
+    BusConfig,
+    SequenceCheck,
+    StreamEnd,
+    open_session,
+)
+from motionlog.schemas.catalogue import IMU
+from motionlog.schemas.log import LogReader
+
+from .logs import free_port
+
+TOPIC = "/imu/pelvis"
+PAYLOAD = b"\x00\x01\x00\x00" + bytes(60)  # CDR header + body: passes the sample guard
+
+
+def _collect(tmp_path, send) -> dict:
+    """Run a collector on ``TOPIC`` while ``send(hub_session, key)`` publishes; returns the
+    replay record and the log times written."""
+    port = free_port()
+    hub_bus = BusConfig(listen=[f"tcp/127.0.0.1:{port}"], prefix="test/loss")
+    hub = open_session(hub_bus, hub=True)
+    out = tmp_path / "out.mcap"
+    try:
+        seen = threading.Event()
+        tokens = hub.liveliness().declare_subscriber(
+            hub_bus.keys.nodes_pattern, lambda _s: seen.set(), history=True
+        )
+        job = CollectorJob(
+            str(out), BusConfig(connect=[f"tcp/127.0.0.1:{port}"], prefix="test/loss"),
+            [(TOPIC, IMU, {})],
+        )  # fmt: skip
+        collector = Collector(job)
+        session = open_session(job.bus, hub=False)
+        done: dict = {}
+        worker = threading.Thread(target=lambda: done.update(collector.run(session)))
+        worker.start()
+        assert seen.wait(10), "the collector never came on the bus"
+        time.sleep(0.2)
+        send(hub, hub_bus.keys.key(TOPIC))
+        worker.join(30)
+        assert not worker.is_alive(), "the collector did not finish"
+        session.close()
+        tokens.undeclare()
+    finally:
+        hub.close()
+    with LogReader(out) as r:
+        times = [m.log_time for m in r.raw_messages([TOPIC])]
+    return {"record": done, "times": times}
+
+
+def _batches(n: int, per: int) -> list[tuple[int, bytes]]:
+    """``n`` messages numbered 0.. in batches of ``per``: (last, first log time, count,
+    payload) each."""
+    out = []
+    for first in range(0, n, per):
+        recs = [(1000 + i, 1000 + i, i, PAYLOAD) for i in range(first, min(n, first + per))]
+        out.append((recs[-1][0], recs[0][0], len(recs), framing.pack_records(recs)))
+    return out
+
+
+def _end(session, key: str, last: int, sent: int) -> None:
+    doc = json.dumps({"complete": True, "reason": "", "errors": 0, "messages": sent})
+    session.put(key, doc.encode(), attachment=STAMP.pack(last, 0, sent, END))
+
+
+@pytest.mark.parametrize("dropped", [3, 9])  # a batch in the middle; the last one, before END
+def test_a_dropped_batch_marks_the_file_partial(tmp_path, dropped):
+    batches = _batches(100, 10)
+
+    def send(session, key: str) -> None:
+        for k, (last, first, count, payload) in enumerate(batches):
+            if k != dropped:  # lost on the way
+                session.put(key, payload, attachment=STAMP.pack(last, first, count, framing.BATCH))
+        _end(session, key, 1099, 100)
+
+    got = _collect(tmp_path, send)
+    rec = got["record"]
+    assert rec["partial"] is True
+    assert rec["reasons"] == [f"{TOPIC}: 10 messages lost on the bus (sequence numbers missing)"]
+    lost = set(range(1000 + 10 * dropped, 1010 + 10 * dropped))
+    assert got["times"] == [t for t in range(1000, 1100) if t not in lost]  # the rest is kept
+
+
+def test_a_dropped_single_message_sample_marks_the_file_partial(tmp_path):
+    def send(session, key: str) -> None:
+        for i in range(20):
+            if i != 7:
+                session.put(key, PAYLOAD, attachment=STAMP.pack(1000 + i, 1000 + i, i, DATA))
+        _end(session, key, 1019, 20)
+
+    rec = _collect(tmp_path, send)["record"]
+    assert rec["partial"] is True
+    assert rec["reasons"] == [f"{TOPIC}: 1 messages lost on the bus (sequence numbers missing)"]
+
+
+def test_nothing_lost_is_complete(tmp_path):
+    batches = _batches(50, 7)
+
+    def send(session, key: str) -> None:
+        for last, first, count, payload in batches:
+            session.put(key, payload, attachment=STAMP.pack(last, first, count, framing.BATCH))
+        _end(session, key, 1049, 50)
+
+    got = _collect(tmp_path, send)
+    assert got["record"]["partial"] is False and got["times"] == list(range(1000, 1050))
+
+
+def test_sequence_check_of_a_late_joiner_counts_from_its_first_message():
+    check = SequenceCheck(["/a"], from_zero=False)
+    for s in (40, 41, 42):
+        check.data("/a", s)
+    check.end("/a", StreamEnd(True, "", 0, messages=43))
+    assert check.lost == {}
+    check.end("/a", StreamEnd(True, "", 0, messages=45))
+    assert check.reasons() == ["/a: 2 messages lost on the bus (sequence numbers missing)"]
