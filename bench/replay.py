@@ -135,10 +135,11 @@ def replay_echo(src: Path, out: Path, derived_only: bool, procs: tuple = ("echo"
         bus=BusConfig(prefix="bench/replay"),
         progress=False,
     )
-    t = time.perf_counter()
+    t, cpu = time.perf_counter(), _cpu()
     res = Replay(req, plan(req)).run()
     wall = time.perf_counter() - t
     return {
+        "cpu_us_per_msg": (_cpu() - cpu) / res.messages_played * 1e6,  # all processes
         "played": res.messages_played,
         "written": res.written,
         "wall_s": wall,
@@ -146,6 +147,14 @@ def replay_echo(src: Path, out: Path, derived_only: bool, procs: tuple = ("echo"
         "x_realtime": res.log_span_s / wall,
         "partial": res.partial,
     }
+
+
+def _cpu() -> float:
+    """CPU seconds of this process and its finished children (the replay's nodes)."""
+    import resource
+
+    kids = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return time.process_time() + kids.ru_utime + kids.ru_stime
 
 
 def in_process(src: Path, out: Path | None) -> dict:
@@ -351,7 +360,8 @@ def main() -> None:
     ):
         print(
             f"replay --max through {name}: {r['msgs_per_s']:,.0f} msg/s played, "
-            f"{r['x_realtime']:.0f}x real time ({r['wall_s']:.1f} s, {r['written']} written)"
+            f"{r['x_realtime']:.0f}x real time ({r['wall_s']:.1f} s, {r['written']} written; "
+            f"{r['cpu_us_per_msg']:.1f} us CPU per played message, all processes)"
         )
     print(f"in-process window_mean (run_log): {local['x_realtime']:.0f}x real time "
           f"({local['wall_s']:.2f} s, {local['read']} read); with -o --derived-only: "

@@ -36,6 +36,7 @@ from motionlog.schemas.bus import (
     SequenceCheck,
     StreamEnd,
 )
+from motionlog.schemas.bus_guard import SampleGuard
 from motionlog.schemas.framing import BATCH
 
 from .base import Binding, Processor, bind, make_context
@@ -95,7 +96,10 @@ class ProcessorNode:
 
     def _serve(self, session: Any) -> int:
         declared_topics = [p.topic for p in self.declared]
-        inbox = Inbox(session, self.keys, declared_topics)
+        # inputs are vetted as the collector vets what it writes: garbage from a client
+        # that holds the bus credentials never reaches the processor (nor its outputs)
+        self.guard = SampleGuard(declared_topics)
+        inbox = Inbox(session, self.keys, declared_topics, guard=self.guard.check)
         streams: list[dict[str, Any]] = []
         stream_sub = session.declare_subscriber(
             self.keys.stream_key, lambda s: streams.append(json.loads(s.payload.to_bytes()))
@@ -239,6 +243,8 @@ class ProcessorNode:
             reasons.append(f"processor {self.opts.name} stopped on an error (--fail-fast)")
         if self.errors > self.opts.max_reported:
             self._log(f"{self.errors} messages raised in all")
+        if self.guard.rejected:
+            self._log(self.guard.summary())
         reason = "; ".join(dict.fromkeys(reasons))
         for pub in out_pubs:
             pub.end(complete, reason, runner.errors)

@@ -116,9 +116,11 @@ class Collector:
         topics = [c[0] for c in job.channels]
         writer = LogWriter(job.out, atomic=True, flush_interval_s=float("inf"))
         try:
-            cids = {t: writer.add_channel(t, ty, meta) for t, ty, meta in job.channels}
             inbox = Inbox(session, keys, topics, guard=self.guard.check)
             token = session.liveliness().declare_token(keys.node_key("collector", "collector"))
+            # subscribed and on the bus first: the channels' schema texts (the type store
+            # loads in ~0.3 s) are made while the processors start and the first samples wait
+            cids = {t: writer.add_channel(t, ty, meta) for t, ty, meta in job.channels}
             merge = OrderedMerge(topics)
             received = SequenceCheck(topics)
             totals = np.zeros(len(merge.names), dtype=np.int64)

@@ -5,8 +5,9 @@ bus; this guard is the second wall, at the file. A sample is written only when i
 attachment is the bus stamp (``<qqQB``: log time, publish time, sequence, kind) with a known
 kind, its payload carries a CDR encapsulation header, its log time is not negative and not
 earlier than what its topic already sent (each key has one publisher, in log-time order),
-and its topic has not ended. Everything else is counted per topic and reason, reported in
-the output's metadata, and never written.
+and its topic has not ended (or it opens the topic's next stream: message number 0).
+Everything else is counted per topic and reason, reported in the output's metadata, and
+never written. Processor nodes vet their inputs with the same guard.
 """
 
 from __future__ import annotations
@@ -66,9 +67,14 @@ class SampleGuard:
         stamp = parse_stamp(attachment)
         if isinstance(stamp, str):
             return stamp
-        log_time, _pub, _seq, kind = stamp
+        log_time, _pub, seq, kind = stamp
         if topic in self.ended:
-            return None if kind == END else "after end of stream"
+            if kind == END:
+                return None
+            if not self._restarts(kind, seq, payload):
+                return "after end of stream"
+            self.ended.discard(topic)  # the next stream on this key (a --loop pass)
+            self.last[topic] = -(2**63)
         if kind == END:
             try:
                 doc = json.loads(payload or b"{}")
@@ -91,6 +97,15 @@ class SampleGuard:
             return "payload is not CDR"
         self.last[topic] = log_time
         return stamp, None
+
+    @staticmethod
+    def _restarts(kind: int, seq: int, payload: bytes) -> bool:
+        """Whether a data sample opens a new stream: its (first) message is number 0."""
+        if kind == DATA:
+            return seq == 0
+        if kind == BATCH and len(payload) >= framing.COUNT.size + framing.RECORD.size:
+            return framing.RECORD.unpack_from(payload, framing.COUNT.size)[2] == 0
+        return False
 
     def _batch(self, topic: str, stamp: Stamp, payload: bytes) -> Checked | str:
         """Every message of a batch, checked at once (numpy over its header table)."""

@@ -273,7 +273,7 @@ class LogWriter:
             base = self._sequence[c]
             seqs[sel] = base + np.arange(len(sel))
             self._sequence[c] = base + len(sel)
-        sizes = np.fromiter((len(d) for d in payloads), dtype=np.int64, count=n)
+        sizes = np.fromiter(map(len, payloads), dtype=np.int64, count=n)
         rec = np.cumsum(sizes + chunkwrite.HEAD_SIZE)  # bytes after each message
         i = 0
         while i < n:

@@ -132,3 +132,17 @@ def test_sequence_check_of_a_late_joiner_counts_from_its_first_message():
     assert check.lost == {}
     check.end("/a", StreamEnd(True, "", 0, messages=45))
     assert check.reasons() == ["/a: 2 messages lost on the bus (sequence numbers missing)"]
+
+
+def test_guard_opens_a_topics_next_stream_only_at_message_zero():
+    from motionlog.schemas.bus_guard import SampleGuard
+
+    guard = SampleGuard([TOPIC])
+    batch = _batches(3, 3)[0][3]
+    end = json.dumps({"complete": True, "messages": 3}).encode()
+    assert guard.check(TOPIC, STAMP.pack(1002, 1000, 3, framing.BATCH), batch) is not None
+    assert guard.check(TOPIC, STAMP.pack(1002, 0, 3, END), end) is not None
+    assert guard.check(TOPIC, STAMP.pack(1003, 1003, 3, DATA), PAYLOAD) is None  # late
+    assert guard.rejected == {TOPIC: {"after end of stream": 1}}
+    again = guard.check(TOPIC, STAMP.pack(1002, 1000, 3, framing.BATCH), batch)  # a --loop pass
+    assert again is not None and again[1].sequence.tolist() == [0, 1, 2]
