@@ -56,6 +56,7 @@ _BAD_KEY_CHARS = set("*$?#")
 
 
 HUB_CONNECT_TIMEOUT_MS = 10_000  # how long a replay/recorder waits for a router it connects to
+BLOCK_WAIT_US = 3_600_000_000  # how long a blocked put may wait for queue space (1 h)
 
 
 def pack_stamp(log_time: int, publish_time: int, sequence: int, kind: int = DATA) -> bytes:
@@ -136,6 +137,13 @@ class BusConfig:
         else:
             cfg = zenoh.Config()
             cfg.insert_json5("scouting/multicast/enabled", "false")
+            # a blocked put waits for a stalled receiver instead of closing the link after
+            # Zenoh's default 5 s (which lost every sample in flight, end markers too); a
+            # dead peer still goes when its lease (10 s without a keep-alive) runs out
+            cfg.insert_json5(
+                "transport/link/tx/queue/congestion_control/block/wait_before_close",
+                str(BLOCK_WAIT_US),
+            )
             if hub and not self.connect:
                 cfg.insert_json5("mode", '"peer"')
                 listen = self.listen or [DEFAULT_ENDPOINT]
@@ -456,20 +464,26 @@ class Inbox:
         sleep, guard, lock = time.sleep, self._guard, self._lock
 
         def on_sample(sample: Any) -> None:
+            # copied before any wait: a sample held while its receive thread waits was seen
+            # with another sample's bytes (zenoh 1.10; ARCHITECTURE.md "Batched samples")
+            att = sample.attachment
+            att = att.to_bytes() if att is not None else None
+            payload = sample.payload.to_bytes()
             while self._added - self._taken >= cap:  # bounded: hold Zenoh's receive thread
                 if self._closed:  # nobody reads any more: let Zenoh's thread go
                     return
                 sleep(0.0002)
-            att = sample.attachment
-            payload = sample.payload.to_bytes()
             recs = None
             if guard is not None:  # vets the sample (a batch: every record in it)
-                checked = guard(topic, att.to_bytes() if att is not None else None, payload)
+                checked = guard(topic, att, payload)
                 if checked is None:
                     return
                 stamp, recs = checked
             else:
-                stamp = unpack(att.to_bytes()) if att is not None else (0, 0, 0, DATA)
+                if att is not None and len(att) != STAMP.size:  # not a bus stamp: drop it
+                    self.rejected.append(f"{topic}: attachment of {len(att)} bytes")
+                    return
+                stamp = unpack(att) if att is not None else (0, 0, 0, DATA)
                 if stamp[3] == BATCH:
                     try:
                         recs = framing.unpack_records(payload)

@@ -182,8 +182,8 @@ def check_attachment(data: bytes, work: Path, original: bytes) -> None:
     parse_stamp(data)
     guard = SampleGuard(["/imu/pelvis"])
     for att in (data, data[:25], None):
-        stamp = guard.check("/imu/pelvis", att, data[25:])
-        assert stamp is None or len(stamp) == 4
+        checked = guard.check("/imu/pelvis", att, data[25:])
+        assert checked is None or len(checked[0]) == 4
     assert guard.check("/not/ours", data[:25], data) is None
 
 

@@ -146,3 +146,48 @@ def test_guard_opens_a_topics_next_stream_only_at_message_zero():
     assert guard.rejected == {TOPIC: {"after end of stream": 1}}
     again = guard.check(TOPIC, STAMP.pack(1002, 1000, 3, framing.BATCH), batch)  # a --loop pass
     assert again is not None and again[1].sequence.tolist() == [0, 1, 2]
+
+
+def test_a_stalled_collector_never_leaves_a_silently_short_file(tmp_path):
+    """SIGSTOP the collector for 6 s mid-replay (longer than Zenoh's default 5 s before a
+    blocked link is closed): the replay still finishes, and the file is either whole or
+    partial naming what was lost, never short and complete."""
+    import os
+    import signal
+
+    from motionlog.replay.orchestrator import Replay, ReplayRequest, plan
+    from motionlog.replay.player import PlayOptions
+
+    from .logs import channels, write_log
+
+    src = write_log(tmp_path / "in.mcap", seconds=60.0, seed=3)
+    out = tmp_path / "out.mcap"
+    req = ReplayRequest(str(src), str(out), ["echo"], play=PlayOptions(rate=None),
+                        bus=BusConfig(prefix="test/stall"), progress=False)  # fmt: skip
+    replay = Replay(req, plan(req))
+
+    def stall() -> None:
+        while not replay.playing:
+            time.sleep(0.01)
+        pid = replay.children["collector"].pid
+        os.kill(pid, signal.SIGSTOP)
+        time.sleep(6.0)
+        os.kill(pid, signal.SIGCONT)
+
+    pauser = threading.Thread(target=stall, daemon=True)
+    pauser.start()
+    done: dict = {}
+    worker = threading.Thread(target=lambda: done.update(res=replay.run()), daemon=True)
+    worker.start()
+    worker.join(90)
+    assert not worker.is_alive(), "the replay hung after the collector's stall"
+    with LogReader(out) as r:
+        rec = r.metadata()["motionlog.replay"]
+    got, want = channels(out), channels(src)
+    echoed = [t for t in want if "/echo" + t in got]
+    whole = all(got[t] == want[t] for t in want)
+    whole = whole and all(got["/echo" + t] == want[t] for t in echoed)
+    if not rec["partial"]:
+        assert whole, "a complete-looking file is missing messages"
+    else:
+        assert any("lost on the bus" in why for why in rec["reasons"]), rec["reasons"]
