@@ -362,6 +362,7 @@ def main() -> None:
             f"replay --max through {name}: {r['msgs_per_s']:,.0f} msg/s played, "
             f"{r['x_realtime']:.0f}x real time ({r['wall_s']:.1f} s, {r['written']} written; "
             f"{r['cpu_us_per_msg']:.1f} us CPU per played message, all processes)"
+            + (" PARTIAL (see the file's motionlog.replay reasons)" if r["partial"] else "")
         )
     print(f"in-process window_mean (run_log): {local['x_realtime']:.0f}x real time "
           f"({local['wall_s']:.2f} s, {local['read']} read); with -o --derived-only: "
