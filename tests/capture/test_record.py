@@ -100,7 +100,8 @@ def test_killed_recorder_loses_at_most_a_second(tmp_path):
     fixed = tmp_path / "fixed.mcap"
     out = subprocess.run([*MOTIONLOG, "recover", str(path), "-o", str(fixed)],
                          capture_output=True, text=True)  # fmt: skip
-    assert out.returncode == 0, out.stderr
+    # 0: the kill fell between two chunk writes; 3: inside one, whose cut part is reported
+    assert out.returncode in (0, 3), out.stderr
     with LogReader(fixed) as log:
         assert (log.end_time - log.start_time) * 1e-9 > elapsed - 1.5
         assert log.metadata()["motionlog.session"]["source"] == "sim"
