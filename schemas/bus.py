@@ -6,11 +6,13 @@
 * Attachment: ``log_time, publish_time, sequence, kind`` packed little-endian (``<qqQB``).
   ``kind`` is DATA, WATERMARK ("every later message on this key has log_time >= this one",
   empty payload) or END (end of stream on this key; payload = JSON ``{"complete", "reason",
-  "errors"}``). Markers travel on the data key itself, so per-key ordering puts them after
-  the data they close.
-* Batches: the player puts many messages of one topic into one sample (``kind = BATCH``;
-  framing in :mod:`motionlog.schemas.framing`); ``--per-message`` keeps one message per
-  sample for other Zenoh clients. Receivers accept both.
+  "errors", "messages"}``). Markers travel on the data key itself, so per-key ordering puts
+  them after the data they close. ``sequence`` numbers a stream's messages 0, 1, 2, ... per
+  key and END's ``messages`` says how many were sent, so a receiver sees any loss
+  (:class:`SequenceCheck`).
+* Batches: the player and processor nodes put many messages of one topic into one sample
+  (``kind = BATCH``; framing in :mod:`motionlog.schemas.framing`); ``--per-message`` keeps
+  one message per sample for other Zenoh clients. Receivers accept both.
 * Control: ``<prefix>/@ctl/stream`` announces a stream (JSON: topics -> types, ordered,
   and the attachments / metadata records processors asked for under ``context``);
   liveliness tokens ``<prefix>/@node/<role>/<name>`` say a node has declared everything.
