@@ -160,10 +160,48 @@ class _Envelopes:
     usable: int  # directions with enough extrema
 
 
+BLOCK = 32  # samples per evaluation block (see _block_basis)
+
+
+def _block_basis(length: int = BLOCK) -> np.ndarray:
+    """(L, 4 + L) basis of a C2 piecewise cubic on one block of L samples.
+
+    Columns 0-3: u^c (the Taylor coefficients at the block origin); column 4 + v:
+    (u - v)_+^3 / 6, the effect of a jump of the third derivative at the knot u = v
+    (v = 0 is zero: a knot on the origin is already in the Taylor coefficients).
+    """
+    u = np.arange(length, dtype=np.float64)[:, None]
+    v = np.arange(length)[None, :]
+    trunc = np.where((u > v) & (v > 0), (u - v) ** 3 / 6.0, 0.0)
+    return np.hstack([u ** np.arange(4), trunc])
+
+
+_BASIS = _block_basis()
+
+
+def _taylor_weights(x: np.ndarray, h: np.ndarray) -> np.ndarray:
+    """(..., 4 sources, 4 coefficients): the Taylor coefficients c0..c3 at ``x`` (from the
+    interval's left knot; any x, outside the interval it extrapolates) of the cubic piece of
+    length ``h`` in its sources (z_j, z_j+1, m_j, m_j+1): values and second derivatives / 6."""
+    ua, ub = h - x, x
+    w = np.zeros(x.shape + (4, 4))
+    inv = 1.0 / h
+    w[..., 0, 0], w[..., 1, 0] = ua * inv, ub * inv
+    w[..., 2, 0] = ua * (ua * ua - h * h) * inv
+    w[..., 3, 0] = ub * (ub * ub - h * h) * inv
+    w[..., 0, 1], w[..., 1, 1] = -inv, inv
+    w[..., 2, 1] = (h * h - 3.0 * ua * ua) * inv
+    w[..., 3, 1] = (3.0 * ub * ub - h * h) * inv
+    w[..., 2, 2], w[..., 3, 2] = 3.0 * ua * inv, 3.0 * ub * inv
+    w[..., 2, 3], w[..., 3, 3] = -inv, inv
+    return w
+
+
 def _mean_envelope(h: np.ndarray, dirs: np.ndarray) -> _Envelopes:
     """Mean of the max and min envelopes of ``h`` (T, N) over all directions (K, N)."""
     t_len, n = h.shape
-    p_all = dirs @ h.T  # (K, T)
+    h_t = np.ascontiguousarray(h.T)  # (N, T): knot values gathered along contiguous rows
+    p_all = dirs @ h_t  # (K, T)
     mx, mn = _extrema(p_all)
     usable = (mx.sum(1) >= 2) & (mn.sum(1) >= 2)
     if not usable.any():
@@ -201,94 +239,175 @@ def _mean_envelope(h: np.ndarray, dirs: np.ndarray) -> _Envelopes:
     def widen(a):
         return np.pad(a, ((0, 0), (0, width - a.shape[1])), constant_values=-1)
 
-    src = np.concatenate([widen(smax), widen(smin)])  # (2K, W): segments
+    src = np.concatenate([widen(smax), widen(smin)])  # (2K, W): segments, holes = -1
     tim = np.concatenate([widen(tmax), widen(tmin)])
     seg_dir = np.concatenate([rows, rows])
-    valid = src >= 0
-    g, _ = np.nonzero(valid)  # segment of each knot, knots in segment order
-    s_idx = src[valid]
-    tk_int = tim[valid]
-    tk = tk_int.astype(np.float64)
     n_seg = 2 * k
+
+    # compact every segment's knots to slots 0 .. count-1, slot-major (W, 2K) arrays
+    valid = src >= 0
     counts = valid.sum(1)
-    first = np.concatenate([[0], np.cumsum(counts)[:-1]])
-    last_k = first + counts - 1
-
-    # knot values, channels first: rows 0..N-1 the channels, row N the projection
-    s_len = len(tk)
-    z = np.empty((n + 1, s_len))
-    z[:n] = h.T[:, s_idx]
-    z[n] = p[seg_dir[g], s_idx]
-
-    # second derivatives of the not-a-knot cubic splines, all segments in one system
-    hh = np.empty(s_len)
+    width = int(counts.max())
+    seg_i, col_i = np.nonzero(valid)
+    slot_i = (np.cumsum(valid, axis=1) - 1)[seg_i, col_i]
+    src_w = np.zeros((width, n_seg), dtype=np.int64)
+    src_w[slot_i, seg_i] = src[seg_i, col_i]
+    slots = np.arange(width)[:, None]
+    last_slot = counts - 1
+    tim_w = np.empty((width, n_seg), dtype=np.int64)
+    tim_w[...] = tim[np.arange(n_seg), col_i[np.cumsum(counts) - 1]] + slots - last_slot
+    tim_w[slot_i, seg_i] = tim[seg_i, col_i]  # padding continues one sample apart
+    knots = slots <= last_slot
+    tk = tim_w.astype(np.float64)
+    hh = np.ones((width, n_seg))
     hh[:-1] = tk[1:] - tk[:-1]
-    hh[last_k] = 1.0  # no interval after a segment's last knot
-    slope = np.empty_like(z)
-    slope[:, :-1] = (z[:, 1:] - z[:, :-1]) / hh[:-1]
-    slope[:, last_k] = 0.0
-    rhs = np.empty((s_len, n + 1), order="F")  # Fortran order: gtsv takes it without a copy
-    rt = rhs.T  # (N + 1, S) view, C order
-    rt[:, 1:] = 6.0 * (slope[:, 1:] - slope[:, :-1])
-    hprev = np.empty(s_len)
-    hprev[1:] = hh[:-1]
-    hprev[0] = 1.0
-    lower = hprev.copy()
-    diag = 2.0 * (hprev + hh)
-    upper = hh.copy()
-    # first row: not-a-knot combined with row 1 (no coupling to the previous segment)
-    h0, h1 = hh[first], hh[first + 1]
-    lower[first] = 0.0
-    diag[first] = h0 - h1
-    upper[first] = 2.0 * h0 + h1
-    rt[:, first] = rt[:, first + 1] * (h0 / (h0 + h1))
-    # last row, mirrored
-    hl, hp = hh[last_k - 1], hh[last_k - 2]
-    upper[last_k] = 0.0
-    diag[last_k] = hl - hp
-    lower[last_k] = 2.0 * hl + hp
-    rt[:, last_k] = rt[:, last_k - 1] * (hl / (hl + hp))
-    _, _, _, sol, info = lapack.dgtsv(lower[1:], diag, upper[:-1], rhs, overwrite_b=1)
-    if info != 0:
-        raise MotionlogError(f"memd: spline system is singular (gtsv info {info})")
-    m2 = sol.T  # (N + 1, S)
+    inv_h = 1.0 / hh
+    z_p = p[seg_dir[None, :], src_w]  # (W, 2K) projection at the knots
 
-    # evaluate every segment at every sample: interval j and weights, (T, 2K) sample-major
+    m6 = _spline_second_derivatives(h, src_w, z_p, hh, inv_h, last_slot)  # (W, 2K, N + 1)
+    m_flat = m6.reshape(width * n_seg, n + 1)
+
+    # Every envelope is a C2 piecewise cubic, so is their sum. On blocks of L samples the
+    # sum is the Taylor polynomial at the block origin of the pieces active there, plus
+    # (u - v)^3 / 6 times the jump of the third derivative at each knot v inside the block.
+    n_blocks = -(-t_len // BLOCK)
+    t_pad = n_blocks * BLOCK
+    origins = np.arange(0, t_pad, BLOCK)
     off = 4 * (t_len + 1)
-    keys = tk_int + g * off
-    samples = np.arange(t_len)
-    q = samples[None, :] + (np.arange(n_seg) * off)[:, None]  # sorted: a fast search
-    j = np.searchsorted(keys, q, side="right").T - 1
-    np.clip(j, first[None, :], (last_k - 1)[None, :], out=j)
-    j = np.ascontiguousarray(j, dtype=np.int32)
-    hj = hh[j]
-    ua = tk[j + 1] - samples[:, None]  # distance to the right knot
-    ub = hj - ua  # distance from the left knot
-    data = np.empty((t_len, n_seg, 4))  # CSR rows = samples
-    c1, c2, c3, c4 = (data[..., i] for i in range(4))
-    np.divide(ua, hj, out=c3)
-    np.divide(ub, hj, out=c4)
-    c1[...] = ua * (c3 * ua - hj) / 6.0  # (a^3/h - a h) / 6
-    c2[...] = ub * (c4 * ub - hj) / 6.0
+    base = np.arange(n_seg) * off + t_len
+    keys = np.where(knots, tim_w + base, base + off - t_len - 1).T.ravel()  # per segment
+    q = origins[:, None] + base[None, :]  # (B, 2K)
+    j = np.searchsorted(keys, q, side="right") - 1 - np.arange(n_seg) * width
+    np.clip(j, 0, (last_slot - 1)[None, :], out=j)  # slot of the piece at each origin
+    e_idx = np.broadcast_to(np.arange(n_seg), j.shape)
+    w = _taylor_weights(origins[:, None] - tk[j, e_idx], hh[j, e_idx])  # (B, 2K, 4, 4)
+    w_rows = np.ascontiguousarray(w.transpose(0, 3, 1, 2))  # (B, 4 coef, 2K, 4 sources)
+    flat = j * n_seg + e_idx  # slot-major index of (slot j, segment)
+    row_ptr = np.arange(0, 2 * n_seg * 4 * n_blocks + 1, 2 * n_seg)
+    pair = np.stack([flat, flat + n_seg], axis=-1)[:, None].repeat(4, axis=1)  # (B,4,2K,2)
+    on_h = sparse.csr_matrix(
+        (w_rows[..., :2].ravel(), src_w.ravel()[pair.ravel()], row_ptr), (4 * n_blocks, t_len)
+    )
+    on_m = sparse.csr_matrix(
+        (w_rows[..., 2:].ravel(), pair.ravel(), row_ptr), (4 * n_blocks, width * n_seg)
+    )
+    state = (on_h @ h + (on_m @ m_flat)[:, :n]).reshape(n_blocks, 4, n)  # summed
+    src_p = np.stack([z_p.ravel()[flat], z_p.ravel()[flat + n_seg], m_flat[flat, n],
+                      m_flat[flat + n_seg, n]], axis=-1)  # fmt: skip
+    state_p = np.einsum("beq,beqc->bec", src_p, w)  # (B, 2K, 4) per envelope
 
-    # amplitude from the projected envelopes (scalar splines, cheap)
-    mp, zp = m2[n], z[n]
-    env_p = c1 * mp[j] + c2 * mp[j + 1] + c3 * zp[j] + c4 * zp[j + 1]
-    half = 0.5 * (env_p[:, :k] - env_p[:, k:])
-    amplitude = np.sqrt(n * np.mean(half**2, axis=1))
+    # third-derivative jumps at the inner knots: 6 (d_i - d_i-1), d_i = (m_i+1 - m_i) / h_i;
+    # column (i, e) of the operator feeds the jumps at slots i-1, i, i+1 of segment e
+    inner = (slots >= 1) & (slots < last_slot) & (tim_w > 0) & (tim_w < t_pad)
+    pos = np.where(inner, tim_w, t_pad)  # t_pad: a spare row for the rest
+    weights = np.zeros((width, n_seg, 3))
+    weights[1:, :, 0] = 6.0 * inv_h[:-1]
+    weights[:, :, 1] = -6.0 * inv_h
+    weights[1:, :, 1] -= 6.0 * inv_h[:-1]
+    weights[:-1, :, 2] = 6.0 * inv_h[:-1]
+    rows3 = np.full((width, n_seg, 3), t_pad)
+    rows3[1:, :, 0], rows3[:, :, 1], rows3[:-1, :, 2] = pos[:-1], pos, pos[1:]
+    jump_op = sparse.csc_matrix(
+        (weights.ravel(), rows3.ravel(), np.arange(0, 3 * width * n_seg + 1, 3)),
+        (t_pad + 1, width * n_seg),
+    )
+    jumps = jump_op @ m_flat  # (T_pad + 1, N + 1) summed over envelopes
+    blocks = np.concatenate([state, jumps[:t_pad, :n].reshape(n_blocks, BLOCK, n)], axis=1)
+    mean = (_BASIS @ blocks).reshape(t_pad, n)[:t_len] / n_seg
 
-    # mean envelope: one sparse (T x 2S) product with [M | z] (2S, N)
-    data *= 1.0 / n_seg
-    cols = np.empty((t_len, n_seg, 4), dtype=np.int32)
-    cols[...] = j[..., None]
-    cols += np.array([0, 1, s_len, s_len + 1], dtype=np.int32)
-    indptr = np.arange(0, (t_len + 1) * 4 * n_seg, 4 * n_seg, dtype=np.int32)
-    stacked = np.empty((2 * s_len, n))
-    stacked[:s_len] = m2[:n].T
-    stacked[s_len:] = z[:n].T
-    op = sparse.csr_matrix((data.ravel(), cols.ravel(), indptr), shape=(t_len, 2 * s_len))
-    mean = op @ stacked
+    # amplitude from the projected envelopes, each evaluated on its own
+    third = np.diff(m6[..., n], axis=0) * inv_h[:-1]
+    jumps_p = np.zeros((n_seg, t_pad + 1))
+    e_in = np.nonzero(inner[1:-1])
+    jumps_p[e_in[1], pos[1:-1][e_in]] = 6.0 * (third[1:] - third[:-1])[e_in]
+    blocks_p = np.concatenate(
+        [state_p.transpose(1, 0, 2), jumps_p[:, :t_pad].reshape(n_seg, n_blocks, BLOCK)], axis=2
+    )
+    env_p = (blocks_p @ _BASIS.T).reshape(n_seg, t_pad)[:, :t_len]
+    half = 0.5 * (env_p[:k] - env_p[k:])
+    amplitude = np.sqrt(n * np.mean(half**2, axis=0))
     return _Envelopes(mean, amplitude, k)
+
+
+def _spline_second_derivatives(
+    h: np.ndarray,
+    src: np.ndarray,
+    z_p: np.ndarray,
+    hh: np.ndarray,
+    inv_h: np.ndarray,
+    last_slot: np.ndarray,
+) -> np.ndarray:
+    """Second derivatives / 6 (W, 2K, N + 1) of the not-a-knot cubic splines through the
+    knots of every segment: the N channels of ``h`` at the samples ``src`` (W, 2K) and the
+    projection ``z_p``; ``hh`` knot spacings (1 past a segment's last knot).
+
+    The not-a-knot conditions m_0 = (1 + a) m_1 - a m_2 (a = h_0 / h_1, and mirrored at the
+    end) are substituted into the first and last inner rows, which leaves a strictly
+    diagonally dominant tridiagonal system on the inner knots: Thomas' algorithm without
+    pivoting, vectorised over segments and channels, one step per slot.
+    """
+    width, n_seg = src.shape
+    t_len, n = h.shape
+    segs = np.arange(n_seg)
+    last = last_slot
+    slots = np.arange(width)[:, None]
+    inner = (slots >= 1) & (slots < last)
+    # right-hand sides: divided second differences (h_i-1 m_i-1 + 2 (h_i-1 + h_i) m_i +
+    # h_i m_i+1 = slope_i - slope_i-1 for m = M / 6)
+    weights = np.zeros((width, n_seg, 3))
+    weights[1:, :, 0] = inv_h[:-1]
+    weights[1:, :, 1] = -inv_h[1:] - inv_h[:-1]
+    weights[:, :, 2] = inv_h
+    weights *= inner[:, :, None]
+    cols = np.zeros((width, n_seg, 3), dtype=np.int64)
+    cols[1:, :, 0], cols[:, :, 1], cols[:-1, :, 2] = src[:-1], src, src[1:]
+    second = sparse.csr_matrix(
+        (weights.ravel(), cols.ravel(), np.arange(0, 3 * width * n_seg + 1, 3)),
+        (width * n_seg, t_len),
+    )
+    h_ext = np.zeros((t_len, n + 1))  # the product lands in the solver's layout
+    h_ext[:, :n] = h
+    d = (second @ h_ext).reshape(width, n_seg, n + 1)
+    d[1:-1, :, n] = np.einsum("wek,wek->we", weights[1:-1], np.stack([z_p[:-2], z_p[1:-1],
+                              z_p[2:]], axis=-1))  # fmt: skip
+    d[0, :, n] = d[-1, :, n] = 0.0
+
+    h_prev = np.ones_like(hh)
+    h_prev[1:] = hh[:-1]
+    lower = np.where(inner, h_prev, 0.0)
+    diag = np.where(inner, 2.0 * (h_prev + hh), 1.0)
+    upper = np.where(inner, hh, 0.0)
+    h0, h1 = hh[0], hh[1]
+    alpha = h0 / h1
+    diag[1] += h0 * (1.0 + alpha)
+    upper[1] -= h0 * alpha
+    lower[1] = 0.0
+    hl, hp = hh[last - 1, segs], hh[last - 2, segs]
+    beta = hl / hp
+    diag[last - 1, segs] += hl * (1.0 + beta)
+    lower[last - 1, segs] -= hl * beta
+    upper[last - 1, segs] = 0.0
+
+    inv = np.empty_like(diag)  # forward elimination (scalars per segment)
+    cp = np.empty_like(diag)
+    inv[0] = 1.0 / diag[0]
+    cp[0] = upper[0] * inv[0]
+    for i in range(1, width):
+        inv[i] = 1.0 / (diag[i] - lower[i] * cp[i - 1])
+        cp[i] = upper[i] * inv[i]
+    d *= inv[:, :, None]
+    fac = (lower * inv)[:, :, None]
+    tmp = np.empty((n_seg, n + 1))
+    for i in range(1, width):
+        np.multiply(fac[i], d[i - 1], out=tmp)
+        d[i] -= tmp
+    cpc = cp[:, :, None]
+    for i in range(width - 2, -1, -1):
+        np.multiply(cpc[i], d[i + 1], out=tmp)
+        d[i] -= tmp
+    d[0] = (1.0 + alpha)[:, None] * d[1] - alpha[:, None] * d[2]
+    d[last, segs] = (1.0 + beta)[:, None] * d[last - 1, segs] - beta[:, None] * d[last - 2, segs]
+    return d
 
 
 @dataclass
