@@ -8,10 +8,14 @@ interpolates the *whole multivariate signal* at those instants with a cubic spli
 envelope through the maxima and one through the minima per direction, the ends extended by
 mirrored extrema as in Rilling et al. 2003) and subtracts the mean of all 2K envelopes.
 
-All 2K splines of one sifting step are solved at once: their knots are concatenated into
-one block-diagonal tridiagonal system (LAPACK ``gtsv``, N right-hand sides) and the mean
-envelope is one sparse (T x knots) product, so there is no Python loop over directions,
-channels or samples.
+All 2K splines of one sifting step are solved at once: each envelope's knots sit in a
+padded (slots x envelopes) array and the not-a-knot tridiagonal systems are solved by one
+Thomas sweep over the slots, vectorised over envelopes and channels. The mean envelope is
+never evaluated envelope by envelope: every envelope is a C2 piecewise cubic, so on blocks
+of 32 samples their sum is the sum of the Taylor polynomials at the block's origin plus a
+(u - v)^3 / 6 term per knot v (the jump of the third derivative there), which is two sparse
+products and one small matrix product. There is no Python loop over directions, channels
+or samples.
 
 References
 ----------
@@ -27,7 +31,6 @@ from dataclasses import dataclass
 
 import numpy as np
 from scipy import sparse
-from scipy.linalg import lapack
 from scipy.special import ndtri
 
 from motionlog.schemas.errors import MotionlogError
