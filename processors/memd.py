@@ -318,16 +318,17 @@ def _mean_envelope(h: np.ndarray, dirs: np.ndarray) -> _Envelopes:
     blocks = np.concatenate([state, jumps[:t_pad, :n].reshape(n_blocks, BLOCK, n)], axis=1)
     mean = (_BASIS @ blocks).reshape(t_pad, n)[:t_len] / n_seg
 
-    # amplitude from the projected envelopes, each evaluated on its own
+    # amplitude from the projected envelopes: per direction, half the max - min envelope
     third = np.diff(m6[..., n], axis=0) * inv_h[:-1]
     jumps_p = np.zeros((n_seg, t_pad + 1))
     e_in = np.nonzero(inner[1:-1])
-    jumps_p[e_in[1], pos[1:-1][e_in]] = 6.0 * (third[1:] - third[:-1])[e_in]
+    jumps_p[e_in[1], pos[1:-1][e_in]] = 3.0 * (third[1:] - third[:-1])[e_in]
+    state_p *= 0.5
     blocks_p = np.concatenate(
-        [state_p.transpose(1, 0, 2), jumps_p[:, :t_pad].reshape(n_seg, n_blocks, BLOCK)], axis=2
-    )
-    env_p = (blocks_p @ _BASIS.T).reshape(n_seg, t_pad)[:, :t_len]
-    half = 0.5 * (env_p[:k] - env_p[k:])
+        [(state_p[:, :k] - state_p[:, k:]).transpose(1, 0, 2),
+         (jumps_p[:k, :t_pad] - jumps_p[k:, :t_pad]).reshape(k, n_blocks, BLOCK)], axis=2
+    )  # fmt: skip
+    half = (blocks_p @ _BASIS.T).reshape(k, t_pad)[:, :t_len]
     amplitude = np.sqrt(n * np.mean(half**2, axis=0))
     return _Envelopes(mean, amplitude, k)
 
