@@ -29,6 +29,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from threadpoolctl import threadpool_limits
 
 from motionlog.processors.memd import memd
 from motionlog.processors.motion_windows import bvh_robot_angles
@@ -83,7 +84,7 @@ def main() -> None:
     ap.add_argument("--repeat", type=int, default=1, help="timing repeats (best of)")
     ap.add_argument("--json", action="store_true", help="print one JSON line last")
     args = ap.parse_args()
-    os.environ.setdefault("OMP_NUM_THREADS", "1")
+    threadpool_limits(1)  # one BLAS thread on both sides: CPU time = one core's work
 
     x, names = bvh_robot_angles(args.bvh)
     window = x[:240]

@@ -70,6 +70,33 @@ def test_one_channel_agrees_with_pyemd():
         assert np.abs(res.imfs[m][:, 0] - ref[m]).max() < 1e-6
 
 
+def test_spline_solver_matches_scipy_not_a_knot():
+    """The padded Thomas sweep (not-a-knot ends substituted) against scipy's CubicSpline."""
+    from scipy.interpolate import CubicSpline
+
+    from motionlog.processors.memd import _spline_second_derivatives
+
+    rng = np.random.default_rng(3)
+    t_len, n = 400, 3
+    h = rng.standard_normal((t_len, n))
+    counts = np.array([4, 5, 9, 17, 40])
+    width = counts.max()
+    src = np.zeros((width, len(counts)), dtype=np.int64)
+    tim = np.zeros((width, len(counts)))
+    for e, c in enumerate(counts):
+        knots = np.sort(rng.choice(t_len, c, replace=False))
+        src[:c, e] = tim[:c, e] = knots
+        tim[c:, e] = knots[-1] + np.arange(1, width - c + 1)
+    hh = np.ones_like(tim)
+    hh[:-1] = np.diff(tim, axis=0)
+    z_p = rng.standard_normal(src.shape)
+    m6 = _spline_second_derivatives(h, src, z_p, hh, 1.0 / hh, counts - 1)
+    for e, c in enumerate(counts):
+        for vals, got in ((h[src[:c, e]], m6[:c, e, :n]), (z_p[:c, e], m6[:c, e, n])):
+            ref = CubicSpline(tim[:c, e], vals, bc_type="not-a-knot")(tim[:c, e], 2) / 6.0
+            assert np.abs(ref - got).max() < 1e-10 * max(1.0, np.abs(ref).max())
+
+
 def test_fixed_sifts_and_max_imfs():
     x, _ = mixture(240, 3)
     res = memd(x, n_sifts=4, max_imfs=2)
