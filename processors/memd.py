@@ -203,8 +203,7 @@ def _taylor_weights(x: np.ndarray, h: np.ndarray) -> np.ndarray:
 def _mean_envelope(h: np.ndarray, dirs: np.ndarray) -> _Envelopes:
     """Mean of the max and min envelopes of ``h`` (T, N) over all directions (K, N)."""
     t_len, n = h.shape
-    h_t = np.ascontiguousarray(h.T)  # (N, T): knot values gathered along contiguous rows
-    p_all = dirs @ h_t  # (K, T)
+    p_all = dirs @ h.T  # (K, T)
     mx, mn = _extrema(p_all)
     usable = (mx.sum(1) >= 2) & (mn.sum(1) >= 2)
     if not usable.any():
