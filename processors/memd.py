@@ -136,14 +136,13 @@ def _left_knots(
     c2 = max_first & ~c1
     c3 = ~max_first & (x0 < p[rows, a0])
     c4 = ~max_first & ~c3
-    pairs = {"a21": np.stack([a2, a1], 1), "a10": np.stack([a1, a0], 1),
-             "a0e": np.stack([a0, zero], 1), "b10": np.stack([b1, b0], 1),
-             "b0e": np.stack([b0, zero], 1), "b21": np.stack([b2, b1], 1)}  # fmt: skip
-    lmax = np.select([c1[:, None], (c2 | c3)[:, None], c4[:, None]],
-                     [pairs["a21"], pairs["a10"], pairs["a0e"]])  # fmt: skip
-    lmin = np.select([(c1 | c4)[:, None], c2[:, None], c3[:, None]],
-                     [pairs["b10"], pairs["b0e"], pairs["b21"]])  # fmt: skip
-    lsym = np.select([c1, c3], [a0, b0], 0)
+    # (far, near) sources: c1 a2 a1 | c2, c3 a1 a0 | c4 a0 and the end sample
+    lmax = np.stack([np.where(c1, a2, np.where(c4, a0, a1)),
+                     np.where(c1, a1, np.where(c4, zero, a0))], 1)  # fmt: skip
+    # c1, c4 b1 b0 | c2 b0 and the end sample | c3 b2 b1
+    lmin = np.stack([np.where(c1 | c4, b1, np.where(c2, b0, b2)),
+                     np.where(c1 | c4, b0, np.where(c2, zero, b1))], 1)  # fmt: skip
+    lsym = np.where(c1, a0, np.where(c3, b0, 0))
 
     def far(lst: np.ndarray) -> np.ndarray:
         return np.where(lst[:, 0] >= 0, lst[:, 0], lst[:, 1])
