@@ -235,13 +235,10 @@ def _mean_envelope(h: np.ndarray, dirs: np.ndarray) -> _Envelopes:
 
     smax, tmax = knots(pmax, lmax, lsym_max, rmax, rsym_max)
     smin, tmin = knots(pmin, lmin, lsym_min, rmin, rsym_min)
-    width = max(smax.shape[1], smin.shape[1])
-
-    def widen(a):
-        return np.pad(a, ((0, 0), (0, width - a.shape[1])), constant_values=-1)
-
-    src = np.concatenate([widen(smax), widen(smin)])  # (2K, W): segments, holes = -1
-    tim = np.concatenate([widen(tmax), widen(tmin)])
+    src = np.full((2 * k, max(smax.shape[1], smin.shape[1])), -1)  # (2K, W0), holes = -1
+    tim = np.zeros_like(src)
+    src[:k, : smax.shape[1]], src[k:, : smin.shape[1]] = smax, smin
+    tim[:k, : tmax.shape[1]], tim[k:, : tmin.shape[1]] = tmax, tmin
     seg_dir = np.concatenate([rows, rows])
     n_seg = 2 * k
 
