@@ -199,6 +199,11 @@ def _taylor_weights(x: np.ndarray, h: np.ndarray) -> np.ndarray:
     return w
 
 
+def _sparse(kind, data: np.ndarray, indices: np.ndarray, indptr: np.ndarray, shape):
+    """A CSR/CSC matrix from arrays in compressed layout, int32 indices (no range scans)."""
+    return kind((data.ravel(), indices.ravel().astype(np.int32), indptr.astype(np.int32)), shape)
+
+
 def _mean_envelope(h: np.ndarray, dirs: np.ndarray) -> _Envelopes:
     """Mean of the max and min envelopes of ``h`` (T, N) over all directions (K, N)."""
     t_len, n = h.shape
@@ -283,12 +288,9 @@ def _mean_envelope(h: np.ndarray, dirs: np.ndarray) -> _Envelopes:
     flat = j * n_seg + e_idx  # slot-major index of (slot j, segment)
     row_ptr = np.arange(0, 2 * n_seg * 4 * n_blocks + 1, 2 * n_seg)
     pair = np.stack([flat, flat + n_seg], axis=-1)[:, None].repeat(4, axis=1)  # (B,4,2K,2)
-    on_h = sparse.csr_matrix(
-        (w_rows[..., :2].ravel(), src_w.ravel()[pair.ravel()], row_ptr), (4 * n_blocks, t_len)
-    )
-    on_m = sparse.csr_matrix(
-        (w_rows[..., 2:].ravel(), pair.ravel(), row_ptr), (4 * n_blocks, width * n_seg)
-    )
+    on_h = _sparse(sparse.csr_matrix, w_rows[..., :2], src_w.ravel()[pair], row_ptr,
+                   (4 * n_blocks, t_len))  # fmt: skip
+    on_m = _sparse(sparse.csr_matrix, w_rows[..., 2:], pair, row_ptr, (4 * n_blocks, width * n_seg))
     state = (on_h @ h + (on_m @ m_flat)[:, :n]).reshape(n_blocks, 4, n)  # summed
     src_p = np.stack([z_p.ravel()[flat], z_p.ravel()[flat + n_seg], m_flat[flat, n],
                       m_flat[flat + n_seg, n]], axis=-1)  # fmt: skip
@@ -305,10 +307,8 @@ def _mean_envelope(h: np.ndarray, dirs: np.ndarray) -> _Envelopes:
     weights[:-1, :, 2] = 6.0 * inv_h[:-1]
     rows3 = np.full((width, n_seg, 3), t_pad)
     rows3[1:, :, 0], rows3[:, :, 1], rows3[:-1, :, 2] = pos[:-1], pos, pos[1:]
-    jump_op = sparse.csc_matrix(
-        (weights.ravel(), rows3.ravel(), np.arange(0, 3 * width * n_seg + 1, 3)),
-        (t_pad + 1, width * n_seg),
-    )
+    jump_op = _sparse(sparse.csc_matrix, weights, rows3, np.arange(0, 3 * width * n_seg + 1, 3),
+                      (t_pad + 1, width * n_seg))  # fmt: skip
     jumps = jump_op @ m_flat  # (T_pad + 1, N + 1) summed over envelopes
     blocks = np.concatenate([state, jumps[:t_pad, :n].reshape(n_blocks, BLOCK, n)], axis=1)
     mean = (_BASIS @ blocks).reshape(t_pad, n)[:t_len] / n_seg
@@ -360,10 +360,8 @@ def _spline_second_derivatives(
     weights *= inner[:, :, None]
     cols = np.zeros((width, n_seg, 3), dtype=np.int64)
     cols[1:, :, 0], cols[:, :, 1], cols[:-1, :, 2] = src[:-1], src, src[1:]
-    second = sparse.csr_matrix(
-        (weights.ravel(), cols.ravel(), np.arange(0, 3 * width * n_seg + 1, 3)),
-        (width * n_seg, t_len),
-    )
+    second = _sparse(sparse.csr_matrix, weights, cols, np.arange(0, 3 * width * n_seg + 1, 3),
+                     (width * n_seg, t_len))  # fmt: skip
     h_ext = np.zeros((t_len, n + 1))  # the product lands in the solver's layout
     h_ext[:, :n] = h
     d = (second @ h_ext).reshape(width, n_seg, n + 1)
