@@ -392,6 +392,8 @@ def _spline_second_derivatives(
     for i in range(1, width):
         inv[i] = 1.0 / (diag[i] - lower[i] * cp[i - 1])
         cp[i] = upper[i] * inv[i]
+    if not np.isfinite(inv).all():
+        raise MotionlogError("memd: spline system is singular (repeated knot times)")
     d *= inv[:, :, None]
     fac = (lower * inv)[:, :, None]
     tmp = np.empty((n_seg, n + 1))
