@@ -20,6 +20,7 @@ import subprocess
 import sys
 import tempfile
 import time
+from collections import defaultdict
 from pathlib import Path
 
 import numpy as np
@@ -115,6 +116,7 @@ def main(argv=None) -> int:
     import torch
 
     from motionlog.processors.gaitml import evaluation as ev
+    from motionlog.processors.gaitml.calibration import fit_calibration
     from motionlog.processors.gaitml.modelfile import GaitModel
     from motionlog.processors.gaitml.session import load_session, load_truth
     from motionlog.processors.gaitml.zupt import ZuptStrideSpeed, speed_at
@@ -123,7 +125,9 @@ def main(argv=None) -> int:
     torch.set_num_threads(1)
     models = Path(__file__).resolve().parents[1] / "processors" / "models"
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--subjects", default="5,6", help="evaluation subjects (sim --subject)")
+    p.add_argument(
+        "--subjects", default="5,6,31,32,33,34,35,36", help="evaluation subjects (sim --subject)"
+    )
     p.add_argument("--seeds", default="302", help="evaluation seeds (one session per subject each)")
     p.add_argument("--duration", type=float, default=120.0, help="s per evaluation session")
     p.add_argument("--encoder", type=Path, default=models / "gait_encoder.pt")
@@ -140,6 +144,13 @@ def main(argv=None) -> int:
         type=int,
         default=None,
         help="training subject of the ridge baseline (default: the encoder's first)",
+    )
+    p.add_argument(
+        "--calibration",
+        type=float,
+        default=30.0,
+        help="s of calibration walk at each session's start (labels: a subject calibration "
+        "fitted there, scoring after it); 0: none",
     )
     p.add_argument("--data", type=Path, default=None, help="folder to keep recorded sessions")
     p.add_argument("--json", action="store_true", help="print the figures as one JSON line last")
@@ -167,21 +178,7 @@ def main(argv=None) -> int:
     w, frame = int(enc.config["window"]), str(enc.config["frame"])
     ridge = ridge_fit([load_session(ridge_log)], frame, w)
 
-    parts: dict[str, list] = {
-        k: []
-        for k in (
-            "enc",
-            "kal",
-            "ridge",
-            "zupt",
-            "enc_speed",
-            "c1",
-            "c2",
-            "labels",
-            *[f"x{i}" for i in range(len(extra))],
-            *[f"xk{i}" for i in range(len(extra))],
-        )
-    }
+    parts: dict[str, list] = defaultdict(list)
     weights = []
     first_log = None
     for subj in subjects:
@@ -190,9 +187,14 @@ def main(argv=None) -> int:
             first_log = first_log or path
             s = load_session(path, ("phase", "velocity", "joints"))
             truth = load_truth(path, s.t_ns)
+            # the calibration walk is for fitting only: score what follows it
+            truth.walking &= (s.t_ns - s.t_ns[0]) / 1e9 >= args.calibration
             weights.append(float(truth.walking.sum()))
-            r = ev.encode_session(enc, s)
+            cal = fit_calibration(s, enc, dec, args.calibration) if args.calibration else None
+            raw = ev.encode_session(enc, s)
+            r = ev.encode_session(enc, s, calibration=cal)
             parts["enc"].append(ev.encoder_errors(r.velocity, r.phase, truth, r.ends))
+            parts["enc_raw"].append(ev.encoder_errors(raw.velocity, raw.phase, truth, raw.ends))
             parts["kal"].append(ev.encoder_errors(r.kalman_velocity, r.kalman_phase, truth, r.ends))
             for i, m in enumerate(extra):
                 rx = ev.encode_session(m, s)
@@ -229,12 +231,16 @@ def main(argv=None) -> int:
                 }
             )
             # decoder: case 1 from the rig's labels, case 2 from the encoder (raw, as in replay)
-            parts["c1"].append(
-                ev.decoder_errors(
-                    dec, np.nan_to_num(s.velocity), np.nan_to_num(s.phase), truth, np.arange(len(s))
+            lab_v, lab_p = np.nan_to_num(s.velocity), np.nan_to_num(s.phase)
+            every = np.arange(len(s))
+            for key, c in (("", cal), ("_raw", None)):
+                parts["c1" + key].append(
+                    ev.decoder_errors(dec, lab_v, lab_p, truth, every, s.body, s.path, c)
                 )
-            )
-            parts["c2"].append(ev.decoder_errors(dec, r.velocity, r.phase, truth, r.ends))
+                e = r if c is not None else raw
+                parts["c2" + key].append(
+                    ev.decoder_errors(dec, e.velocity, e.phase, truth, e.ends, s.body, s.path, c)
+                )
             parts["labels"].append(ev.label_errors(s, truth))
     mean = {k: ev.mean_dicts(v, weights) for k, v in parts.items() if v}
     rt = replay_speed(first_log, args.encoder, args.decoder)
@@ -249,9 +255,10 @@ def main(argv=None) -> int:
         f"gait_models: subjects {subjects} x seeds {seeds}, {args.duration:g} s each, "
         f"walking samples vs /truth (m/s, phase 0..1 circular)"
     )
-    row(
-        f"encoder W={w} ({frame}, {enc.config['phase_head']})", mean["enc"], "0.052 / 0.020 / 0.039"
-    )
+    how = f"{frame}, {enc.config['phase_head']}, condition {enc.config.get('condition', 'none')}"
+    row(f"encoder W={w} ({how})", mean["enc_raw"], "0.052 / 0.020 / 0.039")
+    if args.calibration:
+        row(f"  + subject calibration ({args.calibration:g} s)", mean["enc"])
     row("  + Kalman tracker", mean["kal"])
     for i, m in enumerate(extra):
         row(f"encoder W={m.config['window']} ({m.config['frame']})", mean[f"x{i}"])
@@ -263,9 +270,12 @@ def main(argv=None) -> int:
         f"  speed MAE: ZUPT {mean['zupt']['speed_mae']:.4f} m/s (coverage "
         f"{mean['zupt']['coverage']:.0%}), encoder+Kalman {mean['enc_speed']['speed_mae']:.4f}"
     )
-    for case, key in (("case 1 (labels)", "c1"), ("case 2 (encoder)", "c2")):
+    cases = [("case 1 (labels)", "c1_raw"), ("case 2 (encoder)", "c2_raw")]
+    if args.calibration:
+        cases += [("case 1, calibrated", "c1"), ("case 2, calibrated", "c2")]
+    for case, key in cases:
         d = mean[key]["joint_mae_deg"]
-        paper = PAPER["decoder_case1" if key == "c1" else "decoder_case2"]
+        paper = PAPER["decoder_case1" if key.startswith("c1") else "decoder_case2"]
         print(
             f"  decoder {case}: "
             + ", ".join(f"{j} {d[j]:.2f} deg (paper {paper[j]})" for j in d)

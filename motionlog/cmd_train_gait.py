@@ -25,6 +25,63 @@ def register(kinds: argparse._SubParsersAction) -> None:
     }
     for kind, text in helps.items():
         _add(kinds.add_parser(kind, help=text), kind)
+    _add_calibration(
+        kinds.add_parser(
+            "gait-calibration",
+            help="a subject's calibration walk -> corrections for gait.encoder, synth.decoder",
+        )
+    )
+
+
+def _add_calibration(p: argparse.ArgumentParser) -> None:
+    p.add_argument("session", metavar="SESSION.mcap", help="synced log starting with the walk")
+    p.add_argument("-o", "--output", required=True, help="calibration file to write (.json)")
+    p.add_argument("--span", type=float, default=30.0, help="s of calibration walk (from start)")
+    p.add_argument("--harmonics", type=int, default=3, help="of the joint-residual series")
+    p.add_argument("--encoder", default=None, help="encoder model (default: the shipped one)")
+    p.add_argument("--decoder", default=None, help="decoder model (default: the shipped one)")
+    p.add_argument(
+        "--labels",
+        choices=("auto", "channels", "processors"),
+        default="auto",
+        help="the log's label channels, else the gait label processors run here",
+    )
+    p.set_defaults(func=calibrate)
+
+
+def calibrate(args: argparse.Namespace) -> int:
+    from motionlog.processors.gaitml.calibration import fit_calibration
+    from motionlog.processors.gaitml.session import load_session
+    from motionlog.schemas.errors import MotionlogError
+    from motionlog.schemas.log import check_writable
+
+    out = check_writable(args.output)
+    if args.span <= 0 or args.harmonics < 1:
+        raise MotionlogError("--span must be > 0 s and --harmonics >= 1")
+    session = load_session(args.session, ("phase", "velocity", "joints"), labels=args.labels)
+    import torch
+
+    from motionlog.processors.gaitml.modelfile import GaitModel
+    from motionlog.processors.registry import lookup
+
+    torch.set_num_threads(1)
+
+    def model(processor: str, given: str | None, kind: str) -> GaitModel:
+        path = lookup(processor)({"model": given} if given else {}).model()
+        return GaitModel.load(path, kind)
+
+    encoder = model("gait.encoder", args.encoder, "encoder")
+    decoder = model("synth.decoder", args.decoder, "decoder")
+    cal = fit_calibration(session, encoder, decoder, args.span, args.harmonics)
+    out.write_text(json.dumps(cal.to_json(), indent=1) + "\n")
+    vx, vz = cal.velocity_map
+    print(
+        f"{out}: {cal.walking_s:.1f} s of walking in the first {args.span:g} s; v_x = "
+        f"{vx[0]:+.3f} + {vx[1]:.3f} est, v_z = {vz[0]:+.3f} + {vz[1]:.3f} est; joint "
+        f"residual series of {args.harmonics} harmonics",
+        file=sys.stderr,
+    )
+    return 0
 
 
 def _add(p: argparse.ArgumentParser, kind: str) -> None:
@@ -59,6 +116,13 @@ def _add(p: argparse.ArgumentParser, kind: str) -> None:
         default=None,
         help="encoder input frame (default sensor)",
     )
+    p.add_argument(
+        "--condition",
+        choices=("none", "body"),
+        default="none",
+        help="condition on the subject's body record (the log's skeleton.json: segment "
+        "lengths the lab enters), or not",
+    )
     p.add_argument("--stride", type=int, default=1, help="keep every N-th training window")
     p.add_argument("--max-windows", type=int, default=None, help="cap on training windows")
     p.add_argument(
@@ -91,7 +155,7 @@ def train(args: argparse.Namespace) -> int:
     from motionlog.processors.gaitml.training import train as run
 
     torch.set_num_threads(int(os.environ.get("MOTIONLOG_TORCH_THREADS", "1")))
-    config: dict = {"window": args.window, "stride": args.stride}
+    config: dict = {"window": args.window, "stride": args.stride, "condition": args.condition}
     if args.kind == "encoder":
         for key, val in (
             ("hidden", args.hidden),

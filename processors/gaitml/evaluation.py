@@ -10,6 +10,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .calibration import SubjectCalibration
 from .inference import circular_error, run_decoder, run_encoder
 from .kalman import GaitKalmanTracker
 from .modelfile import GaitModel
@@ -27,8 +28,17 @@ class EncoderRun:
     kalman_cadence: np.ndarray
 
 
-def encode_session(model: GaitModel, s: SessionData, tracker: GaitKalmanTracker | None = None):
-    ends, vel, phase = run_encoder(model, s.imu, s.quat)
+def encode_session(
+    model: GaitModel,
+    s: SessionData,
+    tracker: GaitKalmanTracker | None = None,
+    calibration: SubjectCalibration | None = None,
+):
+    """The encoder over a whole session (its velocity corrected by a subject calibration if
+    given), raw and Kalman-tracked."""
+    ends, vel, phase = run_encoder(model, s.imu, s.quat, s.body, s.path)
+    if calibration is not None:
+        vel = calibration.velocity(vel)
     trk = (tracker or GaitKalmanTracker(steady_dt=0.01)).fit_transform(
         s.t_ns[ends] / 1e9, phase, vel
     )
@@ -59,9 +69,22 @@ def label_errors(s: SessionData, truth: Truth) -> dict[str, float]:
     return out
 
 
-def decoder_errors(model: GaitModel, velocity, phase, truth: Truth, t_index: np.ndarray):
-    """Decoder fed per-sample (velocity, phase) at samples ``t_index``; scored vs truth."""
-    ends, y = run_decoder(model, velocity, phase)
+def decoder_errors(
+    model: GaitModel,
+    velocity,
+    phase,
+    truth: Truth,
+    t_index: np.ndarray,
+    body=None,
+    where: str = "",
+    calibration: SubjectCalibration | None = None,
+):
+    """Decoder fed per-sample (velocity, phase) at samples ``t_index`` (plus a subject
+    calibration's joint residual if given); scored vs truth."""
+    ends, y = run_decoder(model, velocity, phase, body, where)
+    if calibration is not None:
+        y = y.astype(np.float64)
+        y[:, :4] += calibration.joint_correction(np.asarray(phase)[ends])
     idx = t_index[ends]
     contiguous = (t_index[ends] - t_index[ends - (int(model.config["window"]) - 1)]) == (
         int(model.config["window"]) - 1

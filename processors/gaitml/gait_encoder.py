@@ -2,7 +2,9 @@
 
 A Bi-LSTM over the last ``window`` pelvis-IMU frames (acceleration, angular velocity; the
 model's own frame and window) gives v_x, v_z and the phase per IMU sample; an optional
-Kalman tracker (:mod:`.kalman`) smooths phase, cadence and velocity. Publishes
+Kalman tracker (:mod:`.kalman`) smooths phase, cadence and velocity. A model conditioned
+on the subject's body takes the log's ``skeleton.json`` record; a subject calibration
+(:mod:`.calibration`) corrects the velocity. Publishes
 ``/gait/phase_imu`` and ``/gait/velocity_imu`` (GaitState; both carry the whole estimate:
 phase, speed = tracked or raw v_x, pelvis_velocity = (v_x, 0, v_z) along the walk,
 walking = |v_x| above ``walking_speed``). The network runs on ``batch`` windows at once.
@@ -16,11 +18,13 @@ from motionlog.schemas import catalogue
 from motionlog.schemas.errors import MotionlogError
 
 from ..runtime import Batch, Context, Outputs, Param, Port, Processor
+from .calibration import SubjectCalibration
 from .chunked import ChunkQueue, windows_of
 from .frames import to_frame
 from .inference import encoder_outputs
 from .kalman import GaitKalmanTracker
 from .modelfile import GaitModel
+from .session import BODY_RECORD, body_vector
 
 PHASE_OUT = "/gait/phase_imu"
 VELOCITY_OUT = "/gait/velocity_imu"
@@ -37,10 +41,17 @@ class GaitEncoder(Processor):
         Param(
             "track", bool, False, "Kalman-track phase, cadence and velocity (bench: raw is better)"
         ),
+        Param(
+            "calibration",
+            "path",
+            None,
+            "subject calibration file (motionlog train gait-calibration): corrects v_x, v_z",
+        ),
         Param("batch", int, 256, "windows per forward pass (outputs wait for a full batch)"),
         Param("walking_speed", float, 0.3, "m/s: |v_x| above this counts as walking"),
     )
     max_delay = 5.0
+    context = (BODY_RECORD,)  # the lab's body record, for a model conditioned on it
     model_file = "gait_encoder.pt"
 
     def check(self) -> None:
@@ -54,11 +65,18 @@ class GaitEncoder(Processor):
         import torch
 
         torch.set_num_threads(1)
+        self.ctx = ctx  # the stream's body record arrives here before each reset()
         self.model = GaitModel.load(ctx.model_path, "encoder")
         self.window = int(self.model.config["window"])
         self.frame = str(self.model.config["frame"])
+        self.calibration = None
+        if self.params["calibration"] is not None:
+            self.calibration = SubjectCalibration.load(self.params["calibration"])
+            self.calibration.check_model("encoder", self.model, f"processor {self.name}")
 
     def reset(self) -> None:
+        body = body_vector(self.ctx.attachments, f"processor {self.name}")
+        self.condition = self.model.condition_of(body, f"processor {self.name}")
         self.queue = ChunkQueue(self.window, 6, self.params["batch"])
         self.tracker = GaitKalmanTracker(steady_dt=0.01) if self.params["track"] else None
 
@@ -75,7 +93,9 @@ class GaitEncoder(Processor):
         for block, log_time, first in chunks:
             n_ctx = min(first, self.window - 1)
             ok, win = windows_of(block, n_ctx, self.window)
-            vel, phase = encoder_outputs(self.model, win)
+            vel, phase = encoder_outputs(self.model, win, self.condition)
+            if self.calibration is not None:
+                vel = self.calibration.velocity(vel)
             t = log_time[ok]
             if len(t) == 0:
                 continue

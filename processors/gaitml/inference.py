@@ -19,11 +19,14 @@ def encoder_inputs(imu: np.ndarray, quat: np.ndarray, frame: str) -> np.ndarray:
     return to_frame(imu, quat, frame).astype(np.float32)
 
 
-def encoder_outputs(model: GaitModel, windows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Velocity (B, 2) m/s and phase (B,) 0..1 of windows (B, T, 6) in the model's frame."""
+def encoder_outputs(
+    model: GaitModel, windows: np.ndarray, condition: np.ndarray | None = None
+) -> tuple[np.ndarray, np.ndarray]:
+    """Velocity (B, 2) m/s and phase (B,) 0..1 of windows (B, T, 6) in the model's frame;
+    ``condition`` from :meth:`GaitModel.condition_of` for a conditioned model."""
     if len(windows) == 0:
         return np.zeros((0, 2), np.float32), np.zeros(0, np.float32)
-    vel_n, ph_raw = model.forward_raw(windows)
+    vel_n, ph_raw = model.forward_raw(windows, condition)
     vel = vel_n * model.norm["y_std"] + model.norm["y_mean"]
     if model.config["phase_head"] == "clip":
         phase = np.clip(ph_raw[:, 0], 0.0, 1.0)
@@ -32,17 +35,14 @@ def encoder_outputs(model: GaitModel, windows: np.ndarray) -> tuple[np.ndarray, 
     return vel, phase.astype(np.float32)
 
 
-def run_encoder(model: GaitModel, imu: np.ndarray, quat: np.ndarray):
-    """Outputs at every sample k >= window-1 of a whole IMU stream: (ends, velocity, phase)."""
+def run_encoder(model: GaitModel, imu: np.ndarray, quat: np.ndarray, body=None, where=""):
+    """Outputs at every sample k >= window-1 of a whole IMU stream: (ends, velocity, phase);
+    ``body`` is the session's body record (conditioned models)."""
     w = int(model.config["window"])
     x = encoder_inputs(imu, quat, model.config["frame"])
     ends = np.arange(w - 1, len(x))
-    vel, phase = (
-        encoder_outputs(model, gather(x, ends, w))
-        if len(ends)
-        else encoder_outputs(model, np.zeros((0, w, 6), np.float32))
-    )
-    return ends, vel, phase
+    windows = gather(x, ends, w) if len(ends) else np.zeros((0, w, 6), np.float32)
+    return ends, *encoder_outputs(model, windows, model.condition_of(body, where))
 
 
 def decoder_features(velocity: np.ndarray, phase: np.ndarray, phase_input: str) -> np.ndarray:
@@ -55,19 +55,29 @@ def decoder_features(velocity: np.ndarray, phase: np.ndarray, phase_input: str) 
     return np.column_stack([velocity, phase]).astype(np.float32)
 
 
-def decoder_outputs(model: GaitModel, windows: np.ndarray) -> np.ndarray:
+def phase_of_features(features: np.ndarray, phase_input: str) -> np.ndarray:
+    """The phase (0..1) of decoder input rows (:func:`decoder_features`)."""
+    if phase_input == "sincos":
+        return np.mod(np.arctan2(features[:, 2], features[:, 3]) / (2 * np.pi), 1.0)
+    return np.asarray(features[:, 2], dtype=float)
+
+
+def decoder_outputs(
+    model: GaitModel, windows: np.ndarray, condition: np.ndarray | None = None
+) -> np.ndarray:
     """(B, 6): hip/knee flexion right, left (rad, DECODER_JOINTS order), pelvis dx, dz (m)."""
     if len(windows) == 0:
         return np.zeros((0, 6), np.float32)
-    (y,) = model.forward_raw(windows)
+    (y,) = model.forward_raw(windows, condition)
     return y * model.norm["y_std"] + model.norm["y_mean"]
 
 
-def run_decoder(model: GaitModel, velocity: np.ndarray, phase: np.ndarray):
+def run_decoder(model: GaitModel, velocity: np.ndarray, phase: np.ndarray, body=None, where=""):
     """Outputs at every sample k >= window-1 of whole columns: (ends, outputs (M, 6))."""
     w = int(model.config["window"])
     f = decoder_features(velocity, phase, model.config["phase_input"])
     ends = np.arange(w - 1, len(f))
+    cond = model.condition_of(body, where)
     if len(ends) == 0:
         return ends, np.zeros((0, 6), np.float32)
-    return ends, decoder_outputs(model, gather(f, ends, w))
+    return ends, decoder_outputs(model, gather(f, ends, w), cond)

@@ -5,7 +5,9 @@ LSTM units over a 10 x 6 window, then dense 128 and 64, a 2-unit velocity head a
 phase head clipped to 0..1; the decoder maps 10 frames of (v_x, v_z, phase) through dense
 256, 128, dropout 0.3, 64 to 6 outputs. Here the widths are parameters (the shipped default
 is smaller, see docs/gait_models.md) and the phase head may instead predict (sin, cos) of
-the phase angle, which has no discontinuity at the wrap.
+the phase angle, which has no discontinuity at the wrap. Either network may also take a
+per-window conditioning vector (the subject's body record), joined to the LSTM's final
+states or to the decoder's flattened window.
 """
 
 from __future__ import annotations
@@ -19,10 +21,15 @@ PHASE_HEADS = ("clip", "sincos")
 
 
 class BiLstmEncoder(nn.Module):
-    """Window (B, T, C) -> velocity (B, 2) normalised and phase output (B, 1 or 2)."""
+    """Window (B, T, C) [+ condition (B, K)] -> velocity (B, 2) normalised, phase (B, 1 or 2)."""
 
     def __init__(
-        self, n_inputs: int = 6, hidden: int = 512, dense=(128, 64), phase_head: str = "clip"
+        self,
+        n_inputs: int = 6,
+        hidden: int = 512,
+        dense=(128, 64),
+        phase_head: str = "clip",
+        n_condition: int = 0,
     ) -> None:
         super().__init__()
         if phase_head not in PHASE_HEADS:
@@ -30,7 +37,7 @@ class BiLstmEncoder(nn.Module):
         self.phase_head = phase_head
         self.lstm = nn.LSTM(n_inputs, hidden, batch_first=True, bidirectional=True)
         layers: list[nn.Module] = []
-        width = 2 * hidden
+        width = 2 * hidden + n_condition
         for d in dense:
             layers += [nn.Linear(width, d), nn.ReLU()]
             width = d
@@ -38,9 +45,12 @@ class BiLstmEncoder(nn.Module):
         self.velocity = nn.Linear(width, 2)
         self.phase = nn.Linear(width, 1 if phase_head == "clip" else 2)
 
-    def forward(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    def forward(
+        self, x: torch.Tensor, condition: torch.Tensor | None = None
+    ) -> tuple[torch.Tensor, torch.Tensor]:
         _, (h, _) = self.lstm(x)  # h: (2, B, hidden), forward and backward final states
-        z = self.trunk(torch.cat([h[0], h[1]], dim=1))
+        parts = [h[0], h[1]] if condition is None else [h[0], h[1], condition]
+        z = self.trunk(torch.cat(parts, dim=1))
         return self.velocity(z), self.phase(z)
 
     def phase_of(self, raw: torch.Tensor) -> torch.Tensor:
@@ -51,7 +61,8 @@ class BiLstmEncoder(nn.Module):
 
 
 class DecoderMlp(nn.Module):
-    """Window (B, T, C) flattened -> 6 outputs (normalised joints and pelvis displacement)."""
+    """Window (B, T, C) flattened [+ condition (B, K)] -> 6 outputs (normalised joints and
+    pelvis displacement)."""
 
     def __init__(
         self,
@@ -60,12 +71,12 @@ class DecoderMlp(nn.Module):
         widths=(256, 128, 64),
         dropout: float = 0.3,
         n_out: int = 6,
+        n_condition: int = 0,
     ) -> None:
         super().__init__()
         w1, w2, w3 = widths
         self.net = nn.Sequential(
-            nn.Flatten(),
-            nn.Linear(n_inputs * length, w1),
+            nn.Linear(n_inputs * length + n_condition, w1),
             nn.ReLU(),
             nn.Linear(w1, w2),
             nn.ReLU(),
@@ -75,5 +86,6 @@ class DecoderMlp(nn.Module):
             nn.Linear(w3, n_out),
         )
 
-    def forward(self, x: torch.Tensor) -> torch.Tensor:
-        return self.net(x)
+    def forward(self, x: torch.Tensor, condition: torch.Tensor | None = None) -> torch.Tensor:
+        flat = x.flatten(1)
+        return self.net(flat if condition is None else torch.cat([flat, condition], dim=1))

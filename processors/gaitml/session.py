@@ -4,11 +4,15 @@ Inputs come from ``/imu/pelvis``; labels from the channels the gait-label proces
 (issue 11): ``/gait/phase`` (insoles), ``/gait/velocity_mocap`` and
 ``/gait/joint_angles_mocap`` (markers). Labels are interpolated onto the IMU samples (phase
 circularly). ``/truth`` is read only by :func:`load_truth`, for evaluation.
+The lab's body record of the subject comes from the log's ``skeleton.json`` attachment
+(segment lengths the lab measures and enters for its marker model), for models that
+condition on the subject's body.
 """
 
 from __future__ import annotations
 
 import hashlib
+import json
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -31,6 +35,9 @@ LABEL_CHAIN = (
     ("gait.joint_angles", {}),
 )
 LABEL_MODES = ("auto", "channels", "processors", "provisional")
+BODY_RECORD = "skeleton.json"
+# the lab's body record (m) a model may condition on, in this order
+BODY_FIELDS = ("thigh", "shank", "foot", "ankle_height", "pelvis_width", "trunk")
 
 
 @dataclass
@@ -49,6 +56,7 @@ class SessionData:
     velocity: np.ndarray  # (N, 2) v_x along the walk, v_z up, m/s
     joints: np.ndarray  # (N, 4) rad, DECODER_JOINTS order
     delta: np.ndarray  # (N, 2) pelvis displacement since the previous IMU sample, m
+    body: np.ndarray | None = None  # (len(BODY_FIELDS),) m: the lab's record, None if absent
     sources: dict[str, str] = field(default_factory=dict)
 
     def __len__(self) -> int:
@@ -93,6 +101,19 @@ def _hold(t_src: np.ndarray, x: np.ndarray, t: np.ndarray) -> np.ndarray:
 def _interp_cols(t_src: np.ndarray, x: np.ndarray, t: np.ndarray) -> np.ndarray:
     x = np.asarray(x, dtype=float).reshape(len(t_src), -1)
     return np.stack([np.interp(t, t_src, x[:, k]) for k in range(x.shape[1])], axis=1)
+
+
+def body_vector(attachments: dict, where: str) -> np.ndarray | None:
+    """The lab's body record (``skeleton.json`` segments, :data:`BODY_FIELDS` order), or
+    None when the log carries no such attachment."""
+    raw = attachments.get(BODY_RECORD)
+    if raw is None:
+        return None
+    try:
+        seg = json.loads(raw)["segments"]
+        return np.array([float(seg[k]) for k in BODY_FIELDS])
+    except (ValueError, KeyError, TypeError) as exc:
+        raise MotionlogError(f"{where}: {BODY_RECORD} has no segment {exc}") from None
 
 
 def _require(log, path: str, topic: str, hint: str) -> None:
@@ -176,6 +197,7 @@ def load_session(
             velocity=np.full((n, 2), np.nan),
             joints=np.full((n, 4), np.nan),
             delta=np.full((n, 2), np.nan),
+            body=body_vector({k: v for k, (_m, v) in log.attachments().items()}, path),
         )
         if labels == "provisional":
             _provisional(log, path, out, need)

@@ -5,7 +5,9 @@ right and left, and the pelvis displacement since the previous frame (dx along t
 dz up). The frames come from the encoder (``source=encoder``: ``/gait/phase_imu``, mode I)
 or the Fourier generator (``source=fourier``: ``/synth/gait_state``, mode II). Publishes
 ``/synth/joint_states`` (JointState, LEG_JOINTS names, rad) and ``/synth/pelvis_delta``
-(Scalars: dx_m, dz_m). The network runs on ``batch`` windows at once.
+(Scalars: dx_m, dz_m). The network runs on ``batch`` windows at once. A model conditioned
+on the subject's body takes the log's ``skeleton.json`` record; a subject calibration
+(:mod:`.calibration`) adds this subject's joint-angle residual.
 """
 
 from __future__ import annotations
@@ -15,10 +17,11 @@ import numpy as np
 from motionlog.schemas import catalogue
 
 from ..runtime import Batch, Context, Outputs, Param, Port, Processor
+from .calibration import SubjectCalibration
 from .chunked import ChunkQueue, windows_of
-from .inference import decoder_features, decoder_outputs
+from .inference import decoder_features, decoder_outputs, phase_of_features
 from .modelfile import GaitModel
-from .session import DECODER_JOINTS
+from .session import BODY_RECORD, DECODER_JOINTS, body_vector
 
 SOURCES = {"encoder": "/gait/phase_imu", "fourier": "/synth/gait_state"}
 JOINTS_OUT = "/synth/joint_states"
@@ -42,9 +45,16 @@ class SynthDecoder(Processor):
     parameters = (
         Param("source", tuple(SOURCES), "encoder", "gait parameters from the encoder or generator"),
         Param("model", "path", None, "decoder model file (default: the shipped one)"),
+        Param(
+            "calibration",
+            "path",
+            None,
+            "subject calibration file (motionlog train gait-calibration): joint-angle residual",
+        ),
         Param("batch", int, 256, "windows per forward pass (outputs wait for a full batch)"),
     )
     max_delay = 5.0
+    context = (BODY_RECORD,)  # the lab's body record, for a model conditioned on it
     model_file = "synth_decoder.pt"
 
     def check(self) -> None:
@@ -62,11 +72,18 @@ class SynthDecoder(Processor):
         import torch
 
         torch.set_num_threads(1)
+        self.ctx = ctx  # the stream's body record arrives here before each reset()
         self.model = GaitModel.load(ctx.model_path, "decoder")
         self.window = int(self.model.config["window"])
         self.phase_input = str(self.model.config["phase_input"])
+        self.calibration = None
+        if self.params["calibration"] is not None:
+            self.calibration = SubjectCalibration.load(self.params["calibration"])
+            self.calibration.check_model("decoder", self.model, f"processor {self.name}")
 
     def reset(self) -> None:
+        body = body_vector(self.ctx.attachments, f"processor {self.name}")
+        self.condition = self.model.condition_of(body, f"processor {self.name}")
         width = 4 if self.phase_input == "sincos" else 3
         self.queue = ChunkQueue(self.window, width, self.params["batch"])
 
@@ -86,7 +103,10 @@ class SynthDecoder(Processor):
             t = log_time[ok]
             if len(t) == 0:
                 continue
-            y = decoder_outputs(self.model, win).astype(np.float64)
+            y = decoder_outputs(self.model, win, self.condition).astype(np.float64)
+            if self.calibration is not None:
+                phase = phase_of_features(win[:, -1], self.phase_input)
+                y[:, :4] += self.calibration.joint_correction(phase)
             n = len(t)
             out.append(
                 (

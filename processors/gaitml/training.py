@@ -24,7 +24,7 @@ from motionlog.schemas.errors import MotionlogError
 
 from .fourier import FourierGait
 from .inference import circular_error, decoder_features, encoder_inputs
-from .modelfile import FORMAT, LICENCE, build_net
+from .modelfile import FORMAT, LICENCE, build_net, n_condition
 from .session import DECODER_JOINTS, SessionData
 from .windows import block_of, gather, window_ends
 
@@ -35,6 +35,7 @@ ENCODER_DEFAULTS: dict[str, Any] = {
     "phase_head": "sincos",
     "frame": "sensor",
     "stride": 1,  # keep every stride-th training window
+    "condition": "none",  # or "body": the subject's body record (skeleton.json)
 }
 DECODER_DEFAULTS: dict[str, Any] = {
     "window": 10,
@@ -42,6 +43,7 @@ DECODER_DEFAULTS: dict[str, Any] = {
     "dropout": 0.3,
     "phase_input": "sincos",
     "stride": 1,
+    "condition": "none",
 }
 DECODER_OUTPUTS = (*DECODER_JOINTS, "pelvis_dx", "pelvis_dz")
 
@@ -66,6 +68,7 @@ class Windows:
     block: np.ndarray  # (M,) 0 train, 1 validation, 2 test
     session: np.ndarray  # (M,) index into the sessions
     end: np.ndarray  # (M,) sample index of the window's last frame
+    condition: np.ndarray  # (M, K) float32: the session's body record per window (K may be 0)
 
 
 def _blocks(sessions: list[SessionData], split: str) -> list[np.ndarray]:
@@ -102,8 +105,13 @@ def build_windows(
 ) -> Windows:
     """Walking windows of every session with their targets and split blocks."""
     w = int(config["window"])
+    k_cond = n_condition(config)
     parts: list[tuple] = []
     for i, (s, blk) in enumerate(zip(sessions, _blocks(sessions, split), strict=True)):
+        if k_cond and s.body is None:
+            raise MotionlogError(
+                f"{s.path}: no skeleton.json body record (needed with condition=body)"
+            )
         phase_ok = s.walking & np.isfinite(s.phase)
         if kind == "encoder":
             valid = phase_ok & np.isfinite(s.velocity).all(axis=1)
@@ -122,11 +130,14 @@ def build_windows(
         ends = ends[same]
         if len(ends) == 0:
             continue
-        parts.append((gather(feats, ends, w), target[ends], blk[ends], np.full(len(ends), i), ends))
+        body = np.tile(s.body if k_cond else np.zeros(0), (len(ends), 1))
+        parts.append(
+            (gather(feats, ends, w), target[ends], blk[ends], np.full(len(ends), i), ends, body)
+        )
     if not parts:
         raise MotionlogError("no labelled walking windows in the sessions given")
-    x, y, b, si, e = (np.concatenate([p[k] for p in parts]) for k in range(5))
-    return Windows(x.astype(np.float32), y.astype(np.float32), b, si, e)
+    x, y, b, si, e, c = (np.concatenate([p[k] for p in parts]) for k in range(6))
+    return Windows(x.astype(np.float32), y.astype(np.float32), b, si, e, c.astype(np.float32))
 
 
 def _thin(idx: np.ndarray, stride: int, cap: int | None) -> np.ndarray:
@@ -163,11 +174,11 @@ class _Objective:
             )
         return nn.functional.mse_loss(out, target)
 
-    def errors(self, net: nn.Module, x: torch.Tensor, y: np.ndarray) -> dict[str, Any]:
+    def errors(self, net: nn.Module, x, c, y: np.ndarray) -> dict[str, Any]:
         """MAE per output in physical units (m/s, phase units, degrees, mm)."""
         net.eval()
         with torch.inference_mode():
-            outs = [net(x[i : i + 4096]) for i in range(0, len(x), 4096)]
+            outs = [net(x[i : i + 4096], _rows(c, i, 4096)) for i in range(0, len(x), 4096)]
         if self.kind == "encoder":
             vel = torch.cat([o[0] for o in outs]).numpy() * self.y_std + self.y_mean
             ph = torch.cat([o[1] for o in outs])
@@ -185,6 +196,10 @@ class _Objective:
             "pelvis_dx_mae_mm": float(1e3 * err[4]),
             "pelvis_dz_mae_mm": float(1e3 * err[5]),
         }
+
+
+def _rows(c: torch.Tensor | None, i: int, n: int) -> torch.Tensor | None:
+    return None if c is None else c[i : i + n]
 
 
 def train(
@@ -213,13 +228,19 @@ def train(
     x_std = xs.reshape(-1, xs.shape[2]).std(axis=0) + 1e-6
     ycols = data.y[tr][:, :2] if kind == "encoder" else data.y[tr]
     y_mean, y_std = ycols.mean(axis=0), ycols.std(axis=0) + 1e-9
+    c_mean, c_std = data.condition[tr].mean(axis=0), data.condition[tr].std(axis=0) + 1e-3
     obj = _Objective(kind, cfg, y_mean, y_std)
 
     def tensor(ix: np.ndarray) -> torch.Tensor:
         return torch.from_numpy((data.x[ix] - x_mean) / x_std)
 
-    x_tr, t_tr = tensor(tr), obj.targets(data.y[tr])
-    x_va, t_va = tensor(idx[1]), obj.targets(data.y[idx[1]])
+    def cond(ix: np.ndarray) -> torch.Tensor | None:
+        if data.condition.shape[1] == 0:
+            return None
+        return torch.from_numpy((data.condition[ix] - c_mean) / c_std)
+
+    x_tr, c_tr, t_tr = tensor(tr), cond(tr), obj.targets(data.y[tr])
+    x_va, c_va, t_va = tensor(idx[1]), cond(idx[1]), obj.targets(data.y[idx[1]])
     net = build_net(kind, cfg)
     adam = torch.optim.Adam(net.parameters(), lr=opt.lr)
     sched = torch.optim.lr_scheduler.ExponentialLR(adam, gamma=opt.decay)
@@ -241,7 +262,7 @@ def train(
         for b in range(n_batches):
             sel = perm[b * opt.batch : (b + 1) * opt.batch]
             adam.zero_grad()
-            loss = obj.loss(net(x_tr[sel]), t_tr[sel])
+            loss = obj.loss(net(x_tr[sel], None if c_tr is None else c_tr[sel]), t_tr[sel])
             loss.backward()
             adam.step()
             run += loss.item() * len(sel)
@@ -259,7 +280,8 @@ def train(
         with torch.inference_mode():
             val = float(
                 sum(
-                    obj.loss(net(x_va[i : i + 4096]), t_va[i : i + 4096]) * len(x_va[i : i + 4096])
+                    obj.loss(net(x_va[i : i + 4096], _rows(c_va, i, 4096)), t_va[i : i + 4096])
+                    * len(x_va[i : i + 4096])
                     for i in range(0, len(x_va), 4096)
                 )
                 / len(x_va)
@@ -291,11 +313,11 @@ def train(
         "seed": opt.seed,
         "optimiser": f"Adam lr {opt.lr} x {opt.decay}/epoch, batch {opt.batch}, "
         f"early stop patience {opt.patience}",
-        "validation": obj.errors(net, x_va, data.y[idx[1]]),
+        "validation": obj.errors(net, x_va, c_va, data.y[idx[1]]),
         "baseline_mean_validation": _mean_baseline(kind, data.y[tr], data.y[idx[1]]),
     }
     if len(idx[2]):
-        report["test"] = obj.errors(net, tensor(idx[2]), data.y[idx[2]])
+        report["test"] = obj.errors(net, tensor(idx[2]), cond(idx[2]), data.y[idx[2]])
     doc: dict[str, Any] = {
         "format": FORMAT,
         "kind": kind,
@@ -306,10 +328,18 @@ def train(
             "x_std": x_std.tolist(),
             "y_mean": y_mean.tolist(),
             "y_std": y_std.tolist(),
+            "c_mean": c_mean.tolist(),
+            "c_std": c_std.tolist(),
         },
         "labels": _sources(sessions),
         "sessions": [
-            {"file": Path(s.path).name, "sha256": s.sha256, "subject": s.subject, "seed": s.seed}
+            {
+                "file": Path(s.path).name,
+                "sha256": s.sha256,
+                "subject": s.subject,
+                "seed": s.seed,
+                "body": None if s.body is None else s.body.tolist(),
+            }
             for s in sessions
         ],
         "outputs": ["v_x", "v_z", "phase"] if kind == "encoder" else list(DECODER_OUTPUTS),

@@ -128,3 +128,90 @@ def test_refuses_a_log_without_the_pelvis_imu(tmp_path):
 def test_subject_split_needs_three_subjects(session):
     with pytest.raises(MotionlogError, match="3 subjects"):
         train("encoder", [session], TINY_ENCODER, TrainOptions(split="subject", progress=False))
+
+
+def test_body_conditioned_models_run_in_replay_and_need_the_record(session, sim_session, tmp_path):
+    from motionlog.processors.runtime import run_log
+
+    assert session.body is not None and session.body.shape == (6,)  # skeleton.json segments
+    opts = TrainOptions(epochs=1, max_train=600, progress=False)
+    paths = {}
+    for kind, cfg in (("encoder", TINY_ENCODER), ("decoder", TINY_DECODER)):
+        doc = train(kind, [session], {**cfg, "condition": "body"}, opts)
+        assert len(doc["norm"]["c_mean"]) == 6
+        paths[kind] = tmp_path / f"{kind}.pt"
+        paths[kind].write_bytes(to_bytes(doc))
+    chain = [
+        ("gait.encoder", {"model": str(paths["encoder"])}),
+        ("synth.decoder", {"model": str(paths["decoder"])}),
+    ]
+    res = run_log(sim_session, chain, include=["/imu/pelvis"])
+    assert np.isfinite(res.columns("/synth/joint_states")["position"]).all()
+    model = GaitModel.load(paths["decoder"], "decoder")
+    x = np.zeros((2, 10, 4), np.float32)
+    (own,) = model.forward_raw(x, model.condition_of(session.body, "s"))
+    (taller,) = model.forward_raw(x, model.condition_of(1.1 * session.body, "s"))
+    assert not np.allclose(own, taller)  # the body record moves the output
+    with pytest.raises(MotionlogError, match="skeleton.json"):
+        model.condition_of(None, "log.mcap")
+
+
+@pytest.fixture(scope="module")
+def tiny_models(session, tmp_path_factory):
+    """A tiny encoder and decoder trained on the session, as model files."""
+    folder = tmp_path_factory.mktemp("tiny")
+    opts = TrainOptions(epochs=2, lr=3e-3, progress=False, max_train=3000)
+    paths = {}
+    for kind, cfg in (("encoder", TINY_ENCODER), ("decoder", TINY_DECODER)):
+        paths[kind] = folder / f"{kind}.pt"
+        paths[kind].write_bytes(to_bytes(train(kind, [session], cfg, opts)))
+    return paths
+
+
+def test_calibration_measures_a_subjects_own_style_and_speed_scale(session, tiny_models):
+    import copy
+
+    from motionlog.processors.gaitml.calibration import SubjectCalibration, fit_calibration
+
+    enc = GaitModel.load(tiny_models["encoder"], "encoder")
+    dec = GaitModel.load(tiny_models["decoder"], "decoder")
+    base = fit_calibration(session, enc, dec, span_s=40.0)
+    styled = copy.copy(session)  # this "subject" bends the right knee 5 deg more mid-swing
+    styled.joints = session.joints.copy()
+    styled.joints[:, 1] += np.radians(5.0) * np.cos(2 * np.pi * session.phase)
+    cal = fit_calibration(styled, enc, dec, span_s=40.0)
+    grid = np.linspace(0, 1, 50, endpoint=False)
+    extra = np.degrees(cal.joint_correction(grid) - base.joint_correction(grid))
+    assert np.abs(extra[:, 1] - 5.0 * np.cos(2 * np.pi * grid)).max() < 0.3
+    assert np.abs(extra[:, [0, 2, 3]]).max() < 0.3
+    faster = copy.copy(session)  # this one's markers say 10 % faster than the IMU suggests
+    faster.velocity = session.velocity * np.array([1.1, 1.0])
+    v = np.array([[0.6, 0.0], [1.4, 0.05]])
+    fast = fit_calibration(faster, enc, dec, span_s=40.0)
+    assert fast.velocity(v)[:, 0] == pytest.approx(1.1 * base.velocity(v)[:, 0], rel=0.01)
+    assert 30.0 > cal.walking_s > 5.0  # labelled walking inside the 40 s span
+    with pytest.raises(MotionlogError, match="calibration needs"):
+        fit_calibration(session, enc, dec, span_s=2.0)
+
+
+def test_cli_calibration_feeds_the_processors_and_refuses_another_model(
+    sim_session, tiny_models, tmp_path
+):
+    from motionlog.processors.runtime import run_log
+
+    out = tmp_path / "subject.json"
+    models = ["--encoder", str(tiny_models["encoder"]), "--decoder", str(tiny_models["decoder"])]
+    cmd = [*MOTIONLOG, "train", "gait-calibration", str(sim_session), "-o", str(out)]
+    res = subprocess.run([*cmd, *models, "--span", "40"], capture_output=True, text=True)
+    assert res.returncode == 0, res.stderr
+    chain = [
+        ("gait.encoder", {"model": str(tiny_models["encoder"]), "calibration": str(out)}),
+        ("synth.decoder", {"model": str(tiny_models["decoder"]), "calibration": str(out)}),
+    ]
+    plain = [(name, {"model": p["model"]}) for name, p in chain]
+    a = run_log(sim_session, chain, include=["/imu/pelvis"]).columns("/synth/joint_states")
+    b = run_log(sim_session, plain, include=["/imu/pelvis"]).columns("/synth/joint_states")
+    assert a["position"].shape == b["position"].shape
+    assert not np.allclose(a["position"], b["position"])  # the corrections apply
+    with pytest.raises(MotionlogError, match="another encoder"):  # the shipped one
+        run_log(sim_session, [("gait.encoder", {"calibration": str(out)})], include=["/imu/pelvis"])
