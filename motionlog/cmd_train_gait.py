@@ -178,15 +178,16 @@ def train(args: argparse.Namespace) -> int:
         max_train=args.max_windows,
     )
     png = out.with_name(out.stem + "_loss.png")
-    t1 = time.perf_counter()
+    t1, c1 = time.perf_counter(), time.process_time()
     doc = run(args.kind, sessions, config, opts, loss_png=png)
-    train_s = time.perf_counter() - t1
+    train_s, train_cpu_s = time.perf_counter() - t1, time.process_time() - c1
     tmp = out.with_name(out.name + ".partial")
     tmp.write_bytes(to_bytes(doc))
     tmp.replace(out)
     report = dict(
         doc["report"],
         train_s=round(train_s, 1),
+        train_cpu_s=round(train_cpu_s, 1),
         total_s=round(time.perf_counter() - t0, 1),
         config=doc["config"],
         labels=doc["labels"],
@@ -197,8 +198,8 @@ def train(args: argparse.Namespace) -> int:
     test = r.get("test", r["validation"])
     print(
         f"{out}: {args.kind}, {r['windows']['train']} training windows, best epoch "
-        f"{r['best_epoch']}/{r['epochs_run']}, {train_s:.0f} s; test {_fmt(test)}; "
-        f"loss curve {png}",
+        f"{r['best_epoch']}/{r['epochs_run']}, {train_s:.0f} s ({train_cpu_s:.0f} s CPU); "
+        f"test {_fmt(test)}; loss curve {png}",
         file=sys.stderr,
     )
     return 0

@@ -79,6 +79,8 @@ def test_cli_trains_writes_model_png_report_and_the_model_loads(sim_session, tmp
             "500",
             "--labels",
             LABELS,
+            "--condition",
+            "body",
             "--no-progress",
         ],
         capture_output=True,
@@ -88,8 +90,9 @@ def test_cli_trains_writes_model_png_report_and_the_model_loads(sim_session, tmp
     assert out.with_name("enc_loss.png").read_bytes()[:4] == b"\x89PNG"
     assert out.with_suffix(".json").is_file()
     model = GaitModel.load(out, "encoder")
+    assert model.conditioned
     x = np.zeros((3, 10, 6), np.float32)
-    vel, raw = model.forward_raw(x)
+    vel, raw = model.forward_raw(x, model.condition_of(np.full(6, 0.4), "s"))
     assert vel.shape == (3, 2)
 
 
@@ -130,24 +133,23 @@ def test_subject_split_needs_three_subjects(session):
         train("encoder", [session], TINY_ENCODER, TrainOptions(split="subject", progress=False))
 
 
-def test_body_conditioned_models_run_in_replay_and_need_the_record(session, sim_session, tmp_path):
-    from motionlog.processors.runtime import run_log
-
-    assert session.body is not None and session.body.shape == (6,)  # skeleton.json segments
-    opts = TrainOptions(epochs=1, max_train=600, progress=False)
+@pytest.fixture(scope="module")
+def tiny_models(session, tmp_path_factory):
+    """A tiny encoder and decoder, conditioned on the body record, trained on the session."""
+    folder = tmp_path_factory.mktemp("tiny")
+    opts = TrainOptions(epochs=2, lr=3e-3, progress=False, max_train=3000)
     paths = {}
     for kind, cfg in (("encoder", TINY_ENCODER), ("decoder", TINY_DECODER)):
         doc = train(kind, [session], {**cfg, "condition": "body"}, opts)
         assert len(doc["norm"]["c_mean"]) == 6
-        paths[kind] = tmp_path / f"{kind}.pt"
+        paths[kind] = folder / f"{kind}.pt"
         paths[kind].write_bytes(to_bytes(doc))
-    chain = [
-        ("gait.encoder", {"model": str(paths["encoder"])}),
-        ("synth.decoder", {"model": str(paths["decoder"])}),
-    ]
-    res = run_log(sim_session, chain, include=["/imu/pelvis"])
-    assert np.isfinite(res.columns("/synth/joint_states")["position"]).all()
-    model = GaitModel.load(paths["decoder"], "decoder")
+    return paths
+
+
+def test_body_conditioned_model_takes_the_record_and_needs_it(session, tiny_models):
+    assert session.body is not None and session.body.shape == (6,)  # skeleton.json segments
+    model = GaitModel.load(tiny_models["decoder"], "decoder")
     x = np.zeros((2, 10, 4), np.float32)
     (own,) = model.forward_raw(x, model.condition_of(session.body, "s"))
     (taller,) = model.forward_raw(x, model.condition_of(1.1 * session.body, "s"))
@@ -156,22 +158,10 @@ def test_body_conditioned_models_run_in_replay_and_need_the_record(session, sim_
         model.condition_of(None, "log.mcap")
 
 
-@pytest.fixture(scope="module")
-def tiny_models(session, tmp_path_factory):
-    """A tiny encoder and decoder trained on the session, as model files."""
-    folder = tmp_path_factory.mktemp("tiny")
-    opts = TrainOptions(epochs=2, lr=3e-3, progress=False, max_train=3000)
-    paths = {}
-    for kind, cfg in (("encoder", TINY_ENCODER), ("decoder", TINY_DECODER)):
-        paths[kind] = folder / f"{kind}.pt"
-        paths[kind].write_bytes(to_bytes(train(kind, [session], cfg, opts)))
-    return paths
-
-
 def test_calibration_measures_a_subjects_own_style_and_speed_scale(session, tiny_models):
     import copy
 
-    from motionlog.processors.gaitml.calibration import SubjectCalibration, fit_calibration
+    from motionlog.processors.gaitml.calibration import fit_calibration
 
     enc = GaitModel.load(tiny_models["encoder"], "encoder")
     dec = GaitModel.load(tiny_models["decoder"], "decoder")
@@ -211,7 +201,8 @@ def test_cli_calibration_feeds_the_processors_and_refuses_another_model(
     plain = [(name, {"model": p["model"]}) for name, p in chain]
     a = run_log(sim_session, chain, include=["/imu/pelvis"]).columns("/synth/joint_states")
     b = run_log(sim_session, plain, include=["/imu/pelvis"]).columns("/synth/joint_states")
-    assert a["position"].shape == b["position"].shape
+    assert a["position"].shape == b["position"].shape  # conditioned models run in replay
+    assert np.isfinite(a["position"]).all()
     assert not np.allclose(a["position"], b["position"])  # the corrections apply
     with pytest.raises(MotionlogError, match="another encoder"):  # the shipped one
         run_log(sim_session, [("gait.encoder", {"calibration": str(out)})], include=["/imu/pelvis"])
