@@ -50,52 +50,87 @@ def log(msg: str) -> None:
     print(msg, file=sys.stderr, flush=True)
 
 
-def features(clips, fingers=False):
+# candidate feature sets; per held-out style the inner leave-one-style-out CV on the
+# training styles alone picks one (nested CV: no held-out style enters its own choice)
+CANDIDATES = {
+    "plain": {},
+    "invariant": {"speed_normalise": True, "shape": True, "direction": True},
+}
+
+
+def features(clips, fingers=False, **blocks):
     from motionlog.processors.motion_features import MotionFeatureExtractor
 
-    fx = MotionFeatureExtractor()
+    fx = MotionFeatureExtractor(**blocks)
     return [c.features(fx, fingers) for c in clips]
 
 
 def evaluate(name: str, clips, group: str, nn: bool, epochs: int) -> dict:
-    from motionlog.classify_eval import cross_validate
+    from motionlog.classify_eval import nested_cross_validate, scores
     from motionlog.processors.motion_classifier import MotionClassifier
     from motionlog.processors.motion_nn import SequenceCNNClassifier
 
-    xs = features(clips)
+    timing = {"predict_s": 0.0, "fit_s": 0.0, "predict_cpu_s": 0.0, "frames": 0}
+    feats = {}
+    for k, v in CANDIDATES.items():
+        t0, c0 = time.perf_counter(), time.process_time()
+        feats[k] = features(clips, **v)
+        timing[f"features_{k}_s"] = time.perf_counter() - t0
+        timing[f"features_{k}_cpu_s"] = time.process_time() - c0
+    timing["clip_frames"] = sum(len(x) for x in feats["plain"])
     ys = [c.label for c in clips]
-    gs = [c.groups[group] for c in clips]
-    timing = {"predict_s": 0.0, "fit_s": 0.0}
+    gs = np.array([c.groups[group] for c in clips])
 
     def hmm(trx, tr_y, tex):
         t0 = time.perf_counter()
         clf = MotionClassifier().fit(trx, tr_y)
-        t1 = time.perf_counter()
+        t1, c1 = time.perf_counter(), time.process_time()
         out = clf.predict(tex)
         timing["fit_s"] += t1 - t0
         timing["predict_s"] += time.perf_counter() - t1
+        timing["predict_cpu_s"] += time.process_time() - c1
+        timing["frames"] += sum(len(x) for x in tex)
         return out
 
     t0 = time.perf_counter()
-    res = {"hmm": cross_validate(xs, ys, gs, hmm, progress=f"{name} hmm")}
+    res = {"hmm": nested_cross_validate(feats, ys, gs, hmm, progress=f"{name} hmm")}
+    chosen = res["hmm"]["chosen"]
     log(
         f"{name}: HMM accuracy {res['hmm']['accuracy']:.3f} on {res['hmm']['n']} held-out clips "
-        f"({res['hmm']['folds']} folds by {group}), {time.perf_counter() - t0:.0f} s"
+        f"({res['hmm']['folds']} folds by {group}, features chosen per fold by inner CV: "
+        + ", ".join(f"{k} {sum(v == k for v in chosen.values())}" for k in CANDIDATES)
+        + "; each candidate alone: "
+        + ", ".join(f"{k} {v:.3f}" for k, v in res["hmm"]["candidates"].items())
+        + f"), {time.perf_counter() - t0:.0f} s"
     )
     if nn:
         t0 = time.perf_counter()
-
-        def cnn(trx, tr_y, tex):
-            return SequenceCNNClassifier(epochs=epochs).fit(trx, tr_y).predict(tex)
-
-        res["nn"] = cross_validate(xs, ys, gs, cnn, progress=f"{name} nn")
+        pred = [""] * len(ys)
+        for style, pick in chosen.items():  # the CNN sees the features the HMM's CV chose
+            test, train = np.flatnonzero(gs == style), np.flatnonzero(gs != style)
+            xs = feats[pick]
+            clf = SequenceCNNClassifier(epochs=epochs).fit(
+                [xs[i] for i in train], [ys[i] for i in train]
+            )
+            for i, p in zip(test, clf.predict([xs[i] for i in test]), strict=True):
+                pred[i] = p
+        res["nn"] = scores(ys, pred, len(chosen))
         log(f"{name}: CNN accuracy {res['nn']['accuracy']:.3f}, {time.perf_counter() - t0:.0f} s")
-    frames = sum(len(x) for x in xs)
-    res["motion_s"] = frames / 30.0
     res["timing"] = timing
     worst = sorted(res["hmm"]["recall"].items(), key=lambda kv: kv[1])[:4]
     log(f"{name}: lowest HMM recall " + ", ".join(f"{c} {v:.2f}" for c, v in worst))
     return res
+
+
+def speed(tm: dict) -> tuple[float, float]:
+    """Seconds of motion classified per second, wall and CPU: the slower feature set's
+    extraction plus the forward algorithm, each measured as a rate and combined."""
+    out = []
+    for suffix in ("s", "cpu_s"):
+        feat_s = max(tm[f"features_{k}_{suffix}"] for k in CANDIDATES) / tm["clip_frames"]
+        pred_s = tm["predict_" + suffix] / max(tm["frames"], 1)
+        out.append(1.0 / 30.0 / (feat_s + pred_s))
+    return out[0], out[1]
 
 
 def sim_task_clips(n_subjects: int, duration: float, tmp: Path):
@@ -185,11 +220,11 @@ def main() -> int:
             ]
             b1 = evaluate("bandai1", d1, "style", not args.no_nn, args.epochs)
             st = sim_tasks(args.subjects, 60.0)
-            rtf = b2["motion_s"] / max(b2["timing"]["predict_s"], 1e-9)
+            rtf, rtf_cpu = speed(b2["timing"])
             log(
-                f"classification speed: {rtf:.0f}x real time ({b2['motion_s']:.0f} s of motion "
-                f"in {b2['timing']['predict_s']:.1f} s, 10 class HMMs); training "
-                f"{b2['motion_s'] * 6 / 7 / (b2['timing']['fit_s'] / 7):.0f}x real time"
+                f"classification speed: {rtf:.0f}x real time by wall clock, {rtf_cpu:.0f}x per "
+                f"CPU second (invariant features + forward algorithm over 10 class HMMs, "
+                f"dataset-2 clips; prediction timed over every fit of the nested CV)"
             )
             log(f"whole run: {time.perf_counter() - t_all:.0f} s")
             result = {

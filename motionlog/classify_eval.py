@@ -61,6 +61,77 @@ def cross_validate(
     return scores(labels, pred, len(folds))
 
 
+def nested_cross_validate(
+    features: dict[str, Sequence[np.ndarray]],
+    labels: Sequence[str],
+    groups: Sequence[str],
+    fit_predict: Callable[[list[np.ndarray], list[str], list[np.ndarray]], list[str]],
+    progress: str | None = None,
+) -> dict:
+    """Leave-one-group-out predictions where the feature set is chosen per held-out group.
+
+    ``features`` maps a candidate name to per-clip features. For each held-out group g,
+    every candidate is scored by leave-one-group-out accuracy on the other groups only
+    (models trained without g and without the inner test group); the best (the first
+    listed on ties) is trained on every group but g and predicts g's clips. No figure
+    of g enters its own choice. The per-candidate plain leave-one-group-out accuracies
+    come back too (``candidates``), for information."""
+    import itertools
+    import sys
+
+    from tqdm import tqdm
+
+    labels = list(labels)
+    g = np.asarray(groups)
+    uniq = sorted(set(groups))
+    if len(uniq) < 3:
+        raise MotionlogError(f"nested cross-validation needs >= 3 groups, got {len(uniq)}")
+    y = np.asarray(labels)
+    # every model trained without one or two groups, per candidate: the outer fits (one
+    # group out) and the inner fits (two out, shared by both groups' inner loops)
+    held = [(u,) for u in uniq] + list(itertools.combinations(uniq, 2))
+    right: dict[tuple[str, tuple[str, ...]], dict[int, bool]] = {}
+    pred: dict[tuple[str, str], dict[int, str]] = {}
+    jobs = [(name, out) for name in features for out in held]
+    for name, out in tqdm(
+        jobs,
+        desc=progress or "nested",
+        leave=False,
+        disable=progress is None or not sys.stderr.isatty(),
+    ):
+        xs = features[name]
+        test = np.flatnonzero(np.isin(g, out))
+        train = np.flatnonzero(~np.isin(g, out))
+        got = fit_predict([xs[i] for i in train], [labels[i] for i in train], [xs[i] for i in test])
+        right[name, out] = {int(i): p == y[i] for i, p in zip(test, got, strict=True)}
+        if len(out) == 1:
+            pred[name, out[0]] = {int(i): p for i, p in zip(test, got, strict=True)}
+    final: list[str | None] = [None] * len(labels)
+    chosen: dict[str, str] = {}
+    for u in uniq:
+        inner = {}
+        for name in features:
+            hits = [
+                ok
+                for v in uniq
+                if v != u
+                for i, ok in right[name, tuple(sorted((u, v)))].items()
+                if g[i] == v
+            ]
+            inner[name] = float(np.mean(hits))
+        best = max(features, key=lambda n: inner[n])  # first listed wins ties
+        chosen[str(u)] = best
+        for i, p in pred[best, u].items():
+            final[i] = p
+    out = scores(labels, final, len(uniq))
+    out["chosen"] = chosen
+    out["candidates"] = {
+        name: float(np.mean([pred[name, g[i]][i] == y[i] for i in range(len(y))]))
+        for name in features
+    }
+    return out
+
+
 def scores(labels: Sequence[str], pred: Sequence[str], n_folds: int = 0) -> dict:
     classes = sorted(set(labels) | set(pred))
     idx = {c: i for i, c in enumerate(classes)}

@@ -57,6 +57,14 @@ def register(kinds: argparse._SubParsersAction) -> None:
     p.add_argument("--components", type=int, default=24, help="projected dimensions")
     p.add_argument("--representation", default="positions", help="positions or 6d")
     p.add_argument("--rate", type=float, default=30.0, help="feature frame rate, Hz")
+    p.add_argument(
+        "--invariant",
+        default="",
+        metavar="BLOCKS",
+        help="style-invariant feature blocks, comma-separated: speed (velocities over the "
+        "clip's own RMS speed), shape (paths over their own size), direction (direction "
+        "of motion, path straightness); default none",
+    )
     p.add_argument("--iterations", type=int, default=10, help="Baum-Welch iterations")
     p.add_argument(
         "--fingers",
@@ -73,6 +81,22 @@ def licence_of(paths: list[str]) -> tuple[str, str]:
     if any("bandai" in str(p).lower() for p in paths):
         return BANDAI_LICENCE, BANDAI_CREDIT
     return "as the training data", "see the training data's own licence"
+
+
+INVARIANT_BLOCKS = {"speed": "speed_normalise", "shape": "shape", "direction": "direction"}
+
+
+def invariant_blocks(spec: str) -> dict[str, bool]:
+    """``--invariant speed,shape,direction`` as MotionFeatureExtractor keyword arguments."""
+    from motionlog.schemas.errors import MotionlogError
+
+    names = [b.strip() for b in spec.split(",") if b.strip()]
+    bad = [b for b in names if b not in INVARIANT_BLOCKS]
+    if bad:
+        raise MotionlogError(
+            f"--invariant {bad[0]!r}: expected some of {', '.join(INVARIANT_BLOCKS)}"
+        )
+    return {INVARIANT_BLOCKS[b]: True for b in names}
 
 
 def make_classifier(args) -> object:
@@ -104,7 +128,9 @@ def train_classify(args: argparse.Namespace) -> int:
 
     out = check_writable(args.out)
     make_classifier(args)  # parameters checked before any loading
-    fx = MotionFeatureExtractor(rate_hz=args.rate, representation=args.representation)
+    fx = MotionFeatureExtractor(
+        rate_hz=args.rate, representation=args.representation, **invariant_blocks(args.invariant)
+    )
     fx.check()
     t0 = time.perf_counter()
     clips = load_clips(args.inputs, args.labels)
@@ -182,13 +208,7 @@ def train_classify(args: argparse.Namespace) -> int:
     model = {
         "format": MODEL_FORMAT,
         "classifier": clf,
-        "features": {
-            "rate_hz": fx.rate_hz,
-            "representation": fx.representation,
-            "velocity": fx.velocity,
-            "smooth_frames": fx.smooth_frames,
-            "energy_frames": fx.energy_frames,
-        },
+        "features": fx.params(),
         "fingers": use_fingers,
         "classes": clf.classes_,
         "skeleton": clips[0].skeleton,

@@ -83,7 +83,7 @@ class MotionClassifier:
         clip_centre: bool = False,
         end_state: bool = True,
         shared_covariance: bool = True,
-        n_iter: int = 15,
+        n_iter: int = 10,
         random_state: int = 0,
     ) -> None:
         self.n_states = n_states
@@ -148,6 +148,7 @@ class MotionClassifier:
         elif self.projection == "lda":
             self.components_ = self._lda(z, sequences, labels)
         self.models_ = []
+        self._stack = None
         for c in self.classes_:
             xs = [self.transform(s) for s, lab in zip(sequences, labels, strict=True) if lab == c]
             xs = [x for x in xs if len(x) >= 2]
@@ -264,23 +265,44 @@ class MotionClassifier:
         if not hasattr(self, "models_"):
             raise MotionlogError("classifier: not trained")
         z = np.asarray(x, float) if transformed else self.transform(x)
-        return np.array([self._score(m, z, anywhere) for m in self.models_])
+        return self._forward(z, anywhere)
 
-    def _score(self, model, z: np.ndarray, anywhere: bool = False) -> float:
-        """Forward algorithm in log space; a whole clip must end in a left-right model's
-        last state (a clip that only begins a motion is not that motion)."""
-        logb = model._compute_log_likelihood(z)
-        k = model.n_components
-        start = np.full(k, 1.0 / k) if anywhere else model.startprob_
+    def _stacked(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Start, transition and last-state arrays of every class, padded to the largest
+        state count (a padded state is unreachable): (C, K), (C, K, K), (C,)."""
+        if getattr(self, "_stack", None) is None:
+            k = max(m.n_components for m in self.models_)
+            start = np.zeros((len(self.models_), k))
+            trans = np.zeros((len(self.models_), k, k))
+            for c, m in enumerate(self.models_):
+                n = m.n_components
+                start[c, :n], trans[c, :n, :n] = m.startprob_, m.transmat_
+            last = np.array([m.n_components - 1 for m in self.models_])
+            self._stack = (start, trans, last)
+        return self._stack
+
+    def _forward(self, z: np.ndarray, anywhere: bool = False) -> np.ndarray:
+        """Forward algorithm in log space, every class at once; a whole clip must end in a
+        left-right model's last state (a clip that only begins a motion is not that
+        motion)."""
+        start, trans, last = self._stacked()
+        n_cls, k = start.shape
+        logb = np.full((n_cls, len(z), k), -np.inf)
+        for c, m in enumerate(self.models_):
+            logb[c, :, : m.n_components] = m._compute_log_likelihood(z)
+        if anywhere:
+            start = (trans.sum(2) > 0) / np.maximum((trans.sum(2) > 0).sum(1, keepdims=True), 1)
         with np.errstate(divide="ignore"):
-            alpha = np.log(start) + logb[0]
-        for t in range(1, len(logb)):
-            m = alpha.max()
-            alpha = np.log(np.exp(alpha - m) @ model.transmat_ + 1e-300) + m + logb[t]
+            alpha = np.log(start) + logb[:, 0]
+        rows = np.arange(n_cls)
+        for t in range(1, len(z)):
+            top = alpha.max(1, keepdims=True)
+            step = np.einsum("ck,ckj->cj", np.exp(alpha - top), trans)
+            alpha = np.log(step + 1e-300) + top + logb[:, t]
         if self.topology == "left-right" and self.end_state and not anywhere:
-            return float(alpha[-1])
-        m = alpha.max()
-        return float(m + np.log(np.exp(alpha - m).sum()))
+            return alpha[rows, last]
+        top = alpha.max(1, keepdims=True)
+        return (top + np.log(np.exp(alpha - top).sum(1, keepdims=True)))[:, 0]
 
     def predict(self, sequences: Sequence[np.ndarray]) -> list[str]:
         """The most likely class of each sequence."""

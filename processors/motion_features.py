@@ -197,8 +197,8 @@ class MotionFeatureExtractor:
         Frame rate of the features (s^-1); inputs are resampled to it (30 Hz: the
         motion's shape survives, HMM state dwell times stay a few frames long).
     representation
-        ``"6d"``: local joint rotations as rotation-matrix columns (wrap-free);
-        ``"positions"``: joint positions relative to the pelvis in the heading frame (m).
+        ``"positions"``: joint positions relative to the pelvis in the heading frame (m);
+        ``"6d"``: local joint rotations as rotation-matrix columns (wrap-free).
     velocity
         Append the pelvis velocity in the heading frame (m/s) and the heading rate (rad/s),
         and the frame-to-frame change of the pose features (per second).
@@ -206,16 +206,34 @@ class MotionFeatureExtractor:
         Moving-average width for the velocity features (frames).
     energy_frames
         Window of the per-joint RMS speed ("motion energy") features (frames).
+    speed_normalise
+        Divide the pose velocity and the motion energy by the sequence's own RMS joint
+        speed (+ ``speed_floor``): a slow and a brisk performance of one motion give the
+        same values.
+    shape
+        Append each joint's path about its own mean position, divided by the path's own
+        largest excursion (+ ``shape_floor_m``): the trajectory's shape, not its size.
+    direction
+        Append each joint's direction of motion (velocity over speed + ``speed_floor``,
+        m/s), free of speed and size, and the straightness of its path over each of
+        ``straightness_frames`` (net displacement over path length: 1 for a reach, near 0
+        for a wave), free of size.
     """
 
     def __init__(
         self,
         rate_hz: float = 30.0,
-        representation: str = "6d",
+        representation: str = "positions",
         velocity: bool = True,
         smooth_frames: int = 5,
         energy_frames: int = 15,
         pose_velocity: bool = True,
+        speed_normalise: bool = False,
+        shape: bool = False,
+        direction: bool = False,
+        shape_floor_m: float = 0.05,
+        speed_floor: float = 0.05,
+        straightness_frames: tuple[int, ...] = (15, 31),
     ) -> None:
         self.rate_hz = rate_hz
         self.representation = representation
@@ -223,6 +241,17 @@ class MotionFeatureExtractor:
         self.smooth_frames = smooth_frames
         self.energy_frames = energy_frames
         self.pose_velocity = pose_velocity
+        self.speed_normalise = speed_normalise
+        self.shape = shape
+        self.direction = direction
+        self.shape_floor_m = shape_floor_m
+        self.speed_floor = speed_floor
+        self.straightness_frames = tuple(straightness_frames)
+
+    def params(self) -> dict:
+        """The constructor arguments (what a model file stores to rebuild the extractor)."""
+        keys = self.__init__.__code__.co_varnames[1 : self.__init__.__code__.co_argcount]
+        return {k: getattr(self, k) for k in keys}
 
     def check(self) -> None:
         if self.representation not in REPRESENTATIONS:
@@ -247,55 +276,63 @@ class MotionFeatureExtractor:
         if len(t) < 2:
             raise MotionlogError(f"{source}: needs at least 2 frames, got {len(t)}")
         grid = frame_grid(t, self.rate_hz)
-        values = resample(t, values, grid) if len(grid) != len(t) or np.any(grid != t) else values
+        n = len(grid)
+        values = resample(t, values, grid) if n != len(t) or np.any(grid != t) else values
         rots, trans = local_transforms(skel, names, values, source)
         pelvis = skel.pelvis
-        g_rot, g_pos = global_transforms(skel, rots, trans, upto=pelvis)
-        p_rot, p_pos = g_rot[:, pelvis], g_pos[:, pelvis]
+        w_rot, w_pos = global_transforms(skel, rots, trans)
+        p_rot, p_pos = w_rot[:, pelvis], w_pos[:, pelvis]
         head = heading_frames(skel, p_rot)
         head_t = np.swapaxes(head, 1, 2)
-        parts: list[np.ndarray] = []
-        below = [j for j in range(pelvis + 1, len(skel.names))]
+        below = list(range(pelvis + 1, len(skel.names)))
+        # joint positions relative to the pelvis in the heading frame (frames, J, 3) m
+        rel = np.einsum("nij,nkj->nki", head_t, w_pos[:, below] - p_pos[:, None])
+        tilt = (head_t @ p_rot)[:, :, :2].reshape(n, 6)
         if self.representation == "6d":
-            tilt = head_t @ p_rot
-            parts.append(tilt[:, :, :2].reshape(len(grid), 6))
             moving = [j for j in below if any(c.endswith("rotation") for c in skel.channels[j])]
-            moving = [j for j in moving if np.ptp(rots[:, j].reshape(len(grid), 9), 0).max() > 0]
-            if moving:
-                parts.append(rots[:, moving, :, :2].reshape(len(grid), -1))
+            moving = [j for j in moving if np.ptp(rots[:, j].reshape(n, 9), 0).max() > 0]
+            pose = np.concatenate([tilt, rots[:, moving, :, :2].reshape(n, -1)], axis=1)
         else:
-            w_rot, w_pos = global_transforms(skel, rots, trans)
-            rel = w_pos[:, below] - p_pos[:, None]
-            parts.append(np.einsum("nij,nkj->nki", head_t, rel).reshape(len(grid), -1))
-            tilt = head_t @ p_rot
-            parts.append(tilt[:, :, :2].reshape(len(grid), 6))
-        pose = np.concatenate(parts, axis=1)
-        if not self.velocity:
-            return pose, grid
+            pose = np.concatenate([rel.reshape(n, -1), tilt], axis=1)
+        parts = [pose]
         dt = 1.0 / self.rate_hz
-        vel = np.gradient(p_pos, dt, axis=0)
-        vel_h = np.einsum("nij,nj->ni", head_t, vel)
-        fwd = head[:, :, 0]
-        yaw = np.unwrap(np.arctan2(fwd[:, (skel.up_axis + 2) % 3], fwd[:, (skel.up_axis + 1) % 3]))
-        yaw_rate = np.gradient(yaw, dt)[:, None]
-        dpose = np.gradient(pose, dt, axis=0)
-        moving = [vel_h, yaw_rate, dpose] if self.pose_velocity else [vel_h, yaw_rate]
-        vel_all = _smooth(np.concatenate(moving, axis=1), self.smooth_frames)
-        # per-joint motion energy: RMS speed of each joint's block over ~0.5 s, so that a
-        # waving hand (fast, sign-changing velocity) differs from a still one in the mean
-        block = 3 if self.representation == "positions" else 6
-        n_blocks = (
-            (pose.shape[1] - 6) // block
-            if self.representation == "positions"
-            else (pose.shape[1] // 6)
-        )
-        sq = dpose[:, : n_blocks * block] ** 2
-        speed2 = sq.reshape(len(grid), n_blocks, block).sum(2)
-        energy = np.sqrt(_smooth(speed2, self.energy_frames))
-        # turning over about a gait cycle (the pelvis yaws back and forth within each
-        # stride; a turn is the part that does not average out)
-        slow = _smooth(np.concatenate([yaw_rate, vel_h], axis=1), 2 * self.energy_frames + 1)
-        return np.concatenate([pose, vel_all, energy, slow], axis=1), grid
+        joint_vel = np.gradient(rel, dt, axis=0)  # (frames, J, 3) m/s
+        if self.velocity:
+            vel_h = np.einsum("nij,nj->ni", head_t, np.gradient(p_pos, dt, axis=0))
+            fwd = head[:, :, 0]
+            up = skel.up_axis
+            yaw = np.unwrap(np.arctan2(fwd[:, (up + 2) % 3], fwd[:, (up + 1) % 3]))
+            yaw_rate = np.gradient(yaw, dt)[:, None]
+            dpose = np.gradient(pose, dt, axis=0)
+            # per-joint motion energy: RMS speed of each joint over ~0.5 s, so that a
+            # waving hand (fast, sign-changing velocity) differs from a still one in the mean
+            energy = np.sqrt(_smooth((joint_vel**2).sum(2), self.energy_frames))
+            if self.speed_normalise:
+                speed = np.sqrt((joint_vel**2).sum((1, 2)).mean()) + self.speed_floor
+                dpose, energy = dpose / speed, energy / speed
+            moving = [vel_h, yaw_rate, dpose] if self.pose_velocity else [vel_h, yaw_rate]
+            parts.append(_smooth(np.concatenate(moving, axis=1), self.smooth_frames))
+            parts.append(energy)
+            # turning over about a gait cycle (the pelvis yaws back and forth within each
+            # stride; a turn is the part that does not average out)
+            parts.append(
+                _smooth(np.concatenate([yaw_rate, vel_h], axis=1), 2 * self.energy_frames + 1)
+            )
+        if self.shape:
+            about = rel - rel.mean(0)
+            reach = np.linalg.norm(about, axis=2).max(0)
+            parts.append((about / (reach[None, :, None] + self.shape_floor_m)).reshape(n, -1))
+        if self.direction:
+            step = np.diff(rel, axis=0, prepend=rel[:1])  # m per frame
+            step_len = np.linalg.norm(step, axis=2)
+            flat = step.reshape(n, -1)
+            for w in self.straightness_frames:
+                net = np.linalg.norm(_smooth(flat, w).reshape(rel.shape), axis=2)
+                parts.append(net / (_smooth(step_len, w) + 1e-3))
+            v = _smooth(joint_vel.reshape(n, -1), self.smooth_frames).reshape(rel.shape)
+            unit = v / (np.linalg.norm(v, axis=2, keepdims=True) + self.speed_floor)
+            parts.append(unit.reshape(n, -1))
+        return np.concatenate(parts, axis=1), grid
 
     def integrated(
         self,

@@ -26,6 +26,10 @@ class SequenceCNNClassifier:
         Convolution width.
     epochs, lr, batch_size
         Adam training schedule.
+    stretch
+        Training-time augmentation: every epoch each training sequence is resampled in
+        time by a factor drawn log-uniformly from [1/stretch, stretch] (a slower or faster
+        performance of the same motion); 1 turns it off.
     random_state
         Torch seed (training is deterministic on CPU for a seed).
 
@@ -42,12 +46,14 @@ class SequenceCNNClassifier:
         epochs: int = 30,
         lr: float = 3e-3,
         batch_size: int = 32,
+        stretch: float = 2.0,
         random_state: int = 0,
     ) -> None:
         self.channels = channels
         self.epochs = epochs
         self.lr = lr
         self.batch_size = batch_size
+        self.stretch = stretch
         self.random_state = random_state
 
     def _net(self, d: int, n_classes: int):
@@ -102,9 +108,10 @@ class SequenceCNNClassifier:
         batches = [order[i : i + self.batch_size] for i in range(0, len(order), self.batch_size)]
         self.net_.train()
         for _ in range(self.epochs):
+            factors = np.exp(rng.uniform(-1, 1, len(sequences)) * np.log(self.stretch))
             for bi in rng.permutation(len(batches)):
                 idx = batches[bi]
-                x, m = self._batch([sequences[i] for i in idx])
+                x, m = self._batch([_time_stretch(sequences[i], factors[i]) for i in idx])
                 loss = torch.nn.functional.cross_entropy(self.net_(x, m), torch.from_numpy(y[idx]))
                 opt.zero_grad()
                 loss.backward()
@@ -121,3 +128,15 @@ class SequenceCNNClassifier:
                 x, m = self._batch([s])
                 out.append(self.classes_[int(self.net_(x, m).argmax(1)[0])])
         return out
+
+
+def _time_stretch(x: np.ndarray, factor: float) -> np.ndarray:
+    """``x`` (frames, D) linearly resampled to ``factor`` times as many frames."""
+    n = len(x)
+    m = max(2, int(round(n * factor)))
+    if m == n:
+        return x
+    pos = np.linspace(0, n - 1, m)
+    lo = np.minimum(pos.astype(int), n - 2)
+    w = (pos - lo)[:, None]
+    return x[lo] * (1 - w) + x[lo + 1] * w

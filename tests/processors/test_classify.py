@@ -92,6 +92,63 @@ def test_features_ignore_heading_and_angle_wrap():
     assert np.all(np.abs(np.diff(base, axis=0)) < 1.0)  # no jump at +-180 deg
 
 
+def test_invariant_features_ignore_tempo_and_size():
+    """A hand path performed slower or larger gives the same speed-normalised velocity,
+    shape and direction features (at the same phase of the motion)."""
+    doc = {
+        "up_axis": "y",
+        "joints": [
+            {
+                "name": "Hips",
+                "parent": None,
+                "offset": [0, 1, 0],
+                "channels": ["Xposition", "Yposition", "Zposition"],
+            },
+            {"name": "Leg_L", "parent": "Hips", "offset": [0.1, 0, 0], "channels": []},
+            {"name": "Leg_R", "parent": "Hips", "offset": [-0.1, 0, 0], "channels": []},
+            {
+                "name": "Hand",
+                "parent": "Hips",
+                "offset": [0, 0.5, 0],
+                "channels": ["Xposition", "Yposition", "Zposition"],
+            },
+        ],
+    }
+    skel = SkeletonModel.from_hierarchy(doc)
+    names = skel.channel_names()
+    fx = MotionFeatureExtractor(speed_normalise=True, shape=True, direction=True, speed_floor=1e-3)
+
+    def hand_path(duration: float, size: float) -> np.ndarray:
+        t = np.arange(int(round(duration * 30)) + 1) / 30.0
+        phase = t / duration
+        v = np.zeros((len(t), len(names)))
+        v[:, names.index("Hips.Yposition")] = 1.0
+        v[:, names.index("Hand.Xposition")] = size * np.sin(2 * np.pi * 3 * phase)  # a wave
+        v[:, names.index("Hand.Yposition")] = 0.5 + size * phase  # while rising
+        return fx.body(skel, names, v, t)[0]
+
+    base = hand_path(2.0, 1.0)
+    slow = hand_path(4.0, 1.0)[::2]  # twice as long, compared at the same phases
+    large = hand_path(2.0, 2.0)
+    # columns: pose (3 joints x 3 + 6 tilt), root velocity (3), heading rate (1), pose
+    # velocity (15), energy (3), turning (4), shape (9), straightness (2 x 3), direction (9)
+    pose_vel = slice(19, 28)
+    shape = slice(41, 50)
+    direction = slice(56, 65)
+    keep = slice(6, -6)  # away from the ends, where the moving averages shrink
+    assert base.shape[1] == 65
+    # (a 5-frame moving average smooths a slower motion less: within 10 %)
+    assert (
+        np.abs(slow[keep, pose_vel] - base[keep, pose_vel]).max()
+        < 0.1 * np.abs(base[keep, pose_vel]).max()
+    )
+    assert np.allclose(slow[keep, shape], base[keep, shape], atol=0.02)
+    assert np.allclose(large[:, shape], base[:, shape], atol=0.05)  # 5 cm floor
+    assert np.allclose(large[:, direction], base[:, direction], atol=0.01)
+    assert np.allclose(large[:, pose_vel], base[:, pose_vel], atol=1e-3)
+    assert np.ptp(base[:, direction]) > 1.0  # and the features do move
+
+
 @needs_bandai
 def test_two_bandai_contents_are_separated():
     files = {
@@ -142,7 +199,7 @@ def test_fingers_tell_a_task_pair_apart(task_logs):
         for c in load_clips([str(p) for p in task_logs], "annotation:/annotations/task")
         if c.label in pair
     ]
-    fx = MotionFeatureExtractor()
+    fx = MotionFeatureExtractor(representation="6d")
     acc = {}
     for fingers in (False, True):
         ok = n = 0
