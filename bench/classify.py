@@ -182,9 +182,17 @@ def eval_data(folder: Path, model_path: Path | None, labels: str) -> dict:
     clips = load_clips([str(folder)], labels)
     fx = MotionFeatureExtractor(**model["features"])
     clf = model["classifier"]
-    pred = clf.predict([c.features(fx, model["fingers"]) for c in clips])
+    t0, c0 = time.perf_counter(), time.process_time()
+    xs = [c.features(fx, model["fingers"]) for c in clips]
+    pred = clf.predict(xs)
+    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
     acc = float(np.mean([p == c.label for p, c in zip(pred, clips, strict=True)]))
-    log(f"{folder}: accuracy {acc:.3f} on {len(clips)} clips with {path}")
+    motion_s = sum(len(x) for x in xs) / fx.rate_hz
+    log(
+        f"{folder}: accuracy {acc:.3f} on {len(clips)} clips with {path}; features + forward "
+        f"algorithm {motion_s / wall:.0f}x real time by wall clock, {motion_s / cpu:.0f}x per "
+        "CPU second"
+    )
     return {"acc": acc, "n": len(clips)}
 
 
