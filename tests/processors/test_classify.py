@@ -301,6 +301,23 @@ def test_train_refuses_bad_labels_in_one_line(task_logs, tmp_path, labels, expec
     assert not (tmp_path / "m.pkl").exists()
 
 
+def test_train_refuses_unknown_invariant_block_in_one_line(task_logs, tmp_path):
+    r = _run(
+        "train",
+        "classify",
+        str(task_logs[0]),
+        "--labels",
+        "annotation:/annotations/task",
+        "--invariant",
+        "speed,tempo",
+        "-o",
+        str(tmp_path / "m.pkl"),
+    )
+    assert r.returncode == 2
+    assert "--invariant 'tempo'" in r.stderr and len(r.stderr.strip().splitlines()) == 1
+    assert not (tmp_path / "m.pkl").exists()
+
+
 def test_train_refuses_empty_class_in_one_line(task_logs, tmp_path):
     csv = tmp_path / "segments.csv"
     csv.write_text(
