@@ -35,6 +35,7 @@ from typing import Any
 import numpy as np
 import torch
 from torch import nn
+from torch.nn import functional as F
 
 from motionlog.capture.importers.bvh import parse_bvh
 from motionlog.schemas.errors import MotionlogError
@@ -89,12 +90,16 @@ class MotionGenerator:
         kind: str = "vae",
         adversarial: bool = True,
         near_sampling: bool = True,
-        epochs: int = 60,
-        batch_size: int = 16,
-        lr: float = 2e-3,
-        frames: int = 48,
+        epochs: int = 150,
+        batch_size: int = 8,
+        lr: float | None = None,
+        frames: int = 32,
         beta: float = 0.05,
         adv_weight: float = 0.02,
+        adv_loss: str = "features",
+        adv_start: float = 0.5,
+        adv_near: bool = True,
+        dis_lr: float = 2e-4,
         near_n: int = 2,
         seed: int = 0,
     ) -> None:
@@ -107,12 +112,17 @@ class MotionGenerator:
         self.frames = frames
         self.beta = beta
         self.adv_weight = adv_weight
+        self.adv_loss = adv_loss
+        self.adv_start = adv_start
+        self.adv_near = adv_near
+        self.dis_lr = dis_lr
         self.near_n = near_n
         self.seed = seed
 
     def params(self) -> dict[str, Any]:
-        keys = ("kind", "adversarial", "near_sampling", "epochs", "batch_size", "lr",
-                "frames", "beta", "adv_weight", "near_n", "seed")  # fmt: skip
+        keys = ("kind", "adversarial", "near_sampling", "epochs", "batch_size", "lr", "frames",
+                "beta", "adv_weight", "adv_loss", "adv_start", "adv_near", "dis_lr", "near_n",
+                "seed")  # fmt: skip
         return {k: getattr(self, k) for k in keys}
 
     # ----------------------------------------------------------------------------- training
@@ -140,17 +150,14 @@ class MotionGenerator:
         x = self._prepare(clips)
         dim = x.shape[-1]
         t0 = time.perf_counter()
-        if self.kind == "vae":
-            self.model_ = MotionVAE(dim, self.frames)
-        else:
-            self.model_ = MotionGAN(dim, self.frames)
-        use_dis = self.kind == "gan" or self.adversarial
+        vae = self.kind == "vae"
+        self.model_ = MotionVAE(dim, self.frames) if vae else MotionGAN(dim, self.frames)
+        use_dis = not vae or self.adversarial
         dis = nn.ModuleList([FrameDiscriminator(dim), SequenceDiscriminator(dim)])
-        betas = (0.5, 0.999) if self.kind == "gan" else (0.9, 0.999)
-        lr_g = self.lr if self.kind == "vae" else min(self.lr, 2e-4)
-        opt_g = torch.optim.Adam(self.model_.parameters(), lr=lr_g, betas=betas)
-        opt_d = torch.optim.Adam(dis.parameters(), lr=min(self.lr, 2e-4), betas=(0.5, 0.999))
-        bce = nn.BCEWithLogitsLoss()
+        lr = self.lr if self.lr is not None else (2e-3 if vae else 2e-4)
+        betas = (0.9, 0.999) if vae else (0.5, 0.999)
+        opt_g = torch.optim.Adam(self.model_.parameters(), lr=lr, betas=betas)
+        opt_d = torch.optim.Adam(dis.parameters(), lr=self.dis_lr, betas=(0.5, 0.999))
         gen = torch.Generator().manual_seed(self.seed)
         curves: dict[str, list[float]] = {}
         bar = tqdm(range(self.epochs), desc=f"train {self._label()}", disable=not progress,
@@ -159,36 +166,29 @@ class MotionGenerator:
             sums: dict[str, float] = {}
             order = torch.randperm(len(x), generator=gen)
             batches = [order[i : i + self.batch_size] for i in range(0, len(x), self.batch_size)]
+            adv_w = self._adv_ramp(epoch) if vae else 1.0
             for idx in batches:
                 real = x[idx]
-                if self.kind == "vae":
+                if vae:
                     fake, mu, logvar = self.model_(real)
                     recon = ((fake - real) ** 2).mean()
                     kl = -0.5 * (1 + logvar - mu**2 - logvar.exp()).sum(1).mean()
                     kl = kl / (real.shape[1] * real.shape[2])
                     loss = recon + self.beta * kl
                     parts = {"recon": recon.item(), "kl": kl.item()}
+                    fakes = [fake, self.model_.decoder(self._prior(len(real), gen))]
+                    if self.adv_near and len(real) > 1:
+                        fakes.append(self.model_.decoder(self._near(mu, logvar, gen)))
                 else:
-                    z = torch.randn(len(real), self.model_.latent, generator=gen)
-                    fake = self.model_(z)
-                    loss = torch.zeros(())
-                    parts = {}
-                if use_dis:
-                    fakes = [fake]
-                    if self.kind == "vae":  # VAE-GAN: prior samples are judged too
-                        z = torch.randn(len(real), self.model_.latent, generator=gen)
-                        fakes.append(self.model_.decoder(z))
-                    d_loss = sum(self._dis_loss(dis, real, f.detach(), bce) for f in fakes)
+                    fakes = [self.model_(self._prior(len(real), gen))]
+                    loss, parts = torch.zeros(()), {}
+                if use_dis and adv_w > 0:
+                    d_loss = sum(self._dis_loss(dis, real, f.detach()) for f in fakes)
                     opt_d.zero_grad()
                     d_loss.backward()
                     opt_d.step()
-                    if self.kind == "vae":
-                        adv = sum(self._feature_matching(dis, real, f) for f in fakes)
-                        ramp = min(1.0, (epoch + 1) / max(1, self.epochs // 2))
-                        loss = loss + ramp * self.adv_weight * adv
-                    else:
-                        adv = self._gen_loss(dis, fake, bce)
-                        loss = loss + adv
+                    adv = sum(self._gen_loss(dis, real, f) for f in fakes)
+                    loss = loss + adv_w * self.adv_weight * adv
                     parts.update({"adv_g": adv.item(), "dis": d_loss.item()})
                 opt_g.zero_grad()
                 loss.backward()
@@ -203,38 +203,53 @@ class MotionGenerator:
         self.losses_ = curves
         self.train_seconds_ = time.perf_counter() - t0
         self.model_.eval()
-        if self.kind == "vae":
+        if vae:
             with torch.no_grad():
                 mu, logvar = self.model_.encoder(x)
             self.latents_ = (mu.numpy().astype(np.float64), logvar.numpy().astype(np.float64))
         return self
 
+    def _prior(self, n: int, gen: torch.Generator) -> torch.Tensor:
+        return torch.randn(n, self.model_.latent, generator=gen)
+
     @staticmethod
-    def _dis_loss(dis: nn.ModuleList, real: torch.Tensor, fake: torch.Tensor, bce) -> torch.Tensor:
+    def _near(mu: torch.Tensor, logvar: torch.Tensor, gen: torch.Generator) -> torch.Tensor:
+        """Codes sampled near pairs of the batch's clips (the seed's Eq. 2 with n = 2)."""
+        other = torch.roll(torch.arange(len(mu)), 1)
+        m = 0.5 * (mu + mu[other])
+        var = 0.5 * (logvar.exp() + logvar[other].exp())
+        return m + var.sqrt() * torch.randn(m.shape, generator=gen)
+
+    def _adv_ramp(self, epoch: int) -> float:
+        """The VAE's adversarial weight factor: 0 before ``adv_start`` (the reconstruction is
+        learnt first), then linear to 1 over the next tenth of the epochs."""
+        start = self.adv_start * self.epochs
+        return float(np.clip((epoch + 1 - start) / max(1.0, 0.1 * self.epochs), 0.0, 1.0))
+
+    def _dis_loss(self, dis: nn.ModuleList, real: torch.Tensor, fake: torch.Tensor
+                  ) -> torch.Tensor:  # fmt: skip
+        """Binary cross-entropy of both discriminators, real labels smoothed to 0.9."""
         out = torch.zeros(())
         for d in dis:
             lr_, lf = d(real), d(fake)
-            out = out + bce(lr_, torch.ones_like(lr_)) + bce(lf, torch.zeros_like(lf))
+            out = out + F.binary_cross_entropy_with_logits(lr_, torch.full_like(lr_, 0.9))
+            out = out + F.binary_cross_entropy_with_logits(lf, torch.zeros_like(lf))
         return out
 
-    @staticmethod
-    def _feature_matching(dis: nn.ModuleList, real: torch.Tensor, fake: torch.Tensor
-                          ) -> torch.Tensor:  # fmt: skip
-        """Squared distance between the mean discriminator features of real and generated
-        motions (per frame for Dis^f, per sequence for Dis^s), mean over features."""
+    def _gen_loss(self, dis: nn.ModuleList, real: torch.Tensor, fake: torch.Tensor
+                  ) -> torch.Tensor:  # fmt: skip
+        """The generator's adversarial loss: non-saturating BCE (``adv_loss="bce"``) or the
+        squared distance between mean discriminator features of real and generated motions
+        (``"features"``: per frame for Dis^f, per sequence for Dis^s)."""
         out = torch.zeros(())
         for d in dis:
-            fr, ff = d.features(real), d.features(fake)
-            dims = tuple(range(fr.dim() - 1))
-            out = out + ((fr.mean(dims).detach() - ff.mean(dims)) ** 2).mean()
-        return out
-
-    @staticmethod
-    def _gen_loss(dis: nn.ModuleList, fake: torch.Tensor, bce) -> torch.Tensor:
-        out = torch.zeros(())
-        for d in dis:
-            lf = d(fake)
-            out = out + bce(lf, torch.ones_like(lf))
+            if self.adv_loss == "bce":
+                lf = d(fake)
+                out = out + F.binary_cross_entropy_with_logits(lf, torch.ones_like(lf))
+            else:
+                fr, ff = d.features(real), d.features(fake)
+                dims = tuple(range(fr.dim() - 1))
+                out = out + ((fr.mean(dims).detach() - ff.mean(dims)) ** 2).mean()
         return out
 
     def _label(self) -> str:
