@@ -198,7 +198,7 @@ class MotionGenerator:
                 for k, v in parts.items():
                     sums[k] = sums.get(k, 0.0) + v * len(idx)
             for k, v in sums.items():
-                curves.setdefault(k, []).append(v / len(x))
+                curves.setdefault(k, [float("nan")] * epoch).append(v / len(x))
             bar.set_postfix(loss=f"{curves['loss'][-1]:.4f}")
         self.losses_ = curves
         self.train_seconds_ = time.perf_counter() - t0
@@ -384,8 +384,8 @@ def plot_losses(losses: dict[str, list[float]], path: str | Path, title: str = "
 
     fig, ax = plt.subplots(figsize=(7, 4), dpi=100)
     for name, values in losses.items():
-        ax.plot(np.arange(1, len(values) + 1), values, label=name)
-    if all(min(v) > 0 for v in losses.values() if v):
+        ax.plot(np.arange(1, len(values) + 1), values, label=name)  # nan before a term starts
+    if all(np.nanmin(v) > 0 for v in losses.values() if v):
         ax.set_yscale("log")
     ax.set_xlabel("epoch")
     ax.set_ylabel("loss (per element / per logit)")
@@ -399,4 +399,6 @@ def plot_losses(losses: dict[str, list[float]], path: str | Path, title: str = "
 
 
 def losses_json(losses: dict[str, list[float]]) -> str:
-    return json.dumps({k: [round(x, 6) for x in v] for k, v in losses.items()})
+    """The curves as JSON (null for the epochs before a term starts)."""
+    return json.dumps({k: [round(x, 6) if np.isfinite(x) else None for x in v]
+                       for k, v in losses.items()})  # fmt: skip

@@ -32,7 +32,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     _inputs(v, required=False)
     v.add_argument("--model", help="model from `motionlog train augment` (default: train one "
                    "on the inputs and keep it in the output folder)")  # fmt: skip
-    v.add_argument("--epochs", type=int, default=60, help="epochs when training (default 60)")
+    v.add_argument("--epochs", type=int, default=150, help="epochs when training (default 150)")
     v.add_argument("--no-adversarial", action="store_true", help="train without discriminators")
     v.add_argument("--no-near-sampling", action="store_true",
                    help="sample z ~ N(0, I) instead of near the inputs")  # fmt: skip
@@ -60,12 +60,14 @@ def register_trainer(kinds: argparse._SubParsersAction) -> None:
     tr.add_argument("--no-adversarial", action="store_true", help="VAE without discriminators")
     tr.add_argument("--no-near-sampling", action="store_true",
                     help="the model samples z ~ N(0, I) by default")  # fmt: skip
-    tr.add_argument("--epochs", type=int, default=60, help="epochs (default 60)")
-    tr.add_argument("--frames", type=int, default=48, help="time-normalised length (48)")
-    tr.add_argument("--batch-size", type=int, default=16)
-    tr.add_argument("--lr", type=float, default=2e-3)
+    tr.add_argument("--epochs", type=int, default=150, help="epochs (default 150)")
+    tr.add_argument("--frames", type=int, default=32, help="time-normalised length (32)")
+    tr.add_argument("--batch-size", type=int, default=8)
+    tr.add_argument("--lr", type=float, help="Adam lr (default 2e-3 VAE, 2e-4 GAN)")
     tr.add_argument("--beta", type=float, default=0.05, help="KL weight (default 0.05)")
     tr.add_argument("--adv-weight", type=float, default=0.02, help="adversarial weight (0.02)")
+    tr.add_argument("--adv-start", type=float, default=0.5,
+                    help="share of epochs before the adversarial term starts (0.5)")  # fmt: skip
     tr.add_argument("--seed", type=int, default=0)
     tr.add_argument("--plot", help="loss-curve PNG (default: MODEL with .losses.png)")
     tr.set_defaults(func=run_train)
@@ -179,7 +181,7 @@ def run_train(args: argparse.Namespace) -> int:
         kind=args.kind, adversarial=not args.no_adversarial,
         near_sampling=not args.no_near_sampling, epochs=args.epochs, batch_size=args.batch_size,
         lr=args.lr, frames=args.frames, beta=args.beta, adv_weight=args.adv_weight,
-        seed=args.seed,
+        adv_start=args.adv_start, seed=args.seed,
     ).fit(clips, progress=True)  # fmt: skip
     out = Path(args.output)
     model.save(out, {"command": _command(), "content": args.content})

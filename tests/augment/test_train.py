@@ -23,8 +23,9 @@ def test_few_epoch_vae_training_lowers_the_loss(adversarial, tmp_path):
     assert len(recon) == 15
     assert np.mean(recon[-3:]) < 0.8 * np.mean(recon[:3])
     assert gen.losses_["loss"][-1] < gen.losses_["loss"][0]
-    if adversarial:
-        assert {"adv_g", "dis"} <= set(gen.losses_)
+    if adversarial:  # the discriminators start after the warm-up (half the epochs)
+        adv = np.array(gen.losses_["adv_g"])
+        assert len(adv) == 15 and np.isnan(adv[:7]).all() and np.isfinite(adv[7:]).all()
     png = plot_losses(gen.losses_, tmp_path / "losses.png")
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
