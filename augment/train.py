@@ -90,7 +90,7 @@ class MotionGenerator:
         kind: str = "vae",
         adversarial: bool = True,
         near_sampling: bool = True,
-        epochs: int = 150,
+        epochs: int = 100,
         batch_size: int = 8,
         lr: float | None = None,
         frames: int = 32,

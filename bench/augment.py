@@ -50,7 +50,7 @@ METHODS = ("original", "gan", "vae", "vae_adv", "vae_near", "vae_both", "ik", "i
 LEARNED = ("gan", "vae", "vae_adv", "vae_near", "vae_both")
 GAIT_CONTENTS = ("walk", "walk-turn-left", "walk-turn-right", "run")
 VALIDATION_IDS = ("007", "008")
-EPOCHS, FRAMES, BATCH = 150, 32, 8
+EPOCHS, FRAMES, BATCH = 100, 32, 8
 ADV_WEIGHT, ADV_LOSS, ADV_START, DIS_LR = 0.02, "features", 0.5, 2e-4
 GAN_LR, GAN_LOSS = 2e-4, "bce"
 SEED_TABLE = {  # seed 004, Table 1 (HDM05, Euler angles): min-DTW, MMD
@@ -222,7 +222,7 @@ def main() -> None:
     ap.add_argument("--dis-lr", type=float, default=DIS_LR, help="VAE discriminators' Adam lr")
     ap.add_argument("--gan-lr", type=float, default=GAN_LR, help="GAN Adam lr (both nets)")
     ap.add_argument("--gan-loss", choices=("features", "bce"), default=GAN_LOSS)
-    ap.add_argument("--n", type=int, default=100, help="generated motions per method")
+    ap.add_argument("--n", type=int, default=60, help="generated motions per method")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument(
         "--physics",
