@@ -19,8 +19,9 @@ motion resampled to 32 frames and flattened; Gaussian kernel, h^2 = median squar
 over the content's real clips, train + test, fixed for all methods). ``--n`` motions per method.
 
     python bench/augment.py [--contents walk,wave-both-hands,raise-up-both-hands]
-        [--epochs 60] [--frames 48] [--adv-weight 0.02] [--n 100]
-        [--train DIR] [--test DIR] [--plots DIR] [--json]
+        [--epochs 100] [--frames 32] [--batch-size 8] [--adv-weight 0.02] [--n 60]
+        [--validate] [--physics 10] [--workers 2] [--train DIR] [--test DIR] [--plots DIR]
+        [--json]
 """
 
 from __future__ import annotations
