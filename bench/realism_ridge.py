@@ -13,6 +13,7 @@ on the same held-out clips. Clips: the first ``--clips`` of a seed-0 shuffle of 
 from __future__ import annotations
 
 import argparse
+import json
 
 import numpy as np
 from threadpoolctl import threadpool_limits
@@ -36,6 +37,7 @@ def main() -> None:
     ap.add_argument("files", nargs="+", help="BVH clips (one motion each)")
     ap.add_argument("--clips", type=int, default=90, help="clips taken from a seed-0 shuffle")
     ap.add_argument("--folds", type=int, default=6)
+    ap.add_argument("--json", action="store_true", help="print the figures as one JSON line last")
     args = ap.parse_args()
     threadpool_limits(1)
     files = sorted(args.files)
@@ -68,6 +70,13 @@ def main() -> None:
         ratio = np.mean(np.array(ridge[lam]) / np.array(zero))
         print(f"ridge lambda {lam:g}: held-out {np.mean(ridge[lam]):.3f} "
               f"({ratio:.2f} x R = 0), training folds {np.mean(fit[lam]):.3f}")  # fmt: skip
+    if args.json:
+        print(json.dumps({
+            "clips": n_clips, "windows": len(w.basic), "folds": args.folds,
+            "zero_predictor_test": float(np.mean(zero)),
+            "ridge": {f"{lam:g}": {"test": float(np.mean(ridge[lam])),
+                                   "train": float(np.mean(fit[lam]))} for lam in LAMBDAS},
+        }))  # fmt: skip
 
 
 if __name__ == "__main__":
