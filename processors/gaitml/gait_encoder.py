@@ -15,22 +15,19 @@ from __future__ import annotations
 import numpy as np
 
 from motionlog.schemas import catalogue
-from motionlog.schemas.errors import MotionlogError
 
-from ..runtime import Batch, Context, Outputs, Param, Port, Processor
-from .calibration import SubjectCalibration
+from ..runtime import Batch, Context, Outputs, Param, Port
 from .chunked import ChunkQueue, windows_of
 from .frames import to_frame
 from .inference import encoder_outputs
 from .kalman import GaitKalmanTracker
-from .modelfile import GaitModel
-from .session import BODY_RECORD, body_vector
+from .learned import LearnedGaitProcessor
 
 PHASE_OUT = "/gait/phase_imu"
 VELOCITY_OUT = "/gait/velocity_imu"
 
 
-class GaitEncoder(Processor):
+class GaitEncoder(LearnedGaitProcessor):
     name = "gait.encoder"
     version = "1"
     description = "gait phase and pelvis velocity from the pelvis IMU (Bi-LSTM, seed 003)"
@@ -50,33 +47,15 @@ class GaitEncoder(Processor):
         Param("batch", int, 256, "windows per forward pass (outputs wait for a full batch)"),
         Param("walking_speed", float, 0.3, "m/s: |v_x| above this counts as walking"),
     )
-    max_delay = 5.0
-    context = (BODY_RECORD,)  # the lab's body record, for a model conditioned on it
+    kind = "encoder"
     model_file = "gait_encoder.pt"
 
-    def check(self) -> None:
-        if not 1 <= self.params["batch"] <= 400:
-            raise MotionlogError(
-                f"processor {self.name}: batch must be 1..400 (at 100 Hz, within max_delay), "
-                f"got {self.params['batch']}"
-            )
-
     def setup(self, ctx: Context) -> None:
-        import torch
-
-        torch.set_num_threads(1)
-        self.ctx = ctx  # the stream's body record arrives here before each reset()
-        self.model = GaitModel.load(ctx.model_path, "encoder")
-        self.window = int(self.model.config["window"])
+        super().setup(ctx)
         self.frame = str(self.model.config["frame"])
-        self.calibration = None
-        if self.params["calibration"] is not None:
-            self.calibration = SubjectCalibration.load(self.params["calibration"])
-            self.calibration.check_model("encoder", self.model, f"processor {self.name}")
 
     def reset(self) -> None:
-        body = body_vector(self.ctx.attachments, f"processor {self.name}")
-        self.condition = self.model.condition_of(body, f"processor {self.name}")
+        super().reset()
         self.queue = ChunkQueue(self.window, 6, self.params["batch"])
         self.tracker = GaitKalmanTracker(steady_dt=0.01) if self.params["track"] else None
 

@@ -16,12 +16,11 @@ import numpy as np
 
 from motionlog.schemas import catalogue
 
-from ..runtime import Batch, Context, Outputs, Param, Port, Processor
-from .calibration import SubjectCalibration
+from ..runtime import Batch, Context, Outputs, Param, Port
 from .chunked import ChunkQueue, windows_of
 from .inference import decoder_features, decoder_outputs, phase_of_features
-from .modelfile import GaitModel
-from .session import BODY_RECORD, DECODER_JOINTS, body_vector
+from .learned import LearnedGaitProcessor
+from .session import DECODER_JOINTS
 
 SOURCES = {"encoder": "/gait/phase_imu", "fourier": "/synth/gait_state"}
 JOINTS_OUT = "/synth/joint_states"
@@ -36,7 +35,7 @@ def _same_list(names: list[str], n: int) -> np.ndarray:
     return col
 
 
-class SynthDecoder(Processor):
+class SynthDecoder(LearnedGaitProcessor):
     name = "synth.decoder"
     version = "1"
     description = "hip/knee flexion and pelvis displacement from velocity and phase (MLP)"
@@ -53,37 +52,18 @@ class SynthDecoder(Processor):
         ),
         Param("batch", int, 256, "windows per forward pass (outputs wait for a full batch)"),
     )
-    max_delay = 5.0
-    context = (BODY_RECORD,)  # the lab's body record, for a model conditioned on it
+    kind = "decoder"
     model_file = "synth_decoder.pt"
-
-    def check(self) -> None:
-        from motionlog.schemas.errors import MotionlogError
-
-        if not 1 <= self.params["batch"] <= 400:
-            raise MotionlogError(
-                f"processor {self.name}: batch must be 1..400, got {self.params['batch']}"
-            )
 
     def input_ports(self) -> list[Port]:
         return [Port(SOURCES[self.params["source"]], catalogue.GAIT_STATE)]
 
     def setup(self, ctx: Context) -> None:
-        import torch
-
-        torch.set_num_threads(1)
-        self.ctx = ctx  # the stream's body record arrives here before each reset()
-        self.model = GaitModel.load(ctx.model_path, "decoder")
-        self.window = int(self.model.config["window"])
+        super().setup(ctx)
         self.phase_input = str(self.model.config["phase_input"])
-        self.calibration = None
-        if self.params["calibration"] is not None:
-            self.calibration = SubjectCalibration.load(self.params["calibration"])
-            self.calibration.check_model("decoder", self.model, f"processor {self.name}")
 
     def reset(self) -> None:
-        body = body_vector(self.ctx.attachments, f"processor {self.name}")
-        self.condition = self.model.condition_of(body, f"processor {self.name}")
+        super().reset()
         width = 4 if self.phase_input == "sincos" else 3
         self.queue = ChunkQueue(self.window, width, self.params["batch"])
 
