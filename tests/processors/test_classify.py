@@ -324,27 +324,16 @@ def test_train_refuses_empty_class_in_one_line(task_logs, tmp_path):
         f"file,start_s,end_s,label\n{task_logs[0].name},2,5,reach\n"
         f"{task_logs[0].name},500,510,wave\n"
     )
-    r = _run(
-        "train",
-        "classify",
-        str(task_logs[0]),
-        "--labels",
-        f"csv:{csv}",
-        "-o",
-        str(tmp_path / "m.pkl"),
-    )
+
+    def train():
+        return _run("train", "classify", str(task_logs[0]), "--labels", f"csv:{csv}",
+                    "-o", str(tmp_path / "m.pkl"))  # fmt: skip
+
+    r = train()
     assert r.returncode == 2
     assert "no body frames" in r.stderr and len(r.stderr.strip().splitlines()) == 1, r.stderr
     csv.write_text(f"file,start_s,end_s,label\n{task_logs[0].name},2,5,\n")
-    r = _run(
-        "train",
-        "classify",
-        str(task_logs[0]),
-        "--labels",
-        f"csv:{csv}",
-        "-o",
-        str(tmp_path / "m.pkl"),
-    )
+    r = train()
     assert r.returncode == 2 and "empty label" in r.stderr
 
 
