@@ -1,8 +1,8 @@
 """Gait events, phase, pelvis velocity and joint angles against the simulator's truth.
 
 On simulated sessions of subjects and seeds that no test or tuning used (default subjects
-31-36, seeds 301-302, 120 s each; tests and tuning use subjects 1-24 and seeds below
-100, tuning subjects 1-24 / seeds 3-8): every method of ``motionlog.processors.gait`` on the rig's own
+31-36, seeds 301-302, 120 s each; tests use subjects 1-24 and seeds below 100, tuning
+subjects 1-24 / seeds 3-8): every method of ``motionlog.processors.gait`` on the rig's own
 sensors, each device's samples put on true time with the simulator's stated clocks (so the
 figures are the methods' own, without the sync error of < 1 ms on top), scored against
 ``motionlog.truth``:
