@@ -1,10 +1,13 @@
 """Pelvis velocity from the pelvis markers, in the frame of each walk (seed 003's labels).
 
 The mid-hip point of the fitted pelvis (:mod:`.pelvis`) is differentiated with a
-Savitzky-Golay filter (a local quadratic over ``window_s``, which keeps the double
-sinusoid of walking and removes marker noise). Each walk (horizontal speed above
-``min_speed`` for a while) gets one heading, the direction from where it starts to where
-it ends, and the velocity is expressed in it: v_x along the walk, v_y to its left, v_z up.
+Savitzky-Golay filter (a local cubic, which keeps the double sinusoid of walking and
+removes marker noise): over ``window_s`` on the floor and over the shorter
+``vertical_window_s`` upwards, where the bounce at twice the step rate (~4 Hz, with
+harmonics) is the signal and a 0.1 s quadratic's derivative loses ~12 % of it. Each
+walk (horizontal speed above ``min_speed`` for a while) gets one heading, the direction
+from where it starts to where it ends, and the velocity is expressed in it: v_x along the
+walk, v_y to its left, v_z up.
 Outside walks the heading is the pelvis' own (its x axis on the floor).
 """
 
@@ -22,7 +25,8 @@ from .rigid import interpolate_gaps
 
 @dataclass
 class PelvisVelocityEstimator:
-    """Parameters: ``window_s`` (Savitzky-Golay window), ``min_speed`` (m/s, walking),
+    """Parameters: ``window_s`` / ``vertical_window_s`` (Savitzky-Golay windows, horizontal
+    and vertical, s), ``min_speed`` (m/s, walking),
     ``template``/``hip_half_width`` (the marker protocol, see :class:`PelvisTracker`).
 
     Attributes
@@ -35,7 +39,8 @@ class PelvisVelocityEstimator:
     speed_ : (N,) m/s, horizontal speed averaged over a stride (~1 s)
     """
 
-    window_s: float = 0.1
+    window_s: float = 0.2
+    vertical_window_s: float = 0.1
     min_speed: float = 0.3
     template: np.ndarray | None = None
     hip_half_width: float | None = None
@@ -49,7 +54,8 @@ class PelvisVelocityEstimator:
         pos = pel.origin_
         dt = float(np.median(np.diff(t)))
         win = max(5, int(round(self.window_s / dt)) | 1)
-        if n < win:  # too short to differentiate: nothing to say
+        win_z = max(5, int(round(self.vertical_window_s / dt)) | 1)
+        if n < max(win, win_z):  # too short to differentiate: nothing to say
             self.velocity_ = self.world_velocity_ = np.full((n, 3), np.nan)
             self.position_ = pel.origin_
             self.heading_ = np.zeros(n)
@@ -59,7 +65,13 @@ class PelvisVelocityEstimator:
         ok = np.isfinite(pos).all(axis=1)
         filled = interpolate_gaps(t, pos, 10.0)
         filled = np.where(np.isfinite(filled), filled, 0.0)
-        vel = savgol_filter(filled, win, 2, deriv=1, delta=dt, axis=0, mode="interp")
+        vel = np.concatenate(
+            [
+                savgol_filter(filled[:, :2], win, 3, deriv=1, delta=dt, axis=0, mode="interp"),
+                savgol_filter(filled[:, 2:], win_z, 3, deriv=1, delta=dt, axis=0, mode="interp"),
+            ],
+            axis=1,
+        )
         vel[~ok] = np.nan
         fx = pel.rot_[:, :, 0]
         heading = np.arctan2(fx[:, 1], fx[:, 0])
