@@ -9,6 +9,7 @@ import sys
 
 def register(sub: argparse._SubParsersAction) -> None:
     from motionlog.schemas.bus import add_bus_args
+    from motionlog.schemas.log import add_zstd_level_arg
 
     p = sub.add_parser("replay", help="replay a log through processors, write their outputs")
     p.add_argument("input", nargs="+", help="log(s) to replay (.mcap); several: -o is a folder")
@@ -52,6 +53,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--loop", action="store_true", help="replay again and again (no -o)")
     p.add_argument("--fail-fast", action="store_true", help="stop a processor at its first error")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    add_zstd_level_arg(p)
     add_bus_args(p)
     p.set_defaults(func=run)
 
@@ -74,10 +76,11 @@ def run(args: argparse.Namespace) -> int:
     from motionlog.replay.player import PlayOptions
     from motionlog.schemas.bus import bus_from_args
     from motionlog.schemas.errors import MotionlogError
-    from motionlog.schemas.log import LogReader
+    from motionlog.schemas.log import LogReader, check_zstd_level
     from motionlog.schemas.validate import check_positive, check_window
 
     check_window("replay", args.start, args.end)
+    check_zstd_level("replay", args.zstd_level)
     if not args.max:
         check_positive("replay: --rate", args.rate, maximum=1e4)
     if len(args.input) > 1 or args.jobs is not None:
@@ -110,6 +113,7 @@ def run(args: argparse.Namespace) -> int:
         fail_fast=args.fail_fast,
         bus=bus_from_args(args),
         progress=False if args.no_progress else None,
+        zstd_level=args.zstd_level,
     )
     p = plan(req)
     result = Replay(req, p).run()
@@ -153,6 +157,7 @@ def run_many_sessions(args: argparse.Namespace) -> int:
         extra += ["--connect", ep]
     if args.zenoh_config:
         extra += ["--zenoh-config", args.zenoh_config]
+    extra += ["--zstd-level", str(args.zstd_level)]
     jobs = args.jobs or min(len(runs), max(1, (os.cpu_count() or 2) // 2))
     return run_many(
         runs, extra, args.prefix, jobs, progress=not args.no_progress and sys.stderr.isatty()

@@ -187,8 +187,8 @@ class ProcessorNode:
 
         def process(lt: np.ndarray, rank: np.ndarray, names: list[str], items: list) -> None:
             if items:
-                pts = np.fromiter((it[0] for it in items), np.int64, len(items))
-                emit(runner.process_columns(lt, rank, names, pts, [it[1] for it in items]))
+                pts, datas = zip(*items, strict=True)  # (publish_time, data) pairs, in C
+                emit(runner.process_columns(lt, rank, names, np.array(pts, np.int64), list(datas)))
 
         while not runner.failed and not merge.done:
             samples = self._pending or inbox.get_samples()

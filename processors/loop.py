@@ -26,6 +26,7 @@ from motionlog.schemas.bus import OrderedMerge, StreamEnd
 from motionlog.schemas.columns import build, rows
 from motionlog.schemas.errors import MotionlogError
 from motionlog.schemas.layout import encode_fixed
+from motionlog.schemas.log import OUTPUT_ZSTD_LEVEL
 from motionlog.schemas.types import decode, encode
 
 from .base import Batch, Binding, Context, Processor, bind, legacy_setup, make_context
@@ -485,10 +486,14 @@ def plan_chain(
 class _Sink:
     """Writes inputs and outputs to a new log in the collector's order (and records)."""
 
-    def __init__(self, out: Path, channels: list[tuple[str, str, dict[str, str]]]) -> None:
+    def __init__(
+        self, out: Path, channels: list[tuple[str, str, dict[str, str]]], zstd_level: int
+    ) -> None:
         from motionlog.schemas.log import LogWriter
 
-        self.writer = LogWriter(out, atomic=True, flush_interval_s=float("inf"))
+        self.writer = LogWriter(
+            out, atomic=True, flush_interval_s=float("inf"), zstd_level=zstd_level
+        )
         self.cids = {t: self.writer.add_channel(t, ty, meta) for t, ty, meta in channels}
         self.merge = OrderedMerge(list(self.cids))
         self.counts = dict.fromkeys(self.cids, 0)
@@ -531,11 +536,13 @@ def run_log(
     fail_fast: bool = False,
     report: Callable[[str, str, int, BaseException], None] | None = None,
     progress: Callable[[int], None] | None = None,
+    zstd_level: int = OUTPUT_ZSTD_LEVEL,
 ) -> RunResult:
     """Run a chain of processors over a log in this process; later processors see earlier
     outputs. With ``out``, writes the same file ``motionlog replay -o`` writes (inputs +
     derived channels, or derived only). ``batch_size`` caps how many merged input
-    messages are released at once (results must not depend on it)."""
+    messages are released at once (results must not depend on it); ``zstd_level`` the
+    output's chunk compression, as the collector's."""
     from motionlog.schemas.log import LogReader, check_writable
 
     log = Path(log)
@@ -566,7 +573,7 @@ def run_log(
             )
             channels += [(p.topic, p.type, {"processor": s.name}) for s in stages
                          for p in s.binding.outputs]  # fmt: skip
-            sink = _Sink(out, channels)
+            sink = _Sink(out, channels, zstd_level)
         try:
             _drive(reader, stages, sink, played if sink else [], consumed, result, batch_size,
                    fail_fast, report, progress)  # fmt: skip

@@ -8,6 +8,7 @@ import sys
 
 from motionlog.schemas.bus import add_bus_args, bus_from_args, parse_params
 from motionlog.schemas.errors import MotionlogError
+from motionlog.schemas.log import add_zstd_level_arg, check_zstd_level
 
 
 def add_node_args(p: argparse.ArgumentParser) -> None:
@@ -22,6 +23,7 @@ def add_node_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--once", action="store_true", help="exit after one stream")
     p.add_argument("--parent-pid", type=int, help=argparse.SUPPRESS)
     add_bus_args(p)
+    add_zstd_level_arg(p)
 
 
 def run_node(args: argparse.Namespace) -> int:
@@ -31,6 +33,7 @@ def run_node(args: argparse.Namespace) -> int:
     cls = lookup(args.name)
     params = parse_params(args.param, f"processor {args.name}")
     if getattr(args, "in_file", None):
+        check_zstd_level("process", args.zstd_level)
         return run_file(args, params)
     if getattr(args, "output", None):
         raise MotionlogError("process: -o needs --in FILE (a bus node writes no file)")
@@ -77,6 +80,7 @@ def run_file(args: argparse.Namespace, params: dict[str, str]) -> int:
             derived_only=args.derived_only,
             report=report,
             progress=bar.update,
+            zstd_level=args.zstd_level,
         )
     finally:
         bar.close()

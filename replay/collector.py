@@ -34,7 +34,7 @@ from motionlog.schemas.bus import (
 from motionlog.schemas.bus_guard import SampleGuard
 from motionlog.schemas.errors import MotionlogError
 from motionlog.schemas.framing import BATCH
-from motionlog.schemas.log import LogReader, LogWriter
+from motionlog.schemas.log import OUTPUT_ZSTD_LEVEL, LogReader, LogWriter
 
 REPLAY_RECORD = "motionlog.replay"
 
@@ -52,6 +52,7 @@ class CollectorJob:
     parent_pid: int | None = None
     error_file: str | None = None  # where the collector leaves its one-line error
     attach: list[tuple[str, str]] = field(default_factory=list)  # (name, file): model files
+    zstd_level: int = OUTPUT_ZSTD_LEVEL  # chunk compression of the output
 
     def to_json(self) -> dict[str, Any]:
         b = self.bus
@@ -70,6 +71,7 @@ class CollectorJob:
             "parent_pid": self.parent_pid,
             "error_file": self.error_file,
             "attach": [list(a) for a in self.attach],
+            "zstd_level": self.zstd_level,
         }
 
     @staticmethod
@@ -85,6 +87,7 @@ class CollectorJob:
             doc.get("parent_pid"),
             doc.get("error_file"),
             attach=[(n, p) for n, p in doc.get("attach", [])],
+            zstd_level=int(doc.get("zstd_level", OUTPUT_ZSTD_LEVEL)),
         )
 
 
@@ -114,7 +117,9 @@ class Collector:
         job = self.job
         keys = job.bus.keys
         topics = [c[0] for c in job.channels]
-        writer = LogWriter(job.out, atomic=True, flush_interval_s=float("inf"))
+        writer = LogWriter(
+            job.out, atomic=True, flush_interval_s=float("inf"), zstd_level=job.zstd_level
+        )
         try:
             inbox = Inbox(session, keys, topics, guard=self.guard.check)
             token = session.liveliness().declare_token(keys.node_key("collector", "collector"))
@@ -130,8 +135,8 @@ class Collector:
                 """One released run into the log's chunks (LogWriter.write_batch)."""
                 lts, rank, items = released
                 if items:
-                    pts = [it[0] for it in items]
-                    writer.write_batch(channel_of[rank], lts, pts, [it[1] for it in items])
+                    pts, datas = zip(*items, strict=True)  # (publish_time, data) pairs, in C
+                    writer.write_batch(channel_of[rank], lts, np.array(pts, np.int64), list(datas))
                     totals[:] += np.bincount(rank, minlength=len(totals))
 
             try:

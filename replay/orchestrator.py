@@ -39,7 +39,7 @@ from motionlog.schemas import bus as busmod
 from motionlog.schemas import catalogue
 from motionlog.schemas.bus import BusConfig, TopicPublisher
 from motionlog.schemas.errors import MotionlogError
-from motionlog.schemas.log import LogReader, check_writable
+from motionlog.schemas.log import OUTPUT_ZSTD_LEVEL, LogReader, check_writable
 from motionlog.schemas.outputs import guard_outputs
 
 from .collector import CollectorJob
@@ -64,6 +64,7 @@ class ReplayRequest:
     bus: BusConfig = field(default_factory=BusConfig)
     progress: bool | None = None  # None: only on a terminal
     ready_timeout_s: float = READY_TIMEOUT_S
+    zstd_level: int = OUTPUT_ZSTD_LEVEL  # the output's chunk compression (--zstd-level)
 
 
 @dataclass
@@ -166,6 +167,7 @@ def plan(req: ReplayRequest) -> Plan:
                 "end": req.play.end if req.play.end is not None else end,
             },
             parent_pid=os.getpid(),
+            zstd_level=req.zstd_level,
         )
     return Plan(played, types, planned, job)
 

@@ -15,12 +15,15 @@ version); :func:`attach` refuses a writer that does not have it, and
 from __future__ import annotations
 
 import struct
+import zlib
 from typing import Any
 
 import numpy as np
+import zstandard
 from mcap.data_stream import RecordBuilder
 from mcap.opcode import Opcode
-from mcap.records import MessageIndex
+from mcap.records import Chunk, ChunkIndex, MessageIndex
+from mcap.writer import CompressionType, IndexType, Writer
 
 _HEAD = struct.Struct("<BQHIQQ")  # opcode, record length, channel, sequence, log, publish
 HEAD_SIZE = _HEAD.size  # 31
@@ -220,6 +223,65 @@ def count_one(writer: Any, cid: int, log_time: int) -> None:
     stats.channel_message_counts[cid] += 1
 
 
-def finalize_chunk(writer: Any) -> None:
-    """Close the open chunk (compress, index, write) through the writer itself."""
-    writer._Writer__finalize_chunk()
+class LevelWriter(Writer):
+    """``mcap``'s Writer compressing chunks at a chosen zstd level.
+
+    ``mcap`` always compresses at zstd's default level (3). On replay outputs level 1
+    compresses about twice as fast for a file ~1-2 % larger (ARCHITECTURE.md, "Writing
+    logs"). Only the compression call differs from ``mcap``'s own chunk finalisation
+    (``mcap==1.6``, the locked version): the same records, CRCs and indexes, and the
+    same bytes at level 3. Any zstd decoder reads every level.
+    """
+
+    def __init__(self, output: Any, *, zstd_level: int, **kwargs: Any) -> None:
+        super().__init__(output, compression=CompressionType.ZSTD, **kwargs)
+        self._zstd = zstandard.ZstdCompressor(level=zstd_level)
+
+    def _Writer__finalize_chunk(self) -> None:  # overrides mcap's private method
+        builder = self._Writer__chunk_builder
+        if not builder or builder.num_messages == 0:
+            return
+        self._Writer__statistics.chunk_count += 1
+        chunk_data = builder.end()
+        compressed = self._zstd.compress(chunk_data)
+        chunk = Chunk(
+            compression="zstd",
+            data=compressed,
+            message_start_time=builder.message_start_time,
+            message_end_time=builder.message_end_time,
+            uncompressed_crc=zlib.crc32(chunk_data) if self._Writer__enable_crcs else 0,
+            uncompressed_size=len(chunk_data),
+        )
+        records = self._Writer__record_builder
+        stream = self._Writer__stream
+        self._Writer__flush()
+        start = stream.tell()
+        chunk.write(records)
+        index = ChunkIndex(
+            message_start_time=chunk.message_start_time,
+            message_end_time=chunk.message_end_time,
+            chunk_start_offset=start,
+            chunk_length=records.count,
+            message_index_offsets={},
+            message_index_length=0,
+            compression="zstd",
+            compressed_size=len(compressed),
+            uncompressed_size=chunk.uncompressed_size,
+        )
+        self._Writer__flush()
+        index_start = stream.tell()
+        if self._Writer__index_types & IndexType.MESSAGE:
+            for cid, mi in builder.message_indices.items():
+                index.message_index_offsets[cid] = index_start + records.count
+                mi.write(records)
+        index.message_index_length = records.count
+        self._Writer__flush()
+        self._Writer__chunk_indices.append(index)
+        builder.reset()
+
+
+def has_internals(writer: Any) -> bool:
+    """Whether this ``mcap`` writer has the private members :class:`LevelWriter` uses."""
+    names = ("chunk_builder", "statistics", "enable_crcs", "record_builder", "stream",
+             "index_types", "chunk_indices", "flush")  # fmt: skip
+    return all(hasattr(writer, "_Writer__" + n) for n in names)

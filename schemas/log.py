@@ -35,6 +35,31 @@ LIBRARY = "motionlog"
 MCAP_MAGIC = b"\x89MCAP0\r\n"
 DEFAULT_CHUNK_SIZE = 1024 * 1024
 DEFAULT_CHUNK_DURATION_NS = 1_000_000_000
+# zstd level of replay / process outputs (collector, run_log): level 1 writes ~2x faster
+# than mcap's 3 for ~1 % more bytes (ARCHITECTURE.md, "Writing logs")
+OUTPUT_ZSTD_LEVEL = 1
+
+
+ZSTD_LEVELS = (-7, 22)  # what --zstd-level accepts (zstd's range; below -7 gains little)
+
+
+def check_zstd_level(owner: str, level: int) -> None:
+    """One line naming the flag when ``level`` is outside :data:`ZSTD_LEVELS`."""
+    lo, hi = ZSTD_LEVELS
+    if not lo <= level <= hi:
+        raise MotionlogError(f"{owner}: --zstd-level must be {lo}..{hi}, got {level}")
+
+
+def add_zstd_level_arg(p: Any) -> None:
+    """``--zstd-level N`` on an argparse parser (replay and process outputs)."""
+    p.add_argument(
+        "--zstd-level",
+        type=int,
+        default=OUTPUT_ZSTD_LEVEL,
+        metavar="N",
+        help=f"zstd level of the output's chunks (default {OUTPUT_ZSTD_LEVEL}; mcap's own is "
+        "3: ~1 %% smaller, ~2x slower to write; ARCHITECTURE.md)",
+    )
 
 
 def check_writable(path: str | Path) -> Path:
@@ -89,7 +114,11 @@ class LogWriter:
         chunk_duration_ns: int = DEFAULT_CHUNK_DURATION_NS,
         flush_interval_s: float = 1.0,
         compression: CompressionType = CompressionType.ZSTD,
+        zstd_level: int | None = None,
     ) -> None:
+        """``zstd_level``: compress chunks at this zstd level instead of ``mcap``'s (3);
+        replay outputs use :data:`OUTPUT_ZSTD_LEVEL` (ARCHITECTURE.md,
+        "Writing logs")."""
         self.path = Path(path)
         self._target = self.path.with_name(self.path.name + ".partial") if atomic else self.path
         try:
@@ -97,7 +126,12 @@ class LogWriter:
         except OSError as exc:
             raise MotionlogError(f"{self.path}: cannot write ({exc.strerror})") from None
         # the chunk policy is ours (below); mcap's own size rule never fires
-        self._writer = Writer(self._file, chunk_size=2**62, compression=compression)
+        writer = None
+        if zstd_level is not None and compression == CompressionType.ZSTD:
+            writer = chunkwrite.LevelWriter(self._file, chunk_size=2**62, zstd_level=zstd_level)
+            if not chunkwrite.has_internals(writer):  # another mcap: its own level, 3
+                writer = None
+        self._writer = writer or Writer(self._file, chunk_size=2**62, compression=compression)
         self._fast = chunkwrite.attach(self._writer)
         self._writer.start(profile=PROFILE, library=LIBRARY)
         self._chunk_size = chunk_size

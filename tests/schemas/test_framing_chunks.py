@@ -8,8 +8,9 @@ from mcap.reader import make_reader
 
 from motionlog.schemas import catalogue as c
 from motionlog.schemas.columns import build
+from motionlog.schemas.errors import MotionlogError
 from motionlog.schemas.framing import pack_records, unpack_records
-from motionlog.schemas.log import LogReader, LogWriter
+from motionlog.schemas.log import LogReader, LogWriter, check_zstd_level
 from motionlog.schemas.types import encode
 
 
@@ -45,8 +46,9 @@ def _messages(n: int, seed: int = 0):
     return out
 
 
-def _write(path, msgs, sizes):
-    with LogWriter(path, flush_interval_s=float("inf"), chunk_size=20_000) as w:
+def _write(path, msgs, sizes, zstd_level=None):
+    with LogWriter(path, flush_interval_s=float("inf"), chunk_size=20_000,
+                   zstd_level=zstd_level) as w:  # fmt: skip
         ids = {}
         for topic, ty, *_ in msgs:
             if topic not in ids:
@@ -101,3 +103,33 @@ def test_a_killed_writer_keeps_its_closed_chunks(tmp_path):
     with LogReader(fixed) as r:
         n = r.message_count
     assert 0 < n < len(msgs) and n >= len(msgs) - 200  # at most the open chunk is lost
+
+
+def test_zstd_level_of_the_output_changes_only_the_compressed_bytes(tmp_path):
+    """``LogWriter(zstd_level=N)`` (replay outputs: level 1): at mcap's own level 3 the very
+    same file as mcap's writer; at 1 the same messages, chunks and CRCs, read back by the
+    mcap library and our fast reader."""
+    msgs = _messages(3000)
+    ref, same, fast = tmp_path / "ref.mcap", tmp_path / "l3.mcap", tmp_path / "l1.mcap"
+    _write(ref, msgs, [300] * len(msgs))
+    _write(same, msgs, [300] * len(msgs), zstd_level=3)
+    _write(fast, msgs, [300] * len(msgs), zstd_level=1)
+    assert same.read_bytes() == ref.read_bytes()
+    assert fast.read_bytes() != ref.read_bytes()
+    want = [(m[0], m[2], m[4]) for m in msgs]
+    for path in (ref, fast):
+        with open(path, "rb") as f:
+            reader = make_reader(f, validate_crcs=True)
+            got = [(ch.topic, m.log_time, m.data) for _s, ch, m in reader.iter_messages()]
+            chunks = [(c.message_start_time, c.uncompressed_size, c.compression)
+                      for c in reader.get_summary().chunk_indexes]  # fmt: skip
+        assert got == want
+        if path == ref:
+            ref_chunks = chunks
+    assert chunks == ref_chunks  # the same chunk boundaries and contents, zstd both
+    with LogReader(fast) as r:
+        assert [(m.topic, m.log_time, m.data) for m in r.raw_messages(log_time_order=True)] == (
+            sorted(want, key=lambda m: m[1])
+        )
+    with pytest.raises(MotionlogError, match="--zstd-level must be -7..22, got 40"):
+        check_zstd_level("replay", 40)
