@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Protocol
 
@@ -46,6 +46,11 @@ class MessageSink(Protocol):
 
     def close(self) -> Received: ...
 
+    def reasons(self) -> list[str]:
+        """After :meth:`close`: why what it handed back is incomplete (messages lost on the
+        bus, an output never ended); empty when whole."""
+        ...
+
 
 @dataclass
 class RecordStats:
@@ -55,6 +60,7 @@ class RecordStats:
     bytes: int
     duration_s: float  # span of host time
     wall_s: float
+    reasons: list[str] = field(default_factory=list)  # why recorded outputs are incomplete
 
     @property
     def speed(self) -> float:
@@ -137,6 +143,7 @@ def record_session(
     written = nbytes = 0
     complete = False
     error = ""
+    reasons: list[str] = []
     try:
         for name, doc in session.metadata.items():
             writer.add_metadata(name, doc)
@@ -183,15 +190,20 @@ def record_session(
     finally:
         for sink in sinks:
             received = sink.close()
+            reasons += sink.reasons()
             if writer.broken is None:
                 _write_received(writer, received)
         if writer.broken is None:
-            writer.add_metadata("motionlog.recording", {"complete": complete, "error": error})
+            doc: dict[str, Any] = {"complete": complete, "error": error}
+            if reasons:  # recorded processor outputs with a hole: say so, never silently
+                doc["outputs_partial"] = True
+                doc["reasons"] = reasons
+            writer.add_metadata("motionlog.recording", doc)
             writer.close()
         else:  # a full disk: keep what reached it (the error says how to recover it)
             writer.abort()
     span = (int(host[-1]) - t0) * 1e-9 if written else 0.0
-    return RecordStats(written, nbytes, span, time.monotonic() - t_wall)
+    return RecordStats(written, nbytes, span, time.monotonic() - t_wall, reasons)
 
 
 def _write_received(writer: LogWriter, received: Received) -> None:

@@ -105,6 +105,10 @@ def record(args: argparse.Namespace) -> int:
         f"{stats.duration_s:.1f} s recorded in {stats.wall_s:.1f} s ({stats.speed:.0f}x real time)",
         file=sys.stderr,
     )
+    if stats.reasons:  # --record-outputs: a hole in the processors' outputs (the file says so)
+        print(f"motionlog: warning: record: recorded outputs incomplete "
+              f"({'; '.join(stats.reasons)})", file=sys.stderr)  # fmt: skip
+        return 1
     return 0
 
 

@@ -880,7 +880,10 @@ class BusSink:
     replay property. With ``outputs`` (topic -> type of processor outputs) it also listens
     to what the processors publish, so the recorder writes their outputs into the same
     file: :meth:`collect` hands over what has arrived, :meth:`close` ends every input topic
-    and waits (up to ``timeout_s``) for the processors to end theirs.
+    and waits (up to ``timeout_s``) for the processors to end theirs. The outputs'
+    numbering is checked as the collector checks it (:class:`SequenceCheck`):
+    :meth:`reasons` names every output topic with messages lost on the bus, one that
+    ended incomplete and one whose end of stream never came.
     """
 
     def __init__(
@@ -902,7 +905,9 @@ class BusSink:
             if self.outputs
             else None
         )
-        self._ended: set[str] = set()
+        self._ended: dict[str, StreamEnd] = {}
+        # subscribed before the stream is announced: every output is numbered from 0
+        self.received = SequenceCheck(self.outputs)
         self.timeout_s = timeout_s
         # live: one message per sample, as it is recorded (lowest latency, any Zenoh client)
         self.pubs = {
@@ -928,11 +933,25 @@ class BusSink:
         if self._inbox is None:
             return []
         out = []
-        for topic, (log_time, publish_time, _seq, kind), data in self._inbox.get_batch(timeout):
+        for topic, (log_time, publish_time, seq, kind), data in self._inbox.get_batch(timeout):
             if kind == DATA:
+                self.received.data(topic, seq)
                 out.append((topic, self.outputs[topic], log_time, publish_time, data))
             elif kind == END:
-                self._ended.add(topic)
+                info = StreamEnd.parse(data)
+                self.received.end(topic, info)
+                self._ended[topic] = info
+        return out
+
+    def reasons(self) -> list[str]:
+        """Why the recorded outputs are incomplete (empty when they are whole)."""
+        out = self.received.reasons()
+        for topic in self.outputs:
+            info = self._ended.get(topic)
+            if info is None:
+                out.append(f"{topic}: no end of stream")
+            elif not info.complete:
+                out.append(info.reason or f"{topic}: ended early")
         return out
 
     def close(self) -> list[tuple[str, str, int, int, bytes]]:
@@ -942,7 +961,7 @@ class BusSink:
             pub.end(True, "")
         rest = []
         deadline = time.monotonic() + self.timeout_s
-        while self._inbox is not None and not set(self.outputs) <= self._ended:
+        while self._inbox is not None and not set(self.outputs) <= set(self._ended):
             left = deadline - time.monotonic()
             if left <= 0:
                 break

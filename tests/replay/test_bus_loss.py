@@ -191,3 +191,49 @@ def test_a_stalled_collector_never_leaves_a_silently_short_file(tmp_path):
         assert whole, "a complete-looking file is missing messages"
     else:
         assert any("lost on the bus" in why for why in rec["reasons"]), rec["reasons"]
+
+
+@pytest.mark.parametrize("dropped", [None, 3])  # nothing lost; one batch of 10 lost
+def test_live_recording_checks_the_numbering_of_the_outputs_it_records(tmp_path, dropped):
+    """`record --publish --record-outputs`: the processor outputs the recorder writes into
+    the file are numbered per topic like every bus stream; a batch that never arrives
+    makes the recording say so (``motionlog.recording`` reasons), the rest is written."""
+    from motionlog.capture.recorder import record_session
+    from motionlog.schemas.bus import BusSink
+    from tests.conftest import small_session
+
+    port = free_port()
+    bus = BusConfig(listen=[f"tcp/127.0.0.1:{port}"], prefix="test/liveloss")
+    out_topic = "/echo/imu/pelvis"
+    sink = BusSink(bus, {TOPIC: IMU}, timeout_s=20.0, outputs={out_topic: IMU})
+    node = open_session(BusConfig(connect=[f"tcp/127.0.0.1:{port}"], prefix="test/liveloss"),
+                        hub=False)  # fmt: skip
+    key = bus.keys.key(out_topic)
+
+    def processor() -> None:  # a node's outputs: numbered batches, then the end of stream
+        time.sleep(0.3)
+        for k, (last, first, count, payload) in enumerate(_batches(100, 10)):
+            if k != dropped:
+                node.put(key, payload, attachment=STAMP.pack(last, first, count, framing.BATCH))
+        _end(node, key, 1099, 100)
+
+    sender = threading.Thread(target=processor)
+    sender.start()
+    try:
+        stats = record_session(small_session(2.0), tmp_path / "raw.mcap", sinks=[sink],
+                               progress=False)  # fmt: skip
+    finally:
+        sender.join(10)
+        node.close()
+    with LogReader(tmp_path / "raw.mcap") as r:
+        rec = r.metadata()["motionlog.recording"]
+        times = [m.log_time for m in r.raw_messages([out_topic])]
+    if dropped is None:
+        assert stats.reasons == [] and rec == {"complete": True, "error": ""}
+        assert times == list(range(1000, 1100))
+        return
+    why = f"{out_topic}: 10 messages lost on the bus (sequence numbers missing)"
+    assert stats.reasons == [why]
+    assert rec["complete"] is True and rec["outputs_partial"] is True and rec["reasons"] == [why]
+    lost = set(range(1000 + 10 * dropped, 1010 + 10 * dropped))
+    assert times == [t for t in range(1000, 1100) if t not in lost]
