@@ -59,7 +59,9 @@ def encode_columns(typename: str, cols: Mapping[str, Any]) -> tuple[np.ndarray, 
         data = list(cols["data"])
         if len(data) != n:
             raise MotionlogError("output columns: data and log_time differ in length")
-        return log_time, publish_time, [bytes(d) for d in data]
+        if not all(map(bytes.__instancecheck__, data)):  # bytearray, memoryview: copy once
+            data = [bytes(d) for d in data]
+        return log_time, publish_time, data
     fields = {k: v for k, v in cols.items() if k not in ("log_time", "publish_time")}
     for k, v in fields.items():
         if len(v) != n:

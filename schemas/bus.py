@@ -32,6 +32,7 @@ from __future__ import annotations
 import bisect
 import itertools
 import json
+import operator
 import os
 import queue
 import struct
@@ -767,7 +768,8 @@ class OrderedMerge:
         rank = np.repeat(np.array(parts_k, dtype=np.int64), lens)
         order = np.argsort(lt, kind="stable")  # parts are in name order: ties keep it
         items_all = list(itertools.chain.from_iterable(parts_i))
-        return lt[order], rank[order], [items_all[i] for i in order.tolist()]
+        pick = operator.itemgetter(*order.tolist())  # >= 2 parts: always a tuple
+        return lt[order], rank[order], list(pick(items_all))
 
     def ready(self) -> Iterator[tuple[int, str, Any]]:
         """Pop every releasable message as ``(log_time, topic, item)``."""
