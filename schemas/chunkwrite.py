@@ -5,7 +5,8 @@ message). :class:`RecordChunk` replaces its chunk builder: message records are p
 ``struct`` (one message) or numpy (a batch: all headers in one array), message indexes are
 written from numpy arrays, and ``mcap``'s writer still does everything else (schemas,
 channels, compression, CRCs, chunk indexes, statistics, summary), so files stay exactly
-what the ``mcap`` library writes and reads.
+what the ``mcap`` library writes and reads. :class:`LevelWriter` is that writer with
+another zstd level (replay outputs).
 
 This relies on the ``mcap`` writer's chunk-builder interface (``mcap==1.6``, the locked
 version); :func:`attach` refuses a writer that does not have it, and
@@ -227,7 +228,7 @@ class LevelWriter(Writer):
     """``mcap``'s Writer compressing chunks at a chosen zstd level.
 
     ``mcap`` always compresses at zstd's default level (3). On replay outputs level 1
-    compresses about twice as fast for a file ~1-2 % larger (ARCHITECTURE.md, "Writing
+    compresses about twice as fast for a file 1.5-3 % larger (ARCHITECTURE.md, "Writing
     logs"). Only the compression call differs from ``mcap``'s own chunk finalisation
     (``mcap==1.6``, the locked version): the same records, CRCs and indexes, and the
     same bytes at level 3. Any zstd decoder reads every level.

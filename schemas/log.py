@@ -35,8 +35,8 @@ LIBRARY = "motionlog"
 MCAP_MAGIC = b"\x89MCAP0\r\n"
 DEFAULT_CHUNK_SIZE = 1024 * 1024
 DEFAULT_CHUNK_DURATION_NS = 1_000_000_000
-# zstd level of replay / process outputs (collector, run_log): level 1 writes ~2x faster
-# than mcap's 3 for ~1 % more bytes (ARCHITECTURE.md, "Writing logs")
+# zstd level of replay / process outputs (collector, run_log): level 1 compresses ~2x
+# faster than mcap's 3 for 1.5-3 % more bytes (ARCHITECTURE.md, "Writing logs")
 OUTPUT_ZSTD_LEVEL = 1
 
 
@@ -58,7 +58,7 @@ def add_zstd_level_arg(p: Any) -> None:
         default=OUTPUT_ZSTD_LEVEL,
         metavar="N",
         help=f"zstd level of the output's chunks (default {OUTPUT_ZSTD_LEVEL}; mcap's own is "
-        "3: ~1 %% smaller, ~2x slower to write; ARCHITECTURE.md)",
+        "3: 1.5-3 %% smaller files, ~2x the compression CPU; ARCHITECTURE.md)",
     )
 
 
@@ -131,7 +131,9 @@ class LogWriter:
             writer = chunkwrite.LevelWriter(self._file, chunk_size=2**62, zstd_level=zstd_level)
             if not chunkwrite.has_internals(writer):  # another mcap: its own level, 3
                 writer = None
-        self._writer = writer or Writer(self._file, chunk_size=2**62, compression=compression)
+        if writer is None:
+            writer = Writer(self._file, chunk_size=2**62, compression=compression)
+        self._writer = writer
         self._fast = chunkwrite.attach(self._writer)
         self._writer.start(profile=PROFILE, library=LIBRARY)
         self._chunk_size = chunk_size
