@@ -12,12 +12,20 @@ benchmark uses the BVH joint rotations as Euler angles in radians, see :mod:`.mo
   Gaussian kernel ``exp(-d^2 / (2 h^2))``; each motion is resampled to a fixed number of
   frames and flattened; ``h^2`` by the median heuristic (median squared distance over the
   pooled sets) unless given.
+* :func:`mmd2_permutation_null`, :func:`mmd2_test` - how large MMD^2 gets when both sets
+  come from one distribution (the sets' motions permuted between them), and the p-value of
+  the observed value: with a dozen motions per set the estimator's noise is of the order of
+  the differences between good generators, so a bare MMD^2 says little on its own.
+* :func:`mmd2_bootstrap` - MMD^2 of one reference set against several others, all sets
+  resampled with replacement (the reference resample shared, so differences are paired):
+  intervals for values, differences and ratios.
 
 References
 ----------
 Sakoe, H., Chiba, S. (1978). Dynamic programming algorithm optimization for spoken word
 recognition. IEEE TASSP 26(1).
 Gretton, A. et al. (2012). A kernel two-sample test. JMLR 13, 723-773.
+Efron, B., Tibshirani, R. (1993). An Introduction to the Bootstrap. Chapman & Hall.
 """
 
 from __future__ import annotations
@@ -142,3 +150,74 @@ def mmd(
 ) -> float:
     """Unbiased squared MMD between two motion sets (each motion resampled to ``frames``)."""
     return mmd2_vectors(flatten_set(a, frames), flatten_set(b, frames), h2)
+
+
+def _kernel(x: np.ndarray, y: np.ndarray, h2: float | None) -> tuple[np.ndarray, float]:
+    """The Gaussian kernel matrix of the pooled vectors ``[x; y]`` and its ``h^2``."""
+    x, y = np.asarray(x, dtype=np.float64), np.asarray(y, dtype=np.float64)
+    if len(x) < 2 or len(y) < 2:
+        raise MotionlogError("mmd: each set needs at least 2 motions")
+    if x.shape[1] != y.shape[1]:
+        raise MotionlogError("mmd: the sets have different feature counts")
+    h2 = median_bandwidth(x, y) if h2 is None else float(h2)
+    z = np.concatenate([x, y])
+    return np.exp(-_sq_dists(z, z) / (2 * h2)), h2
+
+
+def _mmd2_split(k: np.ndarray, a: np.ndarray) -> np.ndarray:
+    """Unbiased MMD^2 of the pooled kernel ``k`` split by each row of the 0/1 matrix ``a``
+    (1: first set), all splits at once."""
+    a = a.astype(np.float64)
+    b = 1.0 - a
+    n, m = a.sum(1), b.sum(1)
+    d = np.diag(k)
+    ka, kb = a @ k, b @ k
+    sxx = ((ka * a).sum(1) - a @ d) / (n * (n - 1))
+    syy = ((kb * b).sum(1) - b @ d) / (m * (m - 1))
+    return sxx + syy - 2.0 * (ka * b).sum(1) / (n * m)
+
+
+def mmd2_permutation_null(x: np.ndarray, y: np.ndarray, h2: float | None = None,
+                          permutations: int = 2000,
+                          rng: np.random.Generator | int | None = None) -> np.ndarray:  # fmt: skip
+    """MMD^2 of ``permutations`` random re-splits of the pooled vector sets into sets of the
+    sizes of ``x`` and ``y``: the estimator's distribution when both come from one
+    distribution (Gretton et al. 2012, Sec. 5)."""
+    k, _ = _kernel(x, y, h2)
+    rng = np.random.default_rng(rng)
+    order = rng.permuted(np.tile(np.arange(len(k)), (permutations, 1)), axis=1)
+    return _mmd2_split(k, order < len(x))
+
+
+def mmd2_test(x: np.ndarray, y: np.ndarray, h2: float | None = None, permutations: int = 2000,
+              rng: np.random.Generator | int | None = None) -> tuple[float, float]:  # fmt: skip
+    """Unbiased MMD^2 of vector sets ``x``, ``y`` and its permutation p-value (the share of
+    re-splits scoring at least as high, counting the observed split once)."""
+    observed = mmd2_vectors(x, y, h2)
+    null = mmd2_permutation_null(x, y, h2, permutations, rng)
+    return observed, float((1 + np.sum(null >= observed)) / (1 + permutations))
+
+
+def mmd2_bootstrap(x: np.ndarray, ys: Sequence[np.ndarray], h2: float, resamples: int = 2000,
+                   rng: np.random.Generator | int | None = None) -> np.ndarray:  # fmt: skip
+    """``(resamples, len(ys))`` MMD^2 values of ``x`` against each of ``ys``, every set
+    resampled with replacement and ``x``'s resample shared by all ``ys`` (paired, so a
+    difference or ratio of two columns has the right spread). Within a set, pairs of copies
+    of one motion are left out, so the unresampled value is the unbiased estimate."""
+    rng = np.random.default_rng(rng)
+    x = np.asarray(x, dtype=np.float64)
+    cx = rng.multinomial(len(x), np.full(len(x), 1.0 / len(x)), size=resamples).astype(float)
+    out = np.empty((resamples, len(ys)))
+    for j, y in enumerate(ys):
+        k, _ = _kernel(x, y, h2)
+        n = len(x)
+        cy = rng.multinomial(len(y), np.full(len(y), 1.0 / len(y)), size=resamples)
+        c = np.concatenate([cx, cy.astype(float)], axis=1)
+        total = 0.0
+        for part in (slice(0, n), slice(n, None)):
+            cp, kp = c[:, part], k[part, part]
+            pairs = cp.sum(1) ** 2 - (cp**2).sum(1)
+            total = total + (((cp @ kp) * cp).sum(1) - (cp**2) @ np.diag(kp)) / pairs
+        cross = ((c[:, :n] @ k[:n, n:]) * c[:, n:]).sum(1) / (n * len(y))
+        out[:, j] = total - 2.0 * cross
+    return out

@@ -42,13 +42,20 @@ import torch  # noqa: E402
 from motionlog.augment import metrics  # noqa: E402
 from motionlog.augment.keyframe import KeyframeIKAugmenter  # noqa: E402
 from motionlog.augment.motion import Clip, MotionFormat, load_clip  # noqa: E402
-from motionlog.augment.physics import MAX_MAE_DEG, MIN_BASE_M, track_on_biped  # noqa: E402
+from motionlog.augment.physics import (  # noqa: E402
+    MAX_MAE_DEG,
+    MIN_BASE_M,
+    MIN_HIP_RANGE_DEG,
+    track_on_biped,
+)
 from motionlog.augment.timescale import random_factor, scale_time  # noqa: E402
 from motionlog.augment.train import MotionGenerator, plot_losses  # noqa: E402
 
 BANDAI = Path(__file__).resolve().parents[2] / "shared/data/bvh/bandai/dataset-2"
 METHODS = ("original", "gan", "vae", "vae_adv", "vae_near", "vae_both", "ik", "ik_time")
 LEARNED = ("gan", "vae", "vae_adv", "vae_near", "vae_both")
+ROWS = {"vae_adv": ("vae_adv", "vae_both"), "gan": ("gan",), "vae": ("vae", "vae_near"),
+        "ik": ("ik", "ik_time")}  # fmt: skip
 GAIT_CONTENTS = ("walk", "walk-turn-left", "walk-turn-right", "run")
 VALIDATION_IDS = ("007", "008")
 EPOCHS, FRAMES, BATCH = 100, 32, 8
@@ -126,9 +133,7 @@ def job(task: tuple[str, str, argparse.Namespace]) -> tuple[str, str, dict]:
     model = MotionGenerator(**model_settings(label, args)).fit(train, progress=args.progress)
     out["train_seconds"] = model.train_seconds_
     out["losses"] = model.losses_
-    rows = {"gan": (("gan", False),), "vae": (("vae", False), ("vae_near", True)),
-            "vae_adv": (("vae_adv", False), ("vae_both", True))}[label]  # fmt: skip
-    for name, near in rows:
+    for name, near in zip(ROWS[label], (False, True), strict=False):
         t0 = time.perf_counter()
         gen = model.sample(args.n, rng, near_sampling=near)
         bvhs = [model.format_.to_bvh(g.features, model.frame_time_, g.start) for g in gen]
@@ -140,38 +145,62 @@ def job(task: tuple[str, str, argparse.Namespace]) -> tuple[str, str, dict]:
 
 
 def physics_check(content: str, bvhs: list, args: argparse.Namespace) -> dict | None:
-    """The first ``args.physics`` motions of a gait content on the MuJoCo biped: the share
-    that stays trackable and their median worst-joint MAE (deg)."""
+    """The first ``args.physics`` motions of a gait content on the MuJoCo biped: the shares
+    that stay trackable, step and walk (both), their median worst-joint MAE and hip flexion
+    range (deg)."""
     if content not in GAIT_CONTENTS or args.physics <= 0:
         return None
     runs = [track_on_biped(b, f"{content} motion {k}") for k, b in enumerate(bvhs[: args.physics])]
     worst = [max(r.joint_mae_deg.values()) for r in runs]
     hips = [r.hip_range_deg for r in runs]
     return {"trackable": float(np.mean([r.trackable for r in runs])), "motions": len(runs),
+            "steps": float(np.mean([r.steps for r in runs])),
+            "walks": float(np.mean([r.walks for r in runs])),
             "median_worst_mae_deg": float(np.median(worst)),
             "median_hip_range_deg": float(np.median(hips))}  # fmt: skip
 
 
-def score(task: tuple[str, str, list, argparse.Namespace]) -> tuple[str, str, dict]:
-    """One worker task: min-DTW and MMD of one method's motions against the test clips."""
-    content, name, generated, args = task
+def clip_sets(content: str, args: argparse.Namespace) -> tuple[list, list]:
+    """The test and training clips of ``content`` as metric rotations (frames, 126)."""
     train, test = split(args.train, args.test, content, args.test_ids, args.drop_ids)
     fmt = MotionFormat(train[0])
-    rot = [fmt.rotations(fmt.features(c)) for c in test]
-    real = [fmt.rotations(fmt.features(c)) for c in train]
-    h2 = metrics.median_bandwidth(metrics.flatten_set(rot + real))
-    gen = real if name == "original" else generated
-    scores = {"min_dtw": metrics.min_dtw(rot, gen), "mmd": metrics.mmd(rot, gen, h2=h2)}
-    return content, name, scores
+    return [fmt.rotations(fmt.features(c)) for c in test], [
+        fmt.rotations(fmt.features(c)) for c in train]  # fmt: skip
 
 
-def run_all(args: argparse.Namespace, contents: list[str]) -> dict[str, dict]:
+def score_dtw(task: tuple[str, str, list, argparse.Namespace]) -> tuple[str, str, float]:
+    """One worker task: min-DTW of one method's motions against the test clips."""
+    content, name, generated, args = task
+    test, train = clip_sets(content, args)
+    return content, name, metrics.min_dtw(test, train if name == "original" else generated)
+
+
+def score_mmd(task: tuple[int, str, dict, argparse.Namespace]) -> tuple[str, dict]:
+    """One worker task: every method's MMD^2 against one content's test clips, with the
+    permutation null of each (``args.permutations`` re-splits of test + generated) and a
+    paired bootstrap (``args.resamples``, the test resample shared by all methods)."""
+    index, content, generated, args = task
+    test, train = clip_sets(content, args)
+    x = metrics.flatten_set(test)
+    h2 = metrics.median_bandwidth(metrics.flatten_set(test + train))
+    ys = {n: metrics.flatten_set(train if n == "original" else generated[n]) for n in args.methods}
+    rng = np.random.default_rng([args.seed, 1000 + index])
+    null = {n: metrics.mmd2_permutation_null(x, y, h2, args.permutations, rng)
+            for n, y in ys.items()}  # fmt: skip
+    boot = metrics.mmd2_bootstrap(x, list(ys.values()), h2, args.resamples, rng)
+    return content, {"mmd": {n: metrics.mmd2_vectors(x, y, h2) for n, y in ys.items()},
+                     "null": null, "boot": dict(zip(ys, boot.T, strict=True))}  # fmt: skip
+
+
+def run_all(args: argparse.Namespace, contents: list[str]) -> tuple[dict, dict]:
     """Every content's models and IK rows on ``args.workers`` processes (one torch thread
-    each; the longest tasks first), then every method's metrics."""
-    tasks = [(c, label, args) for label in ("vae_adv", "gan", "vae", "ik") for c in contents]
+    each; the longest tasks first), then every method's metrics; returns the per-content
+    figures and the MMD^2 noise arrays (permutation nulls, bootstrap) per content."""
+    tasks = [(c, label, args) for label in args.labels for c in contents]
     keys = ("gen_seconds", "train_seconds", "cpu_seconds", "losses", "methods", "physics")
     per: dict[str, dict] = {c: {k: {} for k in keys} for c in contents}
-    generated: dict[tuple[str, str], list] = {}
+    generated: dict[str, dict[str, list]] = {c: {} for c in contents}
+    noise: dict[str, dict] = {}
     ctx = multiprocessing.get_context("spawn")
     with ctx.Pool(args.workers) as pool:
         for content, label, out in pool.imap_unordered(job, tasks):
@@ -183,12 +212,34 @@ def run_all(args: argparse.Namespace, contents: list[str]) -> dict[str, dict]:
             if "train_seconds" in out:
                 r["train_seconds"][label] = out["train_seconds"]
                 r["losses"][label] = out["losses"]
-            for name, g in out["generated"].items():
-                generated[content, name] = g
-        scores = [(c, n, generated.get((c, n)), args) for c in contents for n in METHODS]
-        for content, name, m in pool.imap_unordered(score, scores):
-            per[content]["methods"][name] = m
-    return per
+            generated[content].update(out["generated"])
+        dtw = [(c, n, generated[c].get(n), args) for c in contents for n in args.methods]
+        mmd = [(i, c, generated[c], args) for i, c in enumerate(contents)]
+        for content, name, d in pool.imap_unordered(score_dtw, dtw):
+            per[content]["methods"][name] = {"min_dtw": d}
+        for content, out in pool.imap_unordered(score_mmd, mmd):
+            noise[content] = out
+            for name, m in per[content]["methods"].items():
+                m["mmd"] = out["mmd"][name]
+                m["mmd_p"] = p_value(out["null"][name], m["mmd"])
+                m["mmd_ci"] = interval(out["boot"][name])
+    return per, noise
+
+
+def p_value(null: np.ndarray, observed: float) -> float:
+    """Permutation p-value: the share of null values at least ``observed`` (observed counted)."""
+    return float((1 + np.sum(null >= observed)) / (1 + len(null)))
+
+
+def interval(values: np.ndarray) -> list[float]:
+    """The 95 % percentile interval of bootstrap values (+-inf kept, not interpolated)."""
+    return [float(v) for v in np.quantile(values, [0.025, 0.975], method="inverted_cdf")]
+
+
+def ratio(gan: np.ndarray, other: np.ndarray) -> np.ndarray:
+    """GAN MMD^2 / another method's, +inf where the other's is <= 0 (no distance left)."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(other > 0, gan / np.where(other > 0, other, 1.0), np.inf)
 
 
 def main() -> None:
@@ -224,12 +275,20 @@ def main() -> None:
     ap.add_argument("--gan-lr", type=float, default=GAN_LR, help="GAN Adam lr (both nets)")
     ap.add_argument("--gan-loss", choices=("features", "bce"), default=GAN_LOSS)
     ap.add_argument("--n", type=int, default=60, help="generated motions per method")
+    ap.add_argument("--permutations", type=int, default=2000, help="MMD^2 permutation test")
+    ap.add_argument("--resamples", type=int, default=2000, help="MMD^2 bootstrap resamples")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument(
         "--physics",
         type=int,
         default=10,
         help="gait motions per method replayed on the MuJoCo biped (0: none)",
+    )
+    ap.add_argument(
+        "--labels",
+        default="vae_adv,gan,vae,ik",
+        help="tasks to run (vae_adv: VAE + adv and + both rows; vae: VAE and + near; gan; "
+        "ik: IK and IK + time); the goals need all four",
     )
     ap.add_argument("--workers", type=int, default=2, help="processes (one torch thread each)")
     ap.add_argument("--plots", help="folder for the loss-curve PNGs")
@@ -241,9 +300,13 @@ def main() -> None:
         sys.exit(f"bench: clips not found ({args.train}, {args.test})")
     args.drop_ids = set(args.test_ids.split(",")) if args.validate else set()
     args.test_ids = set(VALIDATION_IDS if args.validate else args.test_ids.split(","))
+    args.labels = args.labels.split(",")
+    if not set(args.labels) <= set(ROWS):
+        sys.exit(f"bench: --labels: pick from {','.join(ROWS)}")
+    args.methods = [m for m in METHODS if m == "original" or any(m in ROWS[b] for b in args.labels)]
     t_start, cpu_start = time.perf_counter(), time.process_time()
     contents = args.contents.split(",")
-    per = run_all(args, contents)
+    per, noise = run_all(args, contents)
     split_name = "validation (train 001-006, score 007-008)" if args.validate else (
         f"test ids {','.join(sorted(args.test_ids))}")  # fmt: skip
     for content, r in per.items():
@@ -259,42 +322,67 @@ def main() -> None:
             for label, losses in r["losses"].items():
                 plot_losses(losses, Path(args.plots) / f"{content}_{label}.png",
                             f"{content}: {label}, {args.epochs} epochs")  # fmt: skip
-        print(f"  {'method':10s} {'min-DTW':>8s} {'MMD^2':>8s} {'gen s/motion':>13s}")
-        for name in METHODS:
-            m = r["methods"][name]
-            gs = r["gen_seconds"].get(name)
-            print(f"  {name:10s} {m['min_dtw']:8.3f} {m['mmd']:8.4f} "
-                  f"{'' if gs is None else f'{gs:13.4f}'}")  # fmt: skip
+        print_table(r["methods"], r["gen_seconds"])
         if r["physics"]:
             print(
                 f"  physics check ({content}, MuJoCo biped, contact-QP controller; trackable = "
-                f"base >= {MIN_BASE_M} m and every joint MAE < {MAX_MAE_DEG} deg):"
+                f"base >= {MIN_BASE_M} m and every joint MAE < {MAX_MAE_DEG} deg; steps = hip "
+                f"flexion range >= {MIN_HIP_RANGE_DEG:.0f} deg; walks = both):"
             )
             for name, ph in r["physics"].items():
                 print(
-                    f"    {name:10s} {ph['trackable']:6.0%} of {ph['motions']} trackable, "
+                    f"    {name:10s} {ph['walks']:5.0%} walk, {ph['trackable']:5.0%} "
+                    f"trackable, {ph['steps']:5.0%} step (of {ph['motions']}); "
                     f"median worst-joint MAE {ph['median_worst_mae_deg']:.2f} deg, "
                     f"median hip flexion range {ph['median_hip_range_deg']:.0f} deg"
                 )
-    mean = {name: {k: float(np.mean([per[c]["methods"][name][k] for c in per]))
-                   for k in ("min_dtw", "mmd")} for name in METHODS}  # fmt: skip
+    # means over contents; the null and bootstrap of a mean: the contents' arrays averaged
+    # (independent re-splits and resamples per content)
+    boot = {n: np.mean([noise[c]["boot"][n] for c in per], axis=0) for n in args.methods}
+    mean = {}
+    for name in args.methods:
+        m = {k: float(np.mean([per[c]["methods"][name][k] for c in per]))
+             for k in ("min_dtw", "mmd")}  # fmt: skip
+        m["mmd_p"] = p_value(np.mean([noise[c]["null"][name] for c in per], axis=0), m["mmd"])
+        m["mmd_ci"] = interval(boot[name])
+        mean[name] = m
     gen_s = {name: float(np.mean([per[c]["gen_seconds"][name] for c in per]))
-             for name in METHODS if name != "original"}  # fmt: skip
+             for name in args.methods if name != "original"}  # fmt: skip
     print(
         f"\nmean over {len(per)} contents (seed 004 Table 1 on HDM05 beside it; other data, "
         "other representation: compare orderings and ratios, not values)"
     )
-    print(f"  {'method':10s} {'min-DTW':>8s} {'MMD^2':>8s}   seed: min-DTW    MMD")
-    for name in METHODS:
-        s = SEED_TABLE.get(name)
-        seed = "" if s is None else f"{s[0]:8.2f} {'-' if s[1] is None else s[1]:>8}"
-        print(f"  {name:10s} {mean[name]['min_dtw']:8.3f} {mean[name]['mmd']:8.4f}   {seed}")
+    print_table(mean, {}, seed=True)
+    print(
+        f"  p: permutation test of MMD^2 ({args.permutations} re-splits of test + generated "
+        "motions; small p = the generated set is told apart from the test clips); 95 % CI: "
+        f"bootstrap ({args.resamples} resamples of both sets, paired across methods)"
+    )
+    figures = {"methods": mean, "gen_seconds_per_motion": gen_s,
+               "per_content": {c: per[c]["methods"] for c in per},
+               "physics": {c: per[c]["physics"] for c in per if per[c]["physics"]}}  # fmt: skip
+    pairs = [(a, b) for a, b in (("vae_both", "vae_near"), ("vae_both", "vae"),
+             ("vae_adv", "vae"), ("vae_both", "gan")) if {a, b} <= set(args.methods)]  # fmt: skip
+    if pairs:
+        figures["mmd_differences"] = {}
+        print("  MMD^2 differences (paired bootstrap 95 % CI; an interval over 0: not shown real)")
+        for a, b in pairs:
+            d = {"value": mean[a]["mmd"] - mean[b]["mmd"], "ci": interval(boot[a] - boot[b])}
+            figures["mmd_differences"][f"{a}-{b}"] = d
+            print(f"    {a} - {b}: {d['value']:+.4f} [{d['ci'][0]:+.4f}, {d['ci'][1]:+.4f}]")
+    if set(args.methods) != set(METHODS):
+        print(f"total {time.perf_counter() - t_start:.0f} s wall (goals need every row)")
+        if args.json:
+            print(json.dumps(figures))
+        return
     both, gan = mean["vae_both"], mean["gan"]
     best_dtw = min(LEARNED, key=lambda n: mean[n]["min_dtw"])
     best_mmd = min(LEARNED, key=lambda n: mean[n]["mmd"])
     worst_mmd = max(LEARNED, key=lambda n: mean[n]["mmd"])
     dtw_change = both["min_dtw"] / gan["min_dtw"] - 1
-    mmd_ratio = gan["mmd"] / both["mmd"] if both["mmd"] > 0 else float("inf")
+    mmd_ratio = float(ratio(np.array(gan["mmd"]), np.array(both["mmd"])))
+    ratio_ci = interval(ratio(boot["gan"], boot["vae_both"]))
+    figures["mmd_ratio_gan_over_vae_both"] = {"value": mmd_ratio, "ci": ratio_ci}
     print(
         f"\ngoals: best learned min-DTW {best_dtw}, best learned MMD {best_mmd}, "
         f"worst learned MMD {worst_mmd} (seed: vae_both, vae_both, gan)"
@@ -303,17 +391,39 @@ def main() -> None:
     for c in per:
         m = per[c]["methods"]
         d = m["vae_both"]["min_dtw"] / m["gan"]["min_dtw"] - 1
-        r = m["gan"]["mmd"] / m["vae_both"]["mmd"] if m["vae_both"]["mmd"] > 0 else float("inf")
-        per_content.append(f"{c} {d:+.1%} / x{r:.1f}")
-    print(f"  vae_both vs gan: min-DTW {dtw_change:+.1%} (goal <= -7 %), MMD x{mmd_ratio:.1f} "
-          f"lower (goal >= x20); per content: {', '.join(per_content)}")  # fmt: skip
+        r = float(ratio(np.array(m["gan"]["mmd"]), np.array(m["vae_both"]["mmd"])))
+        rc = interval(ratio(noise[c]["boot"]["gan"], noise[c]["boot"]["vae_both"]))
+        per_content.append(f"{c} {d:+.1%} / x{r:.1f} [{rc[0]:.1f}, {rc[1]:.1f}]")
+    print(
+        f"  vae_both vs gan: min-DTW {dtw_change:+.1%} (goal <= -7 %), MMD x{mmd_ratio:.1f} "
+        f"lower, 95 % CI [x{ratio_ci[0]:.1f}, x{ratio_ci[1]:.1f}] (goal >= x20); per content: "
+        f"{', '.join(per_content)}"
+    )
     print(
         f"total {time.perf_counter() - t_start:.0f} s wall, main process CPU "
         f"{time.process_time() - cpu_start:.0f} s + tasks CPU "
         f"{sum(sum(r['cpu_seconds'].values()) for r in per.values()):.0f} s"
     )
     if args.json:
-        print(json.dumps({"methods": mean, "gen_seconds_per_motion": gen_s}))
+        print(json.dumps(figures))
+
+
+def print_table(methods: dict[str, dict], gen_seconds: dict[str, float], seed: bool = False
+                ) -> None:  # fmt: skip
+    """One table row per method: min-DTW, MMD^2 with its p-value and 95 % CI, then the
+    generation time or the seed's Table 1 figures."""
+    last = "seed: min-DTW    MMD" if seed else "gen s/motion"
+    print(f"  {'method':10s} {'min-DTW':>8s} {'MMD^2':>8s} {'p':>6s} {'95 % CI':>18s}   {last}")
+    for name, m in methods.items():
+        lo, hi = m["mmd_ci"]
+        if seed:
+            s = SEED_TABLE.get(name)
+            tail = "" if s is None else f"{s[0]:8.2f} {'-' if s[1] is None else s[1]:>8}"
+        else:
+            gs = gen_seconds.get(name)
+            tail = "" if gs is None else f"{gs:12.4f}"
+        print(f"  {name:10s} {m['min_dtw']:8.3f} {m['mmd']:8.4f} {m['mmd_p']:6.3f} "
+              f"[{lo:+.4f}, {hi:+.4f}]   {tail}")  # fmt: skip
 
 
 if __name__ == "__main__":

@@ -1,4 +1,5 @@
-"""min-DTW and MMD: zero on identical data, growing with an offset or a shift."""
+"""min-DTW and MMD: zero on identical data, growing with an offset or a shift; the MMD^2
+permutation test and bootstrap tell a real shift from the estimator's noise."""
 
 from __future__ import annotations
 
@@ -70,6 +71,36 @@ def test_mmd_near_zero_for_one_distribution_and_grows_with_shift():
     assert shifted[-1] > 20 * max(abs(same), 1e-3)
     # the median heuristic (no bandwidth given) agrees on the ordering
     assert metrics.mmd(base, [m + 1.0 for m in other]) > metrics.mmd(base, other)
+
+
+def test_mmd_permutation_test_and_bootstrap_separate_a_shift_from_noise():
+    rng = np.random.default_rng(5)
+
+    def motions(n: int) -> np.ndarray:
+        return metrics.flatten_set([smooth_motion(rng, 40, 6) for _ in range(n)])
+
+    # the benchmark's sizes: 14 test motions against 60 generated ones; under "one
+    # distribution" the p-values are spread over (0, 1], with a shift they are tiny
+    p_same, p_shift = [], []
+    for _ in range(20):
+        test, same = motions(14), motions(60)
+        h2 = metrics.median_bandwidth(test, same)
+        value, p = metrics.mmd2_test(test, same, h2, 300, rng=0)
+        assert value == metrics.mmd2_vectors(test, same, h2)
+        p_same.append(p)
+        p_shift.append(metrics.mmd2_test(test, same + 0.5, h2, 300, rng=0)[1])
+    assert np.mean(np.array(p_same) < 0.05) <= 0.2 and np.median(p_same) > 0.2
+    assert max(p_shift) < 0.01
+    null = metrics.mmd2_permutation_null(test, same, h2, 500, rng=0)
+    assert abs(np.mean(null)) < 0.01 and np.std(null) > 0  # re-splits centre on 0
+    boot = metrics.mmd2_bootstrap(test, [same, same + 0.5], h2, 1000, rng=0)
+    assert boot.shape == (1000, 2)
+    lo, hi = np.percentile(boot, [2.5, 97.5], axis=0)
+    shift_value = metrics.mmd2_vectors(test, same + 0.5, h2)
+    assert lo[0] < value < hi[0]
+    assert lo[1] < shift_value < hi[1] and lo[1] > hi[0] > 0 > lo[0]
+    # paired: the difference of the two columns is positive in (almost) every resample
+    assert np.percentile(boot[:, 1] - boot[:, 0], 2.5) > 0
 
 
 def test_metrics_reject_empty_or_mismatched_sets():
