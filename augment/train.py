@@ -95,7 +95,7 @@ class MotionGenerator:
         lr: float | None = None,
         frames: int = 32,
         beta: float = 0.05,
-        adv_weight: float = 0.02,
+        adv_weight: float = 0.005,
         adv_loss: str = "features",
         adv_start: float = 0.5,
         adv_near: bool = True,

@@ -19,7 +19,7 @@ motion resampled to 32 frames and flattened; Gaussian kernel, h^2 = median squar
 over the content's real clips, train + test, fixed for all methods). ``--n`` motions per method.
 
     python bench/augment.py [--contents walk,wave-both-hands,raise-up-both-hands]
-        [--epochs 100] [--frames 32] [--batch-size 8] [--adv-weight 0.02] [--n 60]
+        [--epochs 100] [--frames 32] [--batch-size 8] [--adv-weight 0.005] [--n 60]
         [--validate] [--physics 10] [--workers 2] [--train DIR] [--test DIR] [--plots DIR]
         [--json]
 """
@@ -59,7 +59,7 @@ ROWS = {"vae_adv": ("vae_adv", "vae_both"), "gan": ("gan",), "vae": ("vae", "vae
 GAIT_CONTENTS = ("walk", "walk-turn-left", "walk-turn-right", "run")
 VALIDATION_IDS = ("007", "008")
 EPOCHS, FRAMES, BATCH = 100, 32, 8
-ADV_WEIGHT, ADV_LOSS, ADV_START, DIS_LR = 0.02, "features", 0.5, 2e-4
+ADV_WEIGHT, ADV_LOSS, ADV_START, DIS_LR = 0.005, "features", 0.5, 2e-4
 GAN_LR, GAN_LOSS = 2e-4, "bce"
 SEED_TABLE = {  # seed 004, Table 1 (HDM05, Euler angles): min-DTW, MMD
     "original": (2.92, None), "gan": (2.90, 4.28), "vae": (2.73, 1.94),

@@ -65,7 +65,7 @@ def register_trainer(kinds: argparse._SubParsersAction) -> None:
     tr.add_argument("--batch-size", type=int, default=8)
     tr.add_argument("--lr", type=float, help="Adam lr (default 2e-3 VAE, 2e-4 GAN)")
     tr.add_argument("--beta", type=float, default=0.05, help="KL weight (default 0.05)")
-    tr.add_argument("--adv-weight", type=float, default=0.02, help="adversarial weight (0.02)")
+    tr.add_argument("--adv-weight", type=float, default=0.005, help="adversarial weight (0.005)")
     tr.add_argument("--adv-start", type=float, default=0.5,
                     help="share of epochs before the adversarial term starts (0.5)")  # fmt: skip
     tr.add_argument("--seed", type=int, default=0)
