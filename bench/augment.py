@@ -17,11 +17,14 @@ closest generated motion (Euclidean frame distance over the 21 rotating joints' 
 per test frame, 30 fps); MMD = unbiased squared MMD between the test and generated sets (each
 motion resampled to 32 frames and flattened; Gaussian kernel, h^2 = median squared distance
 over the content's real clips, train + test, fixed for all methods). ``--n`` motions per method.
+Beside every MMD^2: the permutation-test p-value (test and generated motions re-split) and a
+95 % bootstrap interval (paired across methods), and intervals of the key differences and of
+the GAN / VAE + both ratio: with 14 test clips the estimator's noise is about +-0.02.
 
     python bench/augment.py [--contents walk,wave-both-hands,raise-up-both-hands]
         [--epochs 100] [--frames 32] [--batch-size 8] [--adv-weight 0.005] [--n 60]
         [--validate] [--physics 10] [--workers 2] [--train DIR] [--test DIR] [--plots DIR]
-        [--json]
+        [--labels vae_adv,gan,vae,ik] [--permutations 2000] [--resamples 2000] [--json]
 """
 
 from __future__ import annotations
