@@ -130,19 +130,8 @@ def _sq_dists(x: np.ndarray, y: np.ndarray) -> np.ndarray:
 def mmd2_vectors(x: np.ndarray, y: np.ndarray, h2: float | None = None) -> float:
     """Unbiased squared MMD between vector sets ``x`` (n, d) and ``y`` (m, d), Gaussian kernel
     with ``h^2`` (median heuristic over the pooled sets when None)."""
-    x, y = np.asarray(x, dtype=np.float64), np.asarray(y, dtype=np.float64)
-    if len(x) < 2 or len(y) < 2:
-        raise MotionlogError("mmd: each set needs at least 2 motions")
-    if x.shape[1] != y.shape[1]:
-        raise MotionlogError("mmd: the sets have different feature counts")
-    h2 = median_bandwidth(x, y) if h2 is None else float(h2)
-    kxx = np.exp(-_sq_dists(x, x) / (2 * h2))
-    kyy = np.exp(-_sq_dists(y, y) / (2 * h2))
-    kxy = np.exp(-_sq_dists(x, y) / (2 * h2))
-    n, m = len(x), len(y)
-    sxx = (kxx.sum() - np.trace(kxx)) / (n * (n - 1))
-    syy = (kyy.sum() - np.trace(kyy)) / (m * (m - 1))
-    return float(sxx + syy - 2.0 * kxy.mean())
+    k, _ = _kernel(x, y, h2)
+    return float(_mmd2_split(k, (np.arange(len(k)) < len(x))[None])[0])
 
 
 def mmd(
