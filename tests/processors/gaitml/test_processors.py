@@ -64,7 +64,8 @@ def test_encoder_and_decoder_chain_in_replay(sim_session):
     assert list(js["name"][0]) == ["right_hip", "right_knee", "left_hip", "left_knee"]
     assert set(js["name"][0]) <= set(LEG_JOINTS)
     hip = np.degrees(js["position"][:, 0])
-    assert 20 < np.ptp(hip) < 90  # a walking hip swings tens of degrees
+    lo, hi = np.percentile(hip, [1, 99])  # robust to the few frames at turns (docs: limits)
+    assert 20 < hi - lo < 90  # a walking hip swings tens of degrees
     d = res.columns("/synth/pelvis_delta")["values"]
     assert 0.003 < np.median(np.abs(d[walk[-len(d) :], 0])) < 0.02  # m per 10 ms frame
 
