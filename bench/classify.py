@@ -50,12 +50,13 @@ def log(msg: str) -> None:
     print(msg, file=sys.stderr, flush=True)
 
 
-# candidate feature sets; per held-out style the inner leave-one-style-out CV on the
-# training styles alone picks one (nested CV: no held-out style enters its own choice)
-CANDIDATES = {
-    "plain": {},
-    "invariant": {"speed_normalise": True, "shape": True, "direction": True},
-}
+# candidate feature sets, fixed before any dataset-2 run of this session; per held-out
+# style the inner CV on the training styles alone picks one (nested CV: no held-out style
+# enters its own choice). `plain` (the first session's features) is no longer a candidate:
+# the development set (dataset-1) and every inner CV of the last session ranked it below
+# `invariant`.
+INVARIANT = {"speed_normalise": True, "shape": True, "direction": True}
+CANDIDATES = {"invariant": INVARIANT, "oscillation": INVARIANT | {"oscillation": True}}
 
 
 def features(clips, fingers=False, **blocks):
@@ -65,9 +66,22 @@ def features(clips, fingers=False, **blocks):
     return [c.features(fx, fingers) for c in clips]
 
 
-def evaluate(name: str, clips, group: str, nn: bool, epochs: int) -> dict:
+def vote(*preds: list[str]) -> list[str]:
+    """Majority of the methods' labels per clip; when all differ, the first (the HMM)."""
+    out = []
+    for labs in zip(*preds, strict=True):
+        counts = {lab: labs.count(lab) for lab in labs}
+        top = max(counts.values())
+        out.append(next(lab for lab in labs if counts[lab] == top))
+    return out
+
+
+def evaluate(name: str, clips, group: str, nn: bool, epochs: int, inner: int | None) -> dict:
+    """HMM, DTW-kNN (features chosen per held-out group by nested CV), the CNN (on the
+    HMM's choice) and their majority vote, on one dataset."""
     from motionlog.classify_eval import nested_cross_validate, scores
     from motionlog.processors.motion_classifier import MotionClassifier
+    from motionlog.processors.motion_dtw import DTWNearestNeighbour
     from motionlog.processors.motion_nn import SequenceCNNClassifier
 
     timing = {"predict_s": 0.0, "fit_s": 0.0, "predict_cpu_s": 0.0, "frames": 0}
@@ -77,7 +91,7 @@ def evaluate(name: str, clips, group: str, nn: bool, epochs: int) -> dict:
         feats[k] = features(clips, **v)
         timing[f"features_{k}_s"] = time.perf_counter() - t0
         timing[f"features_{k}_cpu_s"] = time.process_time() - c0
-    timing["clip_frames"] = sum(len(x) for x in feats["plain"])
+    timing["clip_frames"] = sum(len(x) for x in next(iter(feats.values())))
     ys = [c.label for c in clips]
     gs = np.array([c.groups[group] for c in clips])
 
@@ -92,21 +106,39 @@ def evaluate(name: str, clips, group: str, nn: bool, epochs: int) -> dict:
         timing["frames"] += sum(len(x) for x in tex)
         return out
 
-    t0 = time.perf_counter()
-    res = {"hmm": nested_cross_validate(feats, ys, gs, hmm, progress=f"{name} hmm")}
-    chosen = res["hmm"]["chosen"]
-    log(
-        f"{name}: HMM accuracy {res['hmm']['accuracy']:.3f} on {res['hmm']['n']} held-out clips "
-        f"({res['hmm']['folds']} folds by {group}, features chosen per fold by inner CV: "
-        + ", ".join(f"{k} {sum(v == k for v in chosen.values())}" for k in CANDIDATES)
-        + "; each candidate alone: "
-        + ", ".join(f"{k} {v:.3f}" for k, v in res["hmm"]["candidates"].items())
-        + f"), {time.perf_counter() - t0:.0f} s"
-    )
+    def dtw(trx, tr_y, tex):
+        return DTWNearestNeighbour().fit(trx, tr_y).predict(tex)
+
+    def report(method: str, r: dict, t0: float, c0: float) -> None:
+        ch = r.get("chosen")
+        picks = (
+            " (features per held-out fold by inner CV: "
+            + ", ".join(f"{k} {sum(v == k for v in ch.values())}" for k in CANDIDATES)
+            + "; each candidate alone: "
+            + ", ".join(f"{k} {v:.3f}" for k, v in r["candidates"].items())
+            + ")"
+            if ch
+            else ""
+        )
+        worst = sorted(r["recall"].items(), key=lambda kv: kv[1])[:3]
+        log(
+            f"{name}: {method} accuracy {r['accuracy']:.3f} on {r['n']} held-out clips, "
+            f"{r['folds']} folds by {group}{picks}; lowest recall "
+            + ", ".join(f"{c} {v:.2f}" for c, v in worst)
+            + f"; {time.process_time() - c0:.0f} s CPU, {time.perf_counter() - t0:.0f} s wall"
+        )
+
+    res = {}
+    t0, c0 = time.perf_counter(), time.process_time()
+    res["hmm"] = nested_cross_validate(feats, ys, gs, hmm, f"{name} hmm", inner)
+    report("HMM", res["hmm"], t0, c0)
+    t0, c0 = time.perf_counter(), time.process_time()
+    res["dtw"] = nested_cross_validate(feats, ys, gs, dtw, f"{name} dtw", inner)
+    report("DTW-kNN", res["dtw"], t0, c0)
     if nn:
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         pred = [""] * len(ys)
-        for style, pick in chosen.items():  # the CNN sees the features the HMM's CV chose
+        for style, pick in res["hmm"]["chosen"].items():  # the CNN gets the HMM's choice
             test, train = np.flatnonzero(gs == style), np.flatnonzero(gs != style)
             xs = feats[pick]
             clf = SequenceCNNClassifier(epochs=epochs).fit(
@@ -114,11 +146,25 @@ def evaluate(name: str, clips, group: str, nn: bool, epochs: int) -> dict:
             )
             for i, p in zip(test, clf.predict([xs[i] for i in test]), strict=True):
                 pred[i] = p
-        res["nn"] = scores(ys, pred, len(chosen))
-        log(f"{name}: CNN accuracy {res['nn']['accuracy']:.3f}, {time.perf_counter() - t0:.0f} s")
+        res["nn"] = scores(ys, pred, len(res["hmm"]["chosen"]))
+        res["nn"]["pred"] = pred
+        report("CNN", res["nn"], t0, c0)
+        t0, c0 = time.perf_counter(), time.process_time()
+        pred = vote(res["hmm"]["pred"], res["nn"]["pred"], res["dtw"]["pred"])
+        res["vote"] = scores(ys, pred, res["nn"]["folds"])
+        res["vote"]["pred"] = pred
+        report("vote (HMM, CNN, DTW)", res["vote"], t0, c0)
+    by_style = {
+        m: {
+            str(u): float(np.mean([r["pred"][i] == ys[i] for i in np.flatnonzero(gs == u)]))
+            for u in sorted(set(gs))
+        }
+        for m, r in res.items()
+        if "pred" in r
+    }
+    log(f"{name}: accuracy per held-out {group}: {json.dumps(by_style)}")
+    res["by_group"] = by_style
     res["timing"] = timing
-    worst = sorted(res["hmm"]["recall"].items(), key=lambda kv: kv[1])[:4]
-    log(f"{name}: lowest HMM recall " + ", ".join(f"{c} {v:.2f}" for c, v in worst))
     return res
 
 
@@ -205,6 +251,11 @@ def main() -> int:
     ap.add_argument("--no-nn", action="store_true", help="skip the CNN baseline")
     ap.add_argument("--epochs", type=int, default=20, help="CNN epochs (default 20)")
     ap.add_argument("--subjects", type=int, default=6, help="simulated task subjects")
+    ap.add_argument(
+        "--part",
+        default="bandai2,bandai1,sim_tasks",
+        help="comma-separated parts to run (default all: bandai2,bandai1,sim_tasks)",
+    )
     args = ap.parse_args()
     import torch
     from threadpoolctl import threadpool_limits
@@ -218,38 +269,46 @@ def main() -> int:
         if args.data:
             result = {"data": eval_data(args.data, args.model, args.labels)}
         else:
-            t_all = time.perf_counter()
-            d2 = load_clips([str(SHARED / "dataset-2")], "bandai")
-            b2 = evaluate("bandai2", d2, "style", not args.no_nn, args.epochs)
-            d1 = [
-                c
-                for c in load_clips([str(SHARED / "dataset-1")], "bandai")
-                if c.label in BANDAI1_CONTENTS
-            ]
-            b1 = evaluate("bandai1", d1, "style", not args.no_nn, args.epochs)
-            st = sim_tasks(args.subjects, 60.0)
-            rtf, rtf_cpu = speed(b2["timing"])
-            log(
-                f"classification speed: {rtf:.0f}x real time by wall clock, {rtf_cpu:.0f}x per "
-                f"CPU second (invariant features + forward algorithm over 10 class HMMs, "
-                f"dataset-2 clips; prediction timed over every fit of the nested CV)"
-            )
-            log(f"whole run: {time.perf_counter() - t_all:.0f} s")
-            result = {
-                "bandai2": {
+            t_all, c_all = time.perf_counter(), time.process_time()
+            parts = set(args.part.split(","))
+            result = {}
+            if "bandai2" in parts:
+                d2 = load_clips([str(SHARED / "dataset-2")], "bandai")
+                b2 = evaluate("bandai2", d2, "style", not args.no_nn, args.epochs, None)
+                result["bandai2"] = {
                     "hmm_acc": b2["hmm"]["accuracy"],
                     "nn_acc": b2["nn"]["accuracy"] if "nn" in b2 else None,
-                },
-                "bandai1": {
+                }
+            if "bandai1" in parts:
+                d1 = [
+                    c
+                    for c in load_clips([str(SHARED / "dataset-1")], "bandai")
+                    if c.label in BANDAI1_CONTENTS
+                ]
+                # 15 styles: the inner CV uses 3 folds of the 14 training styles (cost)
+                b1 = evaluate("bandai1", d1, "style", not args.no_nn, args.epochs, 3)
+                result["bandai1"] = {
                     "hmm_acc": b1["hmm"]["accuracy"],
                     "nn_acc": b1["nn"]["accuracy"] if "nn" in b1 else None,
-                },
-                "sim_tasks": {
+                }
+            if "sim_tasks" in parts:
+                st = sim_tasks(args.subjects, 60.0)
+                result["sim_tasks"] = {
                     "body_acc": st["body_acc"],
                     "body_fingers_acc": st["body_fingers_acc"],
-                },
-                "realtime_factor": rtf,
-            }
+                }
+            if "bandai2" in parts:
+                rtf, rtf_cpu = speed(b2["timing"])
+                log(
+                    f"classification speed: {rtf:.0f}x real time by wall clock, {rtf_cpu:.0f}x "
+                    "per CPU second (the slower candidate's features + forward algorithm over "
+                    "10 class HMMs, dataset-2 clips; prediction timed over every nested-CV fit)"
+                )
+                result["realtime_factor"] = rtf
+            log(
+                f"whole run: {time.process_time() - c_all:.0f} s CPU, "
+                f"{time.perf_counter() - t_all:.0f} s wall"
+            )
     except MotionlogError as exc:
         print(f"bench/classify: {exc}", file=sys.stderr)
         return 2

@@ -67,16 +67,17 @@ def nested_cross_validate(
     groups: Sequence[str],
     fit_predict: Callable[[list[np.ndarray], list[str], list[np.ndarray]], list[str]],
     progress: str | None = None,
+    inner_folds: int | None = None,
 ) -> dict:
     """Leave-one-group-out predictions where the feature set is chosen per held-out group.
 
     ``features`` maps a candidate name to per-clip features. For each held-out group g,
-    every candidate is scored by leave-one-group-out accuracy on the other groups only
-    (models trained without g and without the inner test group); the best (the first
-    listed on ties) is trained on every group but g and predicts g's clips. No figure
-    of g enters its own choice. The per-candidate plain leave-one-group-out accuracies
-    come back too (``candidates``), for information."""
-    import itertools
+    every candidate is scored by cross-validation on the other groups only (leave one of
+    them out, or ``inner_folds`` folds of them; models trained without g and without the
+    inner test groups); the best (the first listed on ties) is trained on every group but
+    g and predicts g's clips. No figure of g enters its own choice. The per-candidate plain
+    leave-one-group-out accuracies come back too (``candidates``), for information, and
+    every clip's prediction (``pred``)."""
     import sys
 
     from tqdm import tqdm
@@ -87,9 +88,16 @@ def nested_cross_validate(
     if len(uniq) < 3:
         raise MotionlogError(f"nested cross-validation needs >= 3 groups, got {len(uniq)}")
     y = np.asarray(labels)
-    # every model trained without one or two groups, per candidate: the outer fits (one
-    # group out) and the inner fits (two out, shared by both groups' inner loops)
-    held = [(u,) for u in uniq] + list(itertools.combinations(uniq, 2))
+    # the inner test sets of each held-out group; a model is trained once per set of groups
+    # left out (leave-one-out inner fits are shared by the two groups they leave out)
+    inner: dict[str, list[tuple[str, ...]]] = {}
+    for u in uniq:
+        rest = [v for v in uniq if v != u]
+        if inner_folds is None or inner_folds >= len(rest):
+            inner[u] = [(v,) for v in rest]
+        else:
+            inner[u] = [tuple(np.asarray(rest)[f]) for f in group_folds(rest, inner_folds)]
+    held = sorted({(u,) for u in uniq} | {tuple(sorted((u, *f))) for u in uniq for f in inner[u]})
     right: dict[tuple[str, tuple[str, ...]], dict[int, bool]] = {}
     pred: dict[tuple[str, str], dict[int, str]] = {}
     jobs = [(name, out) for name in features for out in held]
@@ -108,27 +116,30 @@ def nested_cross_validate(
             pred[name, out[0]] = {int(i): p for i, p in zip(test, got, strict=True)}
     final: list[str | None] = [None] * len(labels)
     chosen: dict[str, str] = {}
+    inner_acc: dict[str, dict[str, float]] = {}
     for u in uniq:
-        inner = {}
+        acc = {}
         for name in features:
             hits = [
                 ok
-                for v in uniq
-                if v != u
-                for i, ok in right[name, tuple(sorted((u, v)))].items()
-                if g[i] == v
+                for f in inner[u]
+                for i, ok in right[name, tuple(sorted((u, *f)))].items()
+                if g[i] != u
             ]
-            inner[name] = float(np.mean(hits))
-        best = max(features, key=lambda n: inner[n])  # first listed wins ties
+            acc[name] = float(np.mean(hits))
+        best = max(features, key=lambda n: acc[n])  # first listed wins ties
         chosen[str(u)] = best
+        inner_acc[str(u)] = acc
         for i, p in pred[best, u].items():
             final[i] = p
     out = scores(labels, final, len(uniq))
     out["chosen"] = chosen
+    out["inner_accuracy"] = inner_acc
     out["candidates"] = {
         name: float(np.mean([pred[name, g[i]][i] == y[i] for i in range(len(y))]))
         for name in features
     }
+    out["pred"] = final
     return out
 
 

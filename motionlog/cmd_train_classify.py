@@ -63,7 +63,8 @@ def register(kinds: argparse._SubParsersAction) -> None:
         metavar="BLOCKS",
         help="style-invariant feature blocks, comma-separated: speed (velocities over the "
         "clip's own RMS speed), shape (paths over their own size), direction (direction "
-        "of motion, path straightness); default none",
+        "of motion, path straightness), oscillation (how often each joint's velocity "
+        "reverses); default none",
     )
     p.add_argument("--iterations", type=int, default=10, help="Baum-Welch iterations")
     p.add_argument(
@@ -83,7 +84,12 @@ def licence_of(paths: list[str]) -> tuple[str, str]:
     return "as the training data", "see the training data's own licence"
 
 
-INVARIANT_BLOCKS = {"speed": "speed_normalise", "shape": "shape", "direction": "direction"}
+INVARIANT_BLOCKS = {
+    "speed": "speed_normalise",
+    "shape": "shape",
+    "direction": "direction",
+    "oscillation": "oscillation",
+}
 
 
 def invariant_blocks(spec: str) -> dict[str, bool]:

@@ -146,7 +146,9 @@ class MotionClassifier:
             _, _, vt = np.linalg.svd(z[:: max(1, len(z) // 20000)], full_matrices=False)
             self.components_ = vt[: self.n_components]
         elif self.projection == "lda":
-            self.components_ = self._lda(z, sequences, labels)
+            self.components_ = lda_directions(
+                z, [len(x) for x in sequences], labels, self.lda_slices, self.n_components
+            )
         self.models_ = []
         self._stack = None
         for c in self.classes_:
@@ -165,36 +167,6 @@ class MotionClassifier:
             for m in self.models_:
                 m.covars_ = np.broadcast_to(pooled, (m.n_components, len(pooled))).copy()
         return self
-
-    def _lda(self, z: np.ndarray, sequences, labels: list[str]) -> np.ndarray | None:
-        """Discriminant directions of frames labelled by class and time slice of the clip:
-        within-class scatter (style, subject, trial) is what they suppress. Fisher's
-        generalised eigenproblem S_b v = l S_w v, S_w shrunk 10 % towards its diagonal."""
-        from scipy.linalg import eigh
-
-        k = max(1, self.lda_slices)
-        sub = []
-        for s, lab in zip(sequences, labels, strict=True):
-            n = len(s)
-            sub.append(
-                np.char.add(f"{lab}#", np.minimum((np.arange(n) * k) // n, k - 1).astype(str))
-            )
-        sub = np.concatenate(sub)
-        names, inv = np.unique(sub, return_inverse=True)
-        dims = min(len(names) - 1, z.shape[1], self.n_components or z.shape[1])
-        if dims < 1:
-            return None
-        counts = np.bincount(inv, minlength=len(names)).astype(float)
-        means = np.zeros((len(names), z.shape[1]))
-        np.add.at(means, inv, z)
-        means /= counts[:, None]
-        resid = z - means[inv]
-        s_w = resid.T @ resid / len(z)
-        s_w = 0.9 * s_w + 0.1 * np.diag(np.diag(s_w)) + 1e-6 * np.eye(len(s_w))
-        centred = means - z.mean(0)
-        s_b = (centred * counts[:, None]).T @ centred / len(z)
-        _, vecs = eigh(s_b, s_w)
-        return vecs[:, ::-1][:, :dims].T
 
     def _fit_one(self, hmm_cls, xs: list[np.ndarray]):
         k = self.n_states
@@ -307,6 +279,37 @@ class MotionClassifier:
     def predict(self, sequences: Sequence[np.ndarray]) -> list[str]:
         """The most likely class of each sequence."""
         return [self.classes_[int(np.argmax(self.log_likelihoods(s)))] for s in sequences]
+
+
+def lda_directions(
+    z: np.ndarray, lengths: Sequence[int], labels: Sequence[str], slices: int, n_components
+) -> np.ndarray | None:
+    """Fisher discriminant directions (d, D) of standardised frames ``z`` labelled by class
+    and time slice of their clip (``lengths`` frames each, in order): within-class scatter
+    (style, subject, trial) is what they suppress. Generalised eigenproblem
+    S_b v = l S_w v, S_w shrunk 10 % towards its diagonal."""
+    from scipy.linalg import eigh
+
+    k = max(1, slices)
+    sub = []
+    for n, lab in zip(lengths, labels, strict=True):
+        sub.append(np.char.add(f"{lab}#", np.minimum((np.arange(n) * k) // n, k - 1).astype(str)))
+    sub = np.concatenate(sub)
+    names, inv = np.unique(sub, return_inverse=True)
+    dims = min(len(names) - 1, z.shape[1], n_components or z.shape[1])
+    if dims < 1:
+        return None
+    counts = np.bincount(inv, minlength=len(names)).astype(float)
+    means = np.zeros((len(names), z.shape[1]))
+    np.add.at(means, inv, z)
+    means /= counts[:, None]
+    resid = z - means[inv]
+    s_w = resid.T @ resid / len(z)
+    s_w = 0.9 * s_w + 0.1 * np.diag(np.diag(s_w)) + 1e-6 * np.eye(len(s_w))
+    centred = means - z.mean(0)
+    s_b = (centred * counts[:, None]).T @ centred / len(z)
+    _, vecs = eigh(s_b, s_w)
+    return vecs[:, ::-1][:, :dims].T
 
 
 MODEL_FORMAT = "motionlog.classify/1"

@@ -218,6 +218,11 @@ class MotionFeatureExtractor:
         m/s), free of speed and size, and the straightness of its path over each of
         ``straightness_frames`` (net displacement over path length: 1 for a reach, near 0
         for a wave), free of size.
+    oscillation
+        Append, per joint and heading axis, log(1 + the number of times its velocity
+        reverses within the sequence (window)), counted where that velocity exceeds
+        ``speed_floor``: a wave reverses many times, a raise or a reach once or twice,
+        whatever the performer's size (the same value on every frame).
     """
 
     def __init__(
@@ -234,6 +239,7 @@ class MotionFeatureExtractor:
         shape_floor_m: float = 0.05,
         speed_floor: float = 0.05,
         straightness_frames: tuple[int, ...] = (15, 31),
+        oscillation: bool = False,
     ) -> None:
         self.rate_hz = rate_hz
         self.representation = representation
@@ -247,6 +253,7 @@ class MotionFeatureExtractor:
         self.shape_floor_m = shape_floor_m
         self.speed_floor = speed_floor
         self.straightness_frames = tuple(straightness_frames)
+        self.oscillation = oscillation
 
     def params(self) -> dict:
         """The constructor arguments (what a model file stores to rebuild the extractor)."""
@@ -332,6 +339,9 @@ class MotionFeatureExtractor:
             v = _smooth(joint_vel.reshape(n, -1), self.smooth_frames).reshape(rel.shape)
             unit = v / (np.linalg.norm(v, axis=2, keepdims=True) + self.speed_floor)
             parts.append(unit.reshape(n, -1))
+        if self.oscillation:
+            v = _smooth(joint_vel.reshape(n, -1), self.smooth_frames)
+            parts.append(np.broadcast_to(np.log1p(reversals(v, self.speed_floor)), v.shape))
         return np.concatenate(parts, axis=1), grid
 
     def integrated(
@@ -350,6 +360,16 @@ class MotionFeatureExtractor:
         for th, ang in hands:
             parts.append(resample(np.asarray(th, float), ang, grid))
         return np.concatenate(parts, axis=1), grid
+
+
+def reversals(v: np.ndarray, floor: float) -> np.ndarray:
+    """Per column of ``v`` (frames, K), how often its sign flips between the frames where
+    ``|v| > floor`` (a slow drift through zero between two strokes counts once)."""
+    out = np.zeros(v.shape[1])
+    for k in range(v.shape[1]):
+        s = np.sign(v[np.abs(v[:, k]) > floor, k])
+        out[k] = np.count_nonzero(s[1:] != s[:-1])
+    return out
 
 
 def _smooth(x: np.ndarray, width: int) -> np.ndarray:
