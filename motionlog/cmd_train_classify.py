@@ -74,6 +74,9 @@ def register(kinds: argparse._SubParsersAction) -> None:
         help="the model's features: body + fingers when the inputs have gloves",
     )
     p.add_argument("--nn", action="store_true", help="also cross-validate the CNN baseline")
+    p.add_argument(
+        "--dtw", action="store_true", help="also cross-validate DTW nearest neighbour (k=3)"
+    )
     p.add_argument("--licence", help="licence of the training data (default: from the inputs)")
     p.set_defaults(func=train_classify)
 
@@ -188,6 +191,18 @@ def train_classify(args: argparse.Namespace) -> int:
                     xs, labels, groups, nn_fit_predict, k, progress=f"nn {name}"
                 )
                 timing[f"nn {name} cv_s"] = time.perf_counter() - t1
+            if args.dtw:
+                from motionlog.processors.motion_dtw import DTWNearestNeighbour
+
+                t1 = time.perf_counter()
+
+                def dtw_fit_predict(trx, tr_y, tex):
+                    return DTWNearestNeighbour().fit(trx, tr_y).predict(tex)
+
+                results[f"dtw {name}"] = ev.cross_validate(
+                    xs, labels, groups, dtw_fit_predict, k, progress=f"dtw {name}"
+                )
+                timing[f"dtw {name} cv_s"] = time.perf_counter() - t1
     use_fingers = has_hands and args.fingers != "off"
     final = "body+fingers" if use_fingers else "body"
     t1 = time.perf_counter()

@@ -48,7 +48,7 @@ class DTWNearestNeighbour:
         n_frames: int = 48,
         n_components: int | None = 24,
         lda_slices: int = 3,
-        k: int = 1,
+        k: int = 3,
         band: float = 0.25,
     ) -> None:
         self.n_frames = n_frames
