@@ -76,9 +76,26 @@ def vote(*preds: list[str]) -> list[str]:
     return out
 
 
+def on_choice(make, feats: dict, ys: list[str], gs: np.ndarray, chosen: dict) -> dict:
+    """Leave-one-group-out scores (and predictions) of the classifier ``make()`` trained,
+    per held-out group, on the feature set ``chosen`` for that group."""
+    from motionlog.classify_eval import scores
+
+    pred = [""] * len(ys)
+    for group, pick in chosen.items():
+        test, train = np.flatnonzero(gs == group), np.flatnonzero(gs != group)
+        xs = feats[pick]
+        clf = make().fit([xs[i] for i in train], [ys[i] for i in train])
+        for i, p in zip(test, clf.predict([xs[i] for i in test]), strict=True):
+            pred[i] = p
+    out = scores(ys, pred, len(chosen))
+    out["pred"] = pred
+    return out
+
+
 def evaluate(name: str, clips, group: str, nn: bool, epochs: int, inner: int | None) -> dict:
-    """HMM, DTW-kNN (features chosen per held-out group by nested CV), the CNN (on the
-    HMM's choice) and their majority vote, on one dataset."""
+    """The HMM (features chosen per held-out group by nested CV), DTW-kNN and the CNN (on
+    the HMM's choice of features) and their majority vote, on one dataset."""
     from motionlog.classify_eval import nested_cross_validate, scores
     from motionlog.processors.motion_classifier import MotionClassifier
     from motionlog.processors.motion_dtw import DTWNearestNeighbour
@@ -106,9 +123,6 @@ def evaluate(name: str, clips, group: str, nn: bool, epochs: int, inner: int | N
         timing["frames"] += sum(len(x) for x in tex)
         return out
 
-    def dtw(trx, tr_y, tex):
-        return DTWNearestNeighbour().fit(trx, tr_y).predict(tex)
-
     def report(method: str, r: dict, t0: float, c0: float) -> None:
         ch = r.get("chosen")
         picks = (
@@ -132,26 +146,19 @@ def evaluate(name: str, clips, group: str, nn: bool, epochs: int, inner: int | N
     t0, c0 = time.perf_counter(), time.process_time()
     res["hmm"] = nested_cross_validate(feats, ys, gs, hmm, f"{name} hmm", inner)
     report("HMM", res["hmm"], t0, c0)
+    chosen = res["hmm"]["chosen"]
+    # the other methods get, per held-out group, the features the HMM's inner CV chose
+    # there (a nested CV of their own would cost another 28-120 fits per candidate)
     t0, c0 = time.perf_counter(), time.process_time()
-    res["dtw"] = nested_cross_validate(feats, ys, gs, dtw, f"{name} dtw", inner)
+    res["dtw"] = on_choice(lambda: DTWNearestNeighbour(), feats, ys, gs, chosen)
     report("DTW-kNN", res["dtw"], t0, c0)
     if nn:
         t0, c0 = time.perf_counter(), time.process_time()
-        pred = [""] * len(ys)
-        for style, pick in res["hmm"]["chosen"].items():  # the CNN gets the HMM's choice
-            test, train = np.flatnonzero(gs == style), np.flatnonzero(gs != style)
-            xs = feats[pick]
-            clf = SequenceCNNClassifier(epochs=epochs).fit(
-                [xs[i] for i in train], [ys[i] for i in train]
-            )
-            for i, p in zip(test, clf.predict([xs[i] for i in test]), strict=True):
-                pred[i] = p
-        res["nn"] = scores(ys, pred, len(res["hmm"]["chosen"]))
-        res["nn"]["pred"] = pred
+        res["nn"] = on_choice(lambda: SequenceCNNClassifier(epochs=epochs), feats, ys, gs, chosen)
         report("CNN", res["nn"], t0, c0)
         t0, c0 = time.perf_counter(), time.process_time()
         pred = vote(res["hmm"]["pred"], res["nn"]["pred"], res["dtw"]["pred"])
-        res["vote"] = scores(ys, pred, res["nn"]["folds"])
+        res["vote"] = scores(ys, pred, len(chosen))
         res["vote"]["pred"] = pred
         report("vote (HMM, CNN, DTW)", res["vote"], t0, c0)
     by_style = {
