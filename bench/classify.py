@@ -1,9 +1,11 @@
-"""Benchmark of motion classification (issue 15): HMM per class vs a small CNN.
+"""Benchmark of motion classification (issue 15): HMM per class beside a CNN and DTW-kNN.
 
 Default run (the issue's figures, all on data the models never saw):
 
 * ``bandai2``: Bandai-Namco dataset-2 (700 clips, 10 contents x 7 styles), leave-one-style-
-  out folds: accuracy of the HMM classifier and of the CNN baseline on the same features;
+  out folds: accuracy of the HMM classifier (features chosen per fold by nested CV), and on
+  the same features and folds of the CNN baseline, DTW 3-nearest-neighbour and the three's
+  majority vote (these two on the log lines only: the JSON keeps the issue's keys);
 * ``bandai1``: dataset-1, the 10 contents recorded in every style (165 clips, 15 styles;
   the six contents with only 'normal' clips cannot be held out by style), the same folds;
 * ``sim_tasks``: simulated standing hand tasks (6 subjects x 60 s, 3 task pairs), leave-
@@ -13,7 +15,8 @@ Default run (the issue's figures, all on data the models never saw):
 
 ``--data DIR [--model FILE]`` instead evaluates a trained model (default: the shipped one)
 on a folder of BVH clips labelled by file name (``--labels``, default the Bandai pattern).
-``--json`` prints one JSON line last with exactly the issue's keys.
+``--json`` prints one JSON line last with exactly the issue's keys. ``--part`` runs some of
+``bandai2,bandai1,sim_tasks`` only (the realtime factor comes with ``bandai2``).
 """
 
 from __future__ import annotations
