@@ -9,13 +9,13 @@ envelope through the maxima and one through the minima per direction, the ends e
 mirrored extrema as in Rilling et al. 2003) and subtracts the mean of all 2K envelopes.
 
 All 2K splines of one sifting step are solved at once: each envelope's knots sit in a
-padded (slots x envelopes) array and the not-a-knot tridiagonal systems are solved by one
-Thomas sweep over the slots, vectorised over envelopes and channels. The mean envelope is
-never evaluated envelope by envelope: every envelope is a C2 piecewise cubic, so on blocks
-of 32 samples their sum is the sum of the Taylor polynomials at the block's origin plus a
-(u - v)^3 / 6 term per knot v (the jump of the third derivative there), which is two sparse
-products and one small matrix product. There is no Python loop over directions, channels
-or samples.
+padded (slots x envelopes) array, and one compiled kernel (numba) solves the not-a-knot
+tridiagonal systems, envelope by envelope, for the N channels and the projection. The mean
+envelope is never evaluated envelope by envelope: every envelope is a C2 piecewise cubic, so
+on blocks of 32 samples their sum is the sum of the Taylor polynomials at the block's origin
+plus a (u - v)^3 / 6 term per knot v (the jump of the third derivative there); a second
+kernel accumulates those coefficients and one small matrix product evaluates them. Extrema,
+end rules and knot layout are numpy array operations over directions.
 
 References
 ----------
@@ -29,8 +29,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numba
 import numpy as np
-from scipy import sparse
 from scipy.special import ndtri
 
 from motionlog.schemas.errors import MotionlogError
@@ -181,29 +181,6 @@ def _block_basis(length: int = BLOCK) -> np.ndarray:
 _BASIS = _block_basis()
 
 
-def _taylor_weights(x: np.ndarray, h: np.ndarray) -> np.ndarray:
-    """(..., 4 sources, 4 coefficients): the Taylor coefficients c0..c3 at ``x`` (from the
-    interval's left knot; any x, outside the interval it extrapolates) of the cubic piece of
-    length ``h`` in its sources (z_j, z_j+1, m_j, m_j+1): values and second derivatives / 6."""
-    ua, ub = h - x, x
-    w = np.zeros(x.shape + (4, 4))
-    inv = 1.0 / h
-    w[..., 0, 0], w[..., 1, 0] = ua * inv, ub * inv
-    w[..., 2, 0] = ua * (ua * ua - h * h) * inv
-    w[..., 3, 0] = ub * (ub * ub - h * h) * inv
-    w[..., 0, 1], w[..., 1, 1] = -inv, inv
-    w[..., 2, 1] = (h * h - 3.0 * ua * ua) * inv
-    w[..., 3, 1] = (3.0 * ub * ub - h * h) * inv
-    w[..., 2, 2], w[..., 3, 2] = 3.0 * ua * inv, 3.0 * ub * inv
-    w[..., 2, 3], w[..., 3, 3] = -inv, inv
-    return w
-
-
-def _sparse(kind, data: np.ndarray, indices: np.ndarray, indptr: np.ndarray, shape):
-    """A CSR/CSC matrix from arrays in compressed layout, int32 indices (no range scans)."""
-    return kind((data.ravel(), indices.ravel().astype(np.int32), indptr.astype(np.int32)), shape)
-
-
 def _mean_envelope(h: np.ndarray, dirs: np.ndarray) -> _Envelopes:
     """Mean of the max and min envelopes of ``h`` (T, N) over all directions (K, N)."""
     t_len, n = h.shape
@@ -260,72 +237,92 @@ def _mean_envelope(h: np.ndarray, dirs: np.ndarray) -> _Envelopes:
     tim_w = np.empty((width, n_seg), dtype=np.int64)
     tim_w[...] = tim[np.arange(n_seg), col_i[np.cumsum(counts) - 1]] + slots - last_slot
     tim_w[slot_i, seg_i] = tim[seg_i, col_i]  # padding continues one sample apart
-    knots = slots <= last_slot
-    tk = tim_w.astype(np.float64)
     hh = np.ones((width, n_seg))
-    hh[:-1] = tk[1:] - tk[:-1]
+    hh[:-1] = tim_w[1:] - tim_w[:-1]
     inv_h = 1.0 / hh
     z_p = p[seg_dir[None, :], src_w]  # (W, 2K) projection at the knots
 
     m6 = _spline_second_derivatives(h, src_w, z_p, hh, inv_h, last_slot)  # (W, 2K, N + 1)
-    m_flat = m6.reshape(width * n_seg, n + 1)
 
     # Every envelope is a C2 piecewise cubic, so is their sum. On blocks of L samples the
     # sum is the Taylor polynomial at the block origin of the pieces active there, plus
     # (u - v)^3 / 6 times the jump of the third derivative at each knot v inside the block.
     n_blocks = -(-t_len // BLOCK)
     t_pad = n_blocks * BLOCK
-    origins = np.arange(0, t_pad, BLOCK)
-    off = 4 * (t_len + 1)
-    base = np.arange(n_seg) * off + t_len
-    keys = np.where(knots, tim_w + base, base + off - t_len - 1).T.ravel()  # per segment
-    q = origins[:, None] + base[None, :]  # (B, 2K)
-    j = np.searchsorted(keys, q, side="right") - 1 - np.arange(n_seg) * width
-    np.clip(j, 0, (last_slot - 1)[None, :], out=j)  # slot of the piece at each origin
-    e_idx = np.broadcast_to(np.arange(n_seg), j.shape)
-    w = _taylor_weights(origins[:, None] - tk[j, e_idx], hh[j, e_idx])  # (B, 2K, 4, 4)
-    w_rows = np.ascontiguousarray(w.transpose(0, 3, 1, 2))  # (B, 4 coef, 2K, 4 sources)
-    flat = j * n_seg + e_idx  # slot-major index of (slot j, segment)
-    row_ptr = np.arange(0, 2 * n_seg * 4 * n_blocks + 1, 2 * n_seg)
-    pair = np.stack([flat, flat + n_seg], axis=-1)[:, None].repeat(4, axis=1)  # (B,4,2K,2)
-    on_h = _sparse(sparse.csr_matrix, w_rows[..., :2], src_w.ravel()[pair], row_ptr,
-                   (4 * n_blocks, t_len))  # fmt: skip
-    on_m = _sparse(sparse.csr_matrix, w_rows[..., 2:], pair, row_ptr, (4 * n_blocks, width * n_seg))
-    state = (on_h @ h + (on_m @ m_flat)[:, :n]).reshape(n_blocks, 4, n)  # summed
-    src_p = np.stack([z_p.ravel()[flat], z_p.ravel()[flat + n_seg], m_flat[flat, n],
-                      m_flat[flat + n_seg, n]], axis=-1)  # fmt: skip
-    state_p = np.einsum("beq,beqc->bec", src_p, w)  # (B, 2K, 4) per envelope
-
-    # third-derivative jumps at the inner knots: 6 (d_i - d_i-1), d_i = (m_i+1 - m_i) / h_i;
-    # column (i, e) of the operator feeds the jumps at slots i-1, i, i+1 of segment e
-    inner = (slots >= 1) & (slots < last_slot) & (tim_w > 0) & (tim_w < t_pad)
-    pos = np.where(inner, tim_w, t_pad)  # t_pad: a spare row for the rest
-    weights = np.zeros((width, n_seg, 3))
-    weights[1:, :, 0] = 6.0 * inv_h[:-1]
-    weights[:, :, 1] = -6.0 * inv_h
-    weights[1:, :, 1] -= 6.0 * inv_h[:-1]
-    weights[:-1, :, 2] = 6.0 * inv_h[:-1]
-    rows3 = np.full((width, n_seg, 3), t_pad)
-    rows3[1:, :, 0], rows3[:, :, 1], rows3[:-1, :, 2] = pos[:-1], pos, pos[1:]
-    jump_op = _sparse(sparse.csc_matrix, weights, rows3, np.arange(0, 3 * width * n_seg + 1, 3),
-                      (t_pad + 1, width * n_seg))  # fmt: skip
-    jumps = jump_op @ m_flat  # (T_pad + 1, N + 1) summed over envelopes
-    blocks = np.concatenate([state, jumps[:t_pad, :n].reshape(n_blocks, BLOCK, n)], axis=1)
-    mean = (_BASIS @ blocks).reshape(t_pad, n)[:t_len] / n_seg
-
-    # amplitude from the projected envelopes: per direction, half the max - min envelope
-    third = np.diff(m6[..., n], axis=0) * inv_h[:-1]
-    jumps_p = np.zeros((n_seg, t_pad + 1))
-    e_in = np.nonzero(inner[1:-1])
-    jumps_p[e_in[1], pos[1:-1][e_in]] = 3.0 * (third[1:] - third[:-1])[e_in]
-    state_p *= 0.5
-    blocks_p = np.concatenate(
-        [(state_p[:, :k] - state_p[:, k:]).transpose(1, 0, 2),
-         (jumps_p[:k, :t_pad] - jumps_p[k:, :t_pad]).reshape(k, n_blocks, BLOCK)], axis=2
-    )  # fmt: skip
-    half = (blocks_p @ _BASIS.T).reshape(k, t_pad)[:, :t_len]
+    state = np.zeros((n_blocks, 4 + BLOCK, n))  # summed over envelopes
+    state_p = np.zeros((k, n_blocks, 4 + BLOCK))  # per direction, (max - min) / 2, projected
+    _block_sums(h, z_p, m6, src_w, tim_w, hh, inv_h, last_slot, k, BLOCK, state, state_p)
+    mean = (_BASIS @ state).reshape(t_pad, n)[:t_len] / n_seg
+    half = (state_p @ _BASIS.T).reshape(k, t_pad)[:, :t_len]
     amplitude = np.sqrt(n * np.mean(half**2, axis=0))
     return _Envelopes(mean, amplitude, k)
+
+
+@numba.njit(cache=True, nogil=True)
+def _block_sums(h, z_p, m6, src, tim, hh, inv_h, last_slot, k, block, state, state_p):
+    """Block coefficients of the envelopes' sum (``state``, (B, 4 + L, N)) and of each
+    direction's projected (max - min) / 2 (``state_p``, (K, B, 4 + L)), for ``_BASIS``.
+
+    Per envelope and block: the Taylor coefficients at the block origin of the cubic piece
+    active there (values z and second derivatives / 6 m at the piece's two knots); per inner
+    knot v: the jump of the third derivative, 6 (d_i - d_i-1) with d_i = (m_i+1 - m_i) / h_i.
+    Envelope e < K is the max envelope of direction e, e >= K the min envelope of e - K.
+    """  # pragma: no cover - compiled
+    width, n_seg = src.shape
+    n = h.shape[1]
+    n_blocks = state.shape[0]
+    t_pad = n_blocks * block
+    w = np.empty((4, 4))
+    for e in range(n_seg):
+        last = last_slot[e]
+        d = e % k
+        sign = 0.5 if e < k else -0.5
+        j = 0
+        for b in range(n_blocks):
+            origin = b * block
+            while j < last - 1 and tim[j + 1, e] <= origin:
+                j += 1
+            hj, inv = hh[j, e], inv_h[j, e]
+            ub = float(origin - tim[j, e])
+            ua = hj - ub
+            w[0, 0], w[1, 0] = ua * inv, ub * inv  # rows: z_j, z_j+1, m_j, m_j+1
+            w[2, 0] = ua * (ua * ua - hj * hj) * inv  # columns: u^0 .. u^3
+            w[3, 0] = ub * (ub * ub - hj * hj) * inv
+            w[0, 1], w[1, 1] = -inv, inv
+            w[2, 1] = (hj * hj - 3.0 * ua * ua) * inv
+            w[3, 1] = (3.0 * ub * ub - hj * hj) * inv
+            w[0, 2], w[1, 2] = 0.0, 0.0
+            w[2, 2], w[3, 2] = 3.0 * ua * inv, 3.0 * ub * inv
+            w[0, 3], w[1, 3] = 0.0, 0.0
+            w[2, 3], w[3, 3] = -inv, inv
+            a, c = src[j, e], src[j + 1, e]
+            for q in range(4):
+                for ch in range(n):
+                    state[b, q, ch] += (
+                        w[0, q] * h[a, ch]
+                        + w[1, q] * h[c, ch]
+                        + w[2, q] * m6[j, e, ch]
+                        + w[3, q] * m6[j + 1, e, ch]
+                    )
+                state_p[d, b, q] += sign * (
+                    w[0, q] * z_p[j, e]
+                    + w[1, q] * z_p[j + 1, e]
+                    + w[2, q] * m6[j, e, n]
+                    + w[3, q] * m6[j + 1, e, n]
+                )
+        for i in range(1, last):
+            t = tim[i, e]
+            if t <= 0 or t >= t_pad:
+                continue
+            b, v = t // block, 4 + t % block
+            ip, ic = 6.0 * inv_h[i - 1, e], 6.0 * inv_h[i, e]
+            for ch in range(n):
+                state[b, v, ch] += ic * (m6[i + 1, e, ch] - m6[i, e, ch]) - ip * (
+                    m6[i, e, ch] - m6[i - 1, e, ch]
+                )
+            state_p[d, b, v] += sign * (
+                ic * (m6[i + 1, e, n] - m6[i, e, n]) - ip * (m6[i, e, n] - m6[i - 1, e, n])
+            )
 
 
 def _spline_second_derivatives(
@@ -338,75 +335,71 @@ def _spline_second_derivatives(
 ) -> np.ndarray:
     """Second derivatives / 6 (W, 2K, N + 1) of the not-a-knot cubic splines through the
     knots of every segment: the N channels of ``h`` at the samples ``src`` (W, 2K) and the
-    projection ``z_p``; ``hh`` knot spacings (1 past a segment's last knot).
+    projection ``z_p``; ``hh`` knot spacings (1 past a segment's last knot), ``inv_h`` = 1/hh.
 
     The not-a-knot conditions m_0 = (1 + a) m_1 - a m_2 (a = h_0 / h_1, and mirrored at the
     end) are substituted into the first and last inner rows, which leaves a strictly
     diagonally dominant tridiagonal system on the inner knots: Thomas' algorithm without
-    pivoting, vectorised over segments and channels, one step per slot.
+    pivoting, segment by segment, vectorised over the N + 1 right-hand sides (compiled: a
+    vectorised sweep over slots costs a Python step per knot slot, 1/3 of MEMD's time).
     """
     width, n_seg = src.shape
-    t_len, n = h.shape
-    segs = np.arange(n_seg)
-    last = last_slot
-    slots = np.arange(width)[:, None]
-    inner = (slots >= 1) & (slots < last)
-    # right-hand sides: divided second differences (h_i-1 m_i-1 + 2 (h_i-1 + h_i) m_i +
-    # h_i m_i+1 = slope_i - slope_i-1 for m = M / 6)
-    weights = np.zeros((width, n_seg, 3))
-    weights[1:, :, 0] = inv_h[:-1]
-    weights[1:, :, 1] = -inv_h[1:] - inv_h[:-1]
-    weights[:, :, 2] = inv_h
-    weights *= inner[:, :, None]
-    cols = np.zeros((width, n_seg, 3), dtype=np.int64)
-    cols[1:, :, 0], cols[:, :, 1], cols[:-1, :, 2] = src[:-1], src, src[1:]
-    second = _sparse(sparse.csr_matrix, weights, cols, np.arange(0, 3 * width * n_seg + 1, 3),
-                     (width * n_seg, t_len))  # fmt: skip
-    h_ext = np.zeros((t_len, n + 1))  # the product lands in the solver's layout
-    h_ext[:, :n] = h
-    d = (second @ h_ext).reshape(width, n_seg, n + 1)
-    d[1:-1, :, n] = np.einsum("wek,wek->we", weights[1:-1], np.stack([z_p[:-2], z_p[1:-1],
-                              z_p[2:]], axis=-1))  # fmt: skip
-    d[0, :, n] = d[-1, :, n] = 0.0
-
-    h_prev = np.ones_like(hh)
-    h_prev[1:] = hh[:-1]
-    lower = np.where(inner, h_prev, 0.0)
-    diag = np.where(inner, 2.0 * (h_prev + hh), 1.0)
-    upper = np.where(inner, hh, 0.0)
-    h0, h1 = hh[0], hh[1]
-    alpha = h0 / h1
-    diag[1] += h0 * (1.0 + alpha)
-    upper[1] -= h0 * alpha
-    lower[1] = 0.0
-    hl, hp = hh[last - 1, segs], hh[last - 2, segs]
-    beta = hl / hp
-    diag[last - 1, segs] += hl * (1.0 + beta)
-    lower[last - 1, segs] -= hl * beta
-    upper[last - 1, segs] = 0.0
-
-    inv = np.empty_like(diag)  # forward elimination (scalars per segment)
-    cp = np.empty_like(diag)
-    inv[0] = 1.0 / diag[0]
-    cp[0] = upper[0] * inv[0]
-    for i in range(1, width):
-        inv[i] = 1.0 / (diag[i] - lower[i] * cp[i - 1])
-        cp[i] = upper[i] * inv[i]
-    if not np.isfinite(inv).all():
+    out = np.zeros((width, n_seg, h.shape[1] + 1))
+    if not _thomas_not_a_knot(
+        np.ascontiguousarray(h, dtype=np.float64), np.ascontiguousarray(src, dtype=np.int64),
+        np.ascontiguousarray(z_p, dtype=np.float64), np.ascontiguousarray(hh, dtype=np.float64),
+        np.ascontiguousarray(inv_h, dtype=np.float64),
+        np.ascontiguousarray(last_slot, dtype=np.int64), out,
+    ):  # fmt: skip
         raise MotionlogError("memd: spline system is singular (repeated knot times)")
-    d *= inv[:, :, None]
-    fac = (lower * inv)[:, :, None]
-    tmp = np.empty((n_seg, n + 1))
-    for i in range(1, width):
-        np.multiply(fac[i], d[i - 1], out=tmp)
-        d[i] -= tmp
-    cpc = cp[:, :, None]
-    for i in range(width - 2, -1, -1):
-        np.multiply(cpc[i], d[i + 1], out=tmp)
-        d[i] -= tmp
-    d[0] = (1.0 + alpha)[:, None] * d[1] - alpha[:, None] * d[2]
-    d[last, segs] = (1.0 + beta)[:, None] * d[last - 1, segs] - beta[:, None] * d[last - 2, segs]
-    return d
+    return out
+
+
+@numba.njit(cache=True, nogil=True)
+def _thomas_not_a_knot(h, src, z_p, hh, inv_h, last_slot, out):  # pragma: no cover - compiled
+    """Kernel of :func:`_spline_second_derivatives`; writes ``out``, False if singular."""
+    width, n_seg = src.shape
+    n = h.shape[1]
+    cp = np.empty(width)
+    inv = np.empty(width)
+    for e in range(n_seg):
+        last = last_slot[e]
+        h0, h1 = hh[0, e], hh[1, e]
+        hl, hp = hh[last - 1, e], hh[last - 2, e]
+        alpha, beta = h0 / h1, hl / hp
+        prev_c = 0.0
+        for i in range(1, last):  # forward elimination and substitution, inner rows
+            lower, diag, upper = hh[i - 1, e], 2.0 * (hh[i - 1, e] + hh[i, e]), hh[i, e]
+            if i == 1:
+                diag += h0 * (1.0 + alpha)
+                upper -= h0 * alpha
+                lower = 0.0
+            if i == last - 1:
+                diag += hl * (1.0 + beta)
+                lower -= hl * beta
+                upper = 0.0
+            piv = 1.0 / (diag - lower * prev_c)
+            if not np.isfinite(piv):
+                return False
+            prev_c = upper * piv
+            cp[i] = prev_c
+            inv[i] = piv
+            w0, w2 = inv_h[i - 1, e], inv_h[i, e]
+            w1 = -w0 - w2
+            a, b, c = src[i - 1, e], src[i, e], src[i + 1, e]
+            fac = lower * piv
+            for ch in range(n):
+                rhs = w0 * h[a, ch] + w1 * h[b, ch] + w2 * h[c, ch]
+                out[i, e, ch] = rhs * piv - fac * out[i - 1, e, ch]
+            rhs = w0 * z_p[i - 1, e] + w1 * z_p[i, e] + w2 * z_p[i + 1, e]
+            out[i, e, n] = rhs * piv - fac * out[i - 1, e, n]
+        for i in range(last - 2, 0, -1):  # back substitution
+            for ch in range(n + 1):
+                out[i, e, ch] -= cp[i] * out[i + 1, e, ch]
+        for ch in range(n + 1):  # the not-a-knot ends
+            out[0, e, ch] = (1.0 + alpha) * out[1, e, ch] - alpha * out[2, e, ch]
+            out[last, e, ch] = (1.0 + beta) * out[last - 1, e, ch] - beta * out[last - 2, e, ch]
+    return True
 
 
 @dataclass

@@ -67,7 +67,8 @@ def test_one_channel_agrees_with_pyemd():
     res = memd(x, n_sifts=8)
     assert len(res.imfs) >= 2
     for m in range(2):
-        assert np.abs(res.imfs[m][:, 0] - ref[m]).max() < 1e-6
+        # to rounding: the compiled spline solve and block-sum evaluation are the same spline
+        assert np.abs(res.imfs[m][:, 0] - ref[m]).max() < 1e-12
 
 
 def test_spline_solver_matches_scipy_not_a_knot():
