@@ -26,6 +26,8 @@ def register(kinds: argparse._SubParsersAction) -> None:
     p.add_argument("--lr", type=float, default=1e-3, help="Adam learning rate")
     p.add_argument("--batch-size", type=int, default=16)
     p.add_argument("--dropout", type=float, default=0.25, help="dropout before each conv")
+    p.add_argument("--arch", choices=("seed", "deep"), default="seed",
+                   help="seed: the seed's network; deep: adds a dilated encoder conv")  # fmt: skip
     p.add_argument("--test-fraction", type=float, default=0.1, help="share of clips held out")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--directions", type=int, default=64, help="MEMD directions")
@@ -89,7 +91,7 @@ def train_realism(args: argparse.Namespace) -> int:
 
     t1 = time.perf_counter()
     res = train(windows, args.epochs, args.lr, args.batch_size, args.test_fraction, args.seed,
-                dropout=args.dropout, progress=progress)  # fmt: skip
+                dropout=args.dropout, arch=args.arch, progress=progress)  # fmt: skip
     bar.close()
     train_s = time.perf_counter() - t1
     licence, credit = (args.licence, args.licence) if args.licence else licence_of(windows.clips)
@@ -97,9 +99,10 @@ def train_realism(args: argparse.Namespace) -> int:
     report = {
         "model": "seed 000 realism autoencoder: dropout, conv1d 25->256 width 25, ReLU, "
         "max-pool 2, dropout, upsample 2, conv1d 256->25 width 25",
-        "loss": "MSE of R in per-DOF standard deviations of the training R (B z-scored per DOF)",
+        "loss": "MSE of R in per-DOF variances of the training R (R divided by the training "
+        "R's per-DOF std, B z-scored per DOF; R = 0 scores 1 on the training windows)",
         "epochs": args.epochs, "lr": args.lr, "batch_size": args.batch_size, "seed": args.seed,
-        "dropout": args.dropout,
+        "dropout": args.dropout, "arch": args.arch,
         "memd_directions": args.directions,
         "windows": {"frames": 240, "hop": 120, "rate_hz": 60.0,
                     "train": res.n_train, "test": res.n_test},
@@ -113,7 +116,7 @@ def train_realism(args: argparse.Namespace) -> int:
         "licence": licence,
         "seconds": {"memd": round(prep_s, 1), "train": round(train_s, 1)},
         "command": f"motionlog train realism --epochs {args.epochs} --lr {args.lr} "
-        f"--dropout {args.dropout} FILES -o {out.name}",
+        f"--dropout {args.dropout} --arch {args.arch} FILES -o {out.name}",
     }  # fmt: skip
     save_model(out, res, windows.joint_names, report)
     out.with_suffix(".json").write_text(json.dumps(report, indent=1) + "\n")

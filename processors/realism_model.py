@@ -39,18 +39,39 @@ def _torch():
     return torch
 
 
-def build_network(dof: int = 25, hidden: int = HIDDEN, kernel: int = KERNEL, dropout: float = 0.25):
-    """The seed's convolutional autoencoder as a torch module (input/output (batch, dof, T))."""
+ARCHS = ("seed", "deep")
+
+
+def build_network(
+    dof: int = 25,
+    hidden: int = HIDDEN,
+    kernel: int = KERNEL,
+    dropout: float = 0.25,
+    arch: str = "seed",
+):
+    """The seed's convolutional autoencoder as a torch module (input/output (batch, dof, T)).
+
+    ``arch="deep"`` (a variant for validation, not the seed's): after the pool a second
+    encoder conv, 256 -> 128 filters of width 13 with dilation 2 on the 120 pooled frames,
+    ReLU, and the decoder conv from 128: the encoder sees 73 frames (1.2 s) instead of 25.
+    """
     nn = _torch().nn
     pad = kernel // 2
+    if arch not in ARCHS:
+        raise MotionlogError(f"realism model: arch {arch!r} is not one of {', '.join(ARCHS)}")
+    extra, code = [], hidden
+    if arch == "deep":
+        code = hidden // 2
+        extra = [nn.Conv1d(hidden, code, 13, padding=12, dilation=2), nn.ReLU()]
     return nn.Sequential(
         nn.Dropout(dropout),
         nn.Conv1d(dof, hidden, kernel, padding=pad),
         nn.ReLU(),
         nn.MaxPool1d(2),
+        *extra,
         nn.Dropout(dropout),
         nn.Upsample(scale_factor=2),
-        nn.Conv1d(hidden, dof, kernel, padding=pad),
+        nn.Conv1d(code, dof, kernel, padding=pad),
     )
 
 
@@ -136,14 +157,19 @@ def train(
     dropout: float = 0.25,
     progress: Callable[[int, dict[str, float]], None] | None = None,
     hidden: int = HIDDEN,
+    arch: str = "seed",
+    held_out: np.ndarray | None = None,
 ) -> TrainResult:
     """Train the autoencoder on ``windows`` with a 90/10 split by clip; the losses of
-    every epoch (train = on the training windows in eval mode, test = held-out clips)."""
+    every epoch (train = on the training windows in eval mode, test = held-out clips).
+    ``held_out`` (bool per clip) replaces the seeded split, e.g. with a validation split."""
     torch = _torch()
     torch.manual_seed(seed)
     if len(windows.basic) < 2:
         raise MotionlogError("train realism: need at least 2 windows of 240 frames")
     test_clip = split_by_clip(len(windows.clips), test_fraction, seed)
+    if held_out is not None:
+        test_clip = np.asarray(held_out, dtype=bool)
     is_test = test_clip[windows.clip]
     if is_test.all() or not is_test.any():
         raise MotionlogError("train realism: need clips on both sides of the split (give more)")
@@ -151,7 +177,7 @@ def train(
     b = to_network_layout(windows.basic, norm.b_mean, norm.b_std)
     r = to_network_layout(windows.realistic, None, norm.r_std)
     btr, rtr, bte, rte = b[~is_test], r[~is_test], b[is_test], r[is_test]
-    net = build_network(b.shape[1], hidden=hidden, dropout=dropout)
+    net = build_network(b.shape[1], hidden=hidden, dropout=dropout, arch=arch)
     opt = torch.optim.Adam(net.parameters(), lr=lr)
     rng = np.random.default_rng(seed)
     history = [{"epoch": 0, "train": _loss(net, btr, rtr), "test": _loss(net, bte, rte)}]
@@ -186,6 +212,7 @@ def save_model(path: str | Path, result: TrainResult, joint_names: Sequence[str]
         "state_dict": result.network.state_dict(),
         "dof": len(joint_names),
         "hidden": int(result.network[1].out_channels),
+        "arch": "deep" if len(result.network) > 7 else "seed",
         "joint_names": list(joint_names),
         "norm": result.norm.to_json(),
         "metadata": metadata,
@@ -222,7 +249,8 @@ class RealismModel:
             doc = torch.load(io.BytesIO(raw), map_location="cpu", weights_only=True)
             if doc.get("format") != "motionlog.realism/1":
                 raise ValueError("format")
-            net = build_network(int(doc["dof"]), hidden=int(doc.get("hidden", HIDDEN)))
+            net = build_network(int(doc["dof"]), hidden=int(doc.get("hidden", HIDDEN)),
+                                arch=str(doc.get("arch", "seed")))  # fmt: skip
             net.load_state_dict(doc["state_dict"])
         except Exception:  # noqa: BLE001 - any unreadable file is one clear line
             raise MotionlogError(f"{path}: not a motionlog realism model") from None

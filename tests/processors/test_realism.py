@@ -54,6 +54,27 @@ def test_few_epochs_lower_the_test_loss_and_model_round_trips(tmp_path):
     assert np.mean((r - want) ** 2) < np.mean(want**2)
 
 
+def test_deep_variant_and_explicit_held_out_clips_round_trip(tmp_path):
+    import torch
+
+    torch.set_num_threads(1)
+    w = synthetic_windows(per_clip=1)
+    held = np.zeros(len(w.clips), dtype=bool)
+    held[[0, 5]] = True  # a validation split given by the caller replaces the seeded one
+    res = train(w, epochs=2, lr=3e-3, batch_size=4, hidden=16, arch="deep", held_out=held)
+    assert res.n_test == 2 and res.n_train == 10
+    path = tmp_path / "deep.pt"
+    save_model(path, res, w.joint_names, {"licence": "test data"})
+    model = RealismModel.load(path)
+    assert len(model.network) == len(res.network)  # the dilated conv came back
+    with torch.no_grad():
+        want = res.network(torch.from_numpy(np.zeros((1, 4, 240), dtype=np.float32)))
+    x = np.zeros((240, 4)) * model.norm.b_std + model.norm.b_mean
+    assert np.allclose(model.predict(x), want[0].numpy().T * model.norm.r_std, atol=1e-6)
+    with pytest.raises(MotionlogError, match="arch"):
+        train(w, epochs=1, arch="wide")
+
+
 def test_model_file_errors_are_one_line(tmp_path):
     bad = tmp_path / "bad.pt"
     bad.write_bytes(b"not a model")
