@@ -85,35 +85,43 @@ def hammersley_directions(n_channels: int, n_directions: int = 64) -> np.ndarray
     return g / np.linalg.norm(g, axis=1, keepdims=True)
 
 
-def _extrema(p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Masks (K, T) of interior maxima and minima of each row of ``p``.
+def _extrema(p: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Interior maxima and minima of each row of ``p`` (K, T): their indices, each row
+    padded with -1 to (K, T), and their counts (K,): ``imax, nmax, imin, nmin``.
 
     A zero difference takes the sign of the next non-zero one, so a plateau counts once
     (at its start) and a rising step is no extremum.
     """
     k, t = p.shape
-    s = np.sign(np.diff(p, axis=1))
-    if not s.all():  # plateaus: a zero step takes the sign of the next non-zero one
-        pos = np.where(s != 0, np.arange(t - 1), t - 1)
-        nxt = np.minimum.accumulate(pos[:, ::-1], axis=1)[:, ::-1]
-        s_ext = np.concatenate([s, np.zeros((k, 1))], axis=1)
-        s = np.take_along_axis(s_ext, nxt, axis=1)
-    mx = np.zeros((k, t), dtype=bool)
-    mn = np.zeros((k, t), dtype=bool)
-    mx[:, 1:-1] = (s[:, :-1] > 0) & (s[:, 1:] < 0)
-    mn[:, 1:-1] = (s[:, :-1] < 0) & (s[:, 1:] > 0)
-    return mx, mn
+    imax = np.full((k, t), -1, dtype=np.int64)
+    imin = np.full((k, t), -1, dtype=np.int64)
+    counts = np.zeros((2, k), dtype=np.int64)
+    _extrema_kernel(np.ascontiguousarray(p, dtype=np.float64), imax, imin, counts)
+    return imax, counts[0], imin, counts[1]
 
 
-def _padded(mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Indices of the True entries of each row, padded with -1: (K, L) and counts (K,)."""
-    rows, cols = np.nonzero(mask)
-    counts = mask.sum(axis=1)
-    width = max(int(counts.max(initial=0)), 3)
-    start = np.concatenate([[0], np.cumsum(counts)[:-1]])
-    out = np.full((mask.shape[0], width), -1, dtype=np.int64)
-    out[rows, np.arange(len(rows)) - start[rows]] = cols
-    return out, counts
+@numba.njit(cache=True, nogil=True)
+def _extrema_kernel(p, imax, imin, counts):  # pragma: no cover - compiled
+    k, t = p.shape
+    sign = np.empty(t - 1)
+    for r in range(k):
+        nxt = 0.0
+        for i in range(t - 2, -1, -1):  # plateaus take the sign of the next step
+            d = p[r, i + 1] - p[r, i]
+            if d > 0:
+                nxt = 1.0
+            elif d < 0:
+                nxt = -1.0
+            sign[i] = nxt
+        a = b = 0
+        for i in range(1, t - 1):
+            if sign[i - 1] > 0 and sign[i] < 0:
+                imax[r, a] = i
+                a += 1
+            elif sign[i - 1] < 0 and sign[i] > 0:
+                imin[r, b] = i
+                b += 1
+        counts[0, r], counts[1, r] = a, b
 
 
 def _left_knots(
@@ -185,14 +193,14 @@ def _mean_envelope(h: np.ndarray, dirs: np.ndarray) -> _Envelopes:
     """Mean of the max and min envelopes of ``h`` (T, N) over all directions (K, N)."""
     t_len, n = h.shape
     p_all = dirs @ h.T  # (K, T)
-    mx, mn = _extrema(p_all)
-    usable = (mx.sum(1) >= 2) & (mn.sum(1) >= 2)
+    imax, nmax, imin, nmin = _extrema(p_all)
+    usable = (nmax >= 2) & (nmin >= 2)
     if not usable.any():
         return _Envelopes(np.zeros_like(h), np.zeros(t_len), 0)
-    p, mx, mn = p_all[usable], mx[usable], mn[usable]
+    p, nmax, nmin = p_all[usable], nmax[usable], nmin[usable]
     k = len(p)
-    pmax, nmax = _padded(mx)
-    pmin, nmin = _padded(mn)
+    pmax = imax[usable, : max(int(nmax.max()), 3)]  # (K, L) padded with -1
+    pmin = imin[usable, : max(int(nmin.max()), 3)]
     rows = np.arange(k)
 
     # left end on the signal, right end on the time-reversed signal
