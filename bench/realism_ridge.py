@@ -8,6 +8,8 @@ on the same held-out clips. Clips: the first ``--clips`` of a seed-0 shuffle of 
 (clips shorter than one 240-frame window are skipped), decomposed exactly as for training.
 
     python bench/realism_ridge.py ../shared/data/bvh/bandai/dataset-1/*.bvh [--clips 90]
+    python bench/realism_ridge.py --windows d1.npz d2.npz   # cached windows, all clips but
+                                                            # the realism model's test clips
 """
 
 from __future__ import annotations
@@ -18,7 +20,13 @@ import json
 import numpy as np
 from threadpoolctl import threadpool_limits
 
-from motionlog.processors.realism_data import build_windows
+from motionlog.processors.realism_data import (
+    build_windows,
+    load_windows,
+    merge_windows,
+    select_clips,
+)
+from motionlog.processors.realism_model import split_by_clip
 
 LAGS = np.arange(-12, 13, 3)
 LAMBDAS = (1.0, 10.0, 100.0, 1000.0)
@@ -34,15 +42,20 @@ def features(b: np.ndarray, mean: np.ndarray, std: np.ndarray) -> np.ndarray:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("files", nargs="+", help="BVH clips (one motion each)")
+    ap.add_argument("files", nargs="*", help="BVH clips (one motion each)")
+    ap.add_argument("--windows", nargs="*", default=[], help="npz caches of decomposed windows")
     ap.add_argument("--clips", type=int, default=90, help="clips taken from a seed-0 shuffle")
     ap.add_argument("--folds", type=int, default=6)
     ap.add_argument("--json", action="store_true", help="print the figures as one JSON line last")
     args = ap.parse_args()
     threadpool_limits(1)
-    files = sorted(args.files)
-    files = [files[i] for i in np.random.default_rng(0).permutation(len(files))[: args.clips]]
-    w = build_windows(files)
+    if args.windows:  # every clip except motionlog train realism's seed-0 test clips
+        w = merge_windows([load_windows(p) for p in args.windows])
+        w = select_clips(w, ~split_by_clip(len(w.clips), 0.1, 0))
+    else:
+        files = sorted(args.files)
+        files = [files[i] for i in np.random.default_rng(0).permutation(len(files))[: args.clips]]
+        w = build_windows(files)
     n_clips = len(w.clips)
     fold = np.random.default_rng(0).permutation(n_clips) % args.folds
     zero, ridge, fit = [], {lam: [] for lam in LAMBDAS}, {lam: [] for lam in LAMBDAS}

@@ -28,30 +28,15 @@ import numpy as np
 import torch
 from threadpoolctl import threadpool_limits
 
-from motionlog.processors.realism_data import build_windows, load_windows
+from motionlog.processors.realism_data import (
+    build_windows,
+    load_windows,
+    merge_windows,
+    select_clips,
+)
 from motionlog.processors.realism_model import Windows, split_by_clip, train
 
 VARIANTS = ("seed", "seed-d1", "deep", "centred")
-
-
-def merge(parts: list[Windows]) -> Windows:
-    """One Windows from several (clip indices offset)."""
-    clip, off = [], 0
-    for w in parts:
-        clip.append(w.clip + off)
-        off += len(w.clips)
-    return Windows(np.concatenate([w.basic for w in parts]),
-                   np.concatenate([w.realistic for w in parts]), np.concatenate(clip),
-                   sum((w.clips for w in parts), []), parts[0].joint_names,
-                   sum((w.skipped for w in parts), []))  # fmt: skip
-
-
-def subset(w: Windows, keep: np.ndarray) -> Windows:
-    """The windows of the clips where ``keep`` (per clip) is True, clips renumbered."""
-    new = np.cumsum(keep) - 1
-    sel = keep[w.clip]
-    return Windows(w.basic[sel], w.realistic[sel], new[w.clip[sel]],
-                   [c for c, k in zip(w.clips, keep, strict=True) if k], w.joint_names)  # fmt: skip
 
 
 def main() -> None:
@@ -69,9 +54,9 @@ def main() -> None:
     parts = [load_windows(p) for p in args.windows]
     if args.files:
         parts.append(build_windows(sorted(args.files)))
-    w = merge(parts)
+    w = merge_windows(parts)
     test = split_by_clip(len(w.clips), 0.1, 0)  # motionlog train realism's test clips
-    dev = subset(w, ~test)
+    dev = select_clips(w, ~test)
     val = split_by_clip(len(dev.clips), 0.1, args.val_seed)
     d1 = np.array(["dataset-1" in c for c in dev.clips])
     print(f"{len(w.clips)} clips ({int(test.sum())} test clips set aside, unused); "
@@ -81,7 +66,7 @@ def main() -> None:
     for name in args.variants.split(","):
         data, held = dev, val
         if name == "seed-d1":  # fit on dataset-1 only, validate on the same clips
-            data, held = subset(dev, d1 | val), val[d1 | val]
+            data, held = select_clips(dev, d1 | val), val[d1 | val]
         if name == "centred":
             data = Windows(dev.basic - dev.basic.mean(axis=1, keepdims=True), dev.realistic,
                            dev.clip, dev.clips, dev.joint_names)  # fmt: skip

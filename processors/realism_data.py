@@ -106,6 +106,28 @@ def build_windows(
                    skipped)  # fmt: skip
 
 
+def merge_windows(parts: Sequence[Windows]) -> Windows:
+    """One set of windows from several (e.g. two datasets' caches), clip indices offset."""
+    clip, off = [], 0
+    for w in parts:
+        if w.joint_names != parts[0].joint_names:
+            raise MotionlogError("windows: the caches have different joints")
+        clip.append(w.clip + off)
+        off += len(w.clips)
+    return Windows(np.concatenate([w.basic for w in parts]),
+                   np.concatenate([w.realistic for w in parts]), np.concatenate(clip),
+                   sum((w.clips for w in parts), []), parts[0].joint_names,
+                   sum((w.skipped for w in parts), []))  # fmt: skip
+
+
+def select_clips(w: Windows, keep: np.ndarray) -> Windows:
+    """The windows of the clips where ``keep`` (bool per clip) is True, clips renumbered."""
+    new = np.cumsum(keep) - 1
+    sel = keep[w.clip]
+    return Windows(w.basic[sel], w.realistic[sel], new[w.clip[sel]],
+                   [c for c, k in zip(w.clips, keep, strict=True) if k], w.joint_names)  # fmt: skip
+
+
 def save_windows(path: str | Path, w: Windows) -> None:
     np.savez_compressed(
         path,

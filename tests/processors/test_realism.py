@@ -75,6 +75,18 @@ def test_deep_variant_and_explicit_held_out_clips_round_trip(tmp_path):
         train(w, epochs=1, arch="wide")
 
 
+def test_merge_and_select_keep_windows_with_their_clips():
+    from motionlog.processors.realism_data import merge_windows, select_clips
+
+    a, b = synthetic_windows(n_clips=3, per_clip=2), synthetic_windows(n_clips=2, seed=1)
+    w = merge_windows([a, b])
+    assert len(w.clips) == 5 and list(w.clip) == [0, 0, 1, 1, 2, 2, 3, 3, 3, 4, 4, 4]
+    keep = np.array([False, True, False, True, False])
+    s = select_clips(w, keep)
+    assert s.clips == [w.clips[1], w.clips[3]] and list(s.clip) == [0, 0, 1, 1, 1]
+    assert np.array_equal(s.basic[2], b.basic[0]) and np.array_equal(s.realistic[1], a.realistic[3])
+
+
 def test_model_file_errors_are_one_line(tmp_path):
     bad = tmp_path / "bad.pt"
     bad.write_bytes(b"not a model")
