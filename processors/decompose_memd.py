@@ -25,6 +25,7 @@ from motionlog.schemas import catalogue
 from motionlog.schemas.columns import build
 from motionlog.schemas.errors import MotionlogError
 
+from .memd import warm_up
 from .memd_stream import Frames, MemdStream
 from .runtime import Context, Outputs, Param, Port, Processor
 
@@ -84,6 +85,7 @@ class MemdDecomposer(Processor):
                 raise MotionlogError(f"decompose.memd: {k}={p[k]} must be >= 1")
 
     def setup(self, ctx: Context) -> None:
+        warm_up()  # MEMD's compiled kernels, before the first window
         self.reset()
 
     def reset(self) -> None:

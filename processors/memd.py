@@ -35,7 +35,7 @@ from scipy.special import ndtri
 
 from motionlog.schemas.errors import MotionlogError
 
-__all__ = ["MEMD", "MemdResult", "hammersley_directions", "memd"]
+__all__ = ["MEMD", "MemdResult", "hammersley_directions", "memd", "warm_up"]
 
 RILLING_THRESHOLDS = (0.075, 0.75, 0.075)  # theta1, theta2, alpha
 NBSYM = 2  # mirrored extrema added at each end of each envelope
@@ -538,3 +538,10 @@ def memd(
     stack = np.stack(imfs) if imfs else np.zeros((0, t_len, n))
     residue = arr - stack.sum(axis=0)
     return MemdResult(stack, residue, np.array(sifts, dtype=np.int64))
+
+
+def warm_up() -> None:
+    """Compile MEMD's kernels (or load them from numba's cache) now: processors call this in
+    ``setup()`` so the first window is not delayed by it (2.7 s CPU uncached, 0.3 s cached)."""
+    t = np.arange(64.0)
+    memd(np.stack([np.sin(t / 2.0), np.cos(t / 5.0)], axis=1), n_directions=4, max_imfs=1)

@@ -22,6 +22,7 @@ from motionlog.schemas import catalogue
 from motionlog.schemas.columns import build
 from motionlog.schemas.errors import MotionlogError
 
+from .memd import warm_up
 from .realism_model import RealismModel
 from .realism_synth import RealismStream
 from .runtime import Context, Outputs, Param, Port, Processor
@@ -93,6 +94,7 @@ class RealismSynthesizer(Processor):
             raise MotionlogError(f"synth.realism: directions={p['directions']} must be >= 1")
 
     def setup(self, ctx: Context) -> None:
+        warm_up()  # MEMD's compiled kernels (the speed-limit filter), before the first window
         self.model = RealismModel.load(ctx.model_path or self.model() or default_model_path())
         self.limits = parse_limits(self.params["speed_limits"], self.model.joint_names,
                                    self.params["speed_limit"])  # fmt: skip
