@@ -124,6 +124,19 @@ def make_classifier(args) -> object:
     return clf
 
 
+def baseline_fit_predict(kind: str):
+    """fit-and-predict of a baseline beside the HMM: ``nn`` (the CNN) or ``dtw`` (DTW 3-NN)."""
+    if kind == "nn":
+        from motionlog.processors.motion_nn import SequenceCNNClassifier as Model
+    else:
+        from motionlog.processors.motion_dtw import DTWNearestNeighbour as Model
+
+    def fit_predict(trx, tr_y, tex):
+        return Model().fit(trx, tr_y).predict(tex)
+
+    return fit_predict
+
+
 def train_classify(args: argparse.Namespace) -> int:
     from threadpoolctl import threadpool_limits
 
@@ -179,30 +192,12 @@ def train_classify(args: argparse.Namespace) -> int:
                 xs, labels, groups, hmm_fit_predict, k, progress=f"hmm {name}"
             )
             timing[f"hmm {name} cv_s"] = time.perf_counter() - t1
-            if args.nn:
-                from motionlog.processors.motion_nn import SequenceCNNClassifier
-
+            for kind in [m for m, on in (("nn", args.nn), ("dtw", args.dtw)) if on]:
                 t1 = time.perf_counter()
-
-                def nn_fit_predict(trx, tr_y, tex):
-                    return SequenceCNNClassifier().fit(trx, tr_y).predict(tex)
-
-                results[f"nn {name}"] = ev.cross_validate(
-                    xs, labels, groups, nn_fit_predict, k, progress=f"nn {name}"
+                results[f"{kind} {name}"] = ev.cross_validate(
+                    xs, labels, groups, baseline_fit_predict(kind), k, progress=f"{kind} {name}"
                 )
-                timing[f"nn {name} cv_s"] = time.perf_counter() - t1
-            if args.dtw:
-                from motionlog.processors.motion_dtw import DTWNearestNeighbour
-
-                t1 = time.perf_counter()
-
-                def dtw_fit_predict(trx, tr_y, tex):
-                    return DTWNearestNeighbour().fit(trx, tr_y).predict(tex)
-
-                results[f"dtw {name}"] = ev.cross_validate(
-                    xs, labels, groups, dtw_fit_predict, k, progress=f"dtw {name}"
-                )
-                timing[f"dtw {name} cv_s"] = time.perf_counter() - t1
+                timing[f"{kind} {name} cv_s"] = time.perf_counter() - t1
     use_fingers = has_hands and args.fingers != "off"
     final = "body+fingers" if use_fingers else "body"
     t1 = time.perf_counter()

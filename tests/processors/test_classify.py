@@ -23,6 +23,25 @@ BANDAI2 = Path(__file__).resolve().parents[2] / "../shared/data/bvh/bandai/datas
 BANDAI2 = BANDAI2.resolve()
 needs_bandai = pytest.mark.skipif(not BANDAI2.is_dir(), reason="shared Bandai data not present")
 MOTIONLOG = [sys.executable, "-m", "motionlog"]
+HAND_ON_HIPS = {  # hips, two legs and a hand: positions only
+    "up_axis": "y",
+    "joints": [
+        {
+            "name": "Hips",
+            "parent": None,
+            "offset": [0, 1, 0],
+            "channels": ["Xposition", "Yposition", "Zposition"],
+        },
+        {"name": "Leg_L", "parent": "Hips", "offset": [0.1, 0, 0], "channels": []},
+        {"name": "Leg_R", "parent": "Hips", "offset": [-0.1, 0, 0], "channels": []},
+        {
+            "name": "Hand",
+            "parent": "Hips",
+            "offset": [0, 0.5, 0],
+            "channels": ["Xposition", "Yposition", "Zposition"],
+        },
+    ],
+}
 
 
 def _hmm_sequences(means: np.ndarray, n: int, rng: np.random.Generator) -> list[np.ndarray]:
@@ -95,26 +114,7 @@ def test_features_ignore_heading_and_angle_wrap():
 def test_invariant_features_ignore_tempo_and_size():
     """A hand path performed slower or larger gives the same speed-normalised velocity,
     shape and direction features (at the same phase of the motion)."""
-    doc = {
-        "up_axis": "y",
-        "joints": [
-            {
-                "name": "Hips",
-                "parent": None,
-                "offset": [0, 1, 0],
-                "channels": ["Xposition", "Yposition", "Zposition"],
-            },
-            {"name": "Leg_L", "parent": "Hips", "offset": [0.1, 0, 0], "channels": []},
-            {"name": "Leg_R", "parent": "Hips", "offset": [-0.1, 0, 0], "channels": []},
-            {
-                "name": "Hand",
-                "parent": "Hips",
-                "offset": [0, 0.5, 0],
-                "channels": ["Xposition", "Yposition", "Zposition"],
-            },
-        ],
-    }
-    skel = SkeletonModel.from_hierarchy(doc)
+    skel = SkeletonModel.from_hierarchy(HAND_ON_HIPS)
     names = skel.channel_names()
     fx = MotionFeatureExtractor(speed_normalise=True, shape=True, direction=True, speed_floor=1e-3)
 

@@ -8,6 +8,7 @@ import numpy as np
 from motionlog.classify_eval import nested_cross_validate
 from motionlog.processors.motion_dtw import DTWNearestNeighbour, dtw_matrix
 from motionlog.processors.motion_features import MotionFeatureExtractor, SkeletonModel
+from tests.processors.test_classify import HAND_ON_HIPS
 
 
 def _dtw_naive(a: np.ndarray, b: np.ndarray, w: int) -> float:
@@ -55,26 +56,7 @@ def test_dtw_nearest_neighbour_labels_warped_sequences():
 
 
 def test_oscillation_counts_reversals_whatever_the_size():
-    doc = {
-        "up_axis": "y",
-        "joints": [
-            {
-                "name": "Hips",
-                "parent": None,
-                "offset": [0, 1, 0],
-                "channels": ["Xposition", "Yposition", "Zposition"],
-            },
-            {"name": "Leg_L", "parent": "Hips", "offset": [0.1, 0, 0], "channels": []},
-            {"name": "Leg_R", "parent": "Hips", "offset": [-0.1, 0, 0], "channels": []},
-            {
-                "name": "Hand",
-                "parent": "Hips",
-                "offset": [0, 0.5, 0],
-                "channels": ["Xposition", "Yposition", "Zposition"],
-            },
-        ],
-    }
-    skel = SkeletonModel.from_hierarchy(doc)
+    skel = SkeletonModel.from_hierarchy(HAND_ON_HIPS)
     names = skel.channel_names()
     fx = MotionFeatureExtractor(oscillation=True)
     t = np.arange(121) / 30.0
