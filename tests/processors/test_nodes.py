@@ -10,6 +10,7 @@ import sys
 import time
 
 from motionlog.schemas.bus import END, BusConfig, Inbox, open_session, wait_for_nodes
+from tests.signals import sigint_default
 
 from ..replay.logs import ROOT, channels, free_port, motionlog, write_log
 
@@ -22,6 +23,7 @@ def start_node(*args: str) -> subprocess.Popen:
         env=env,
         stderr=subprocess.PIPE,
         text=True,
+        preexec_fn=sigint_default,
     )
 
 

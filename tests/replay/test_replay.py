@@ -13,6 +13,7 @@ import pytest
 
 from motionlog.schemas.log import LogReader
 from motionlog.schemas.types import decode
+from tests.signals import sigint_default
 
 from .logs import IMUS, ROOT, channels, motionlog, replay_record, write_log
 
@@ -239,6 +240,7 @@ def test_sigint_leaves_a_valid_partial_file(tmp_path):
         cwd=ROOT,
         stderr=subprocess.PIPE,
         text=True,
+        preexec_fn=sigint_default,
     )
     time.sleep(4.0)  # processors up, a couple of seconds played
     proc.send_signal(signal.SIGINT)

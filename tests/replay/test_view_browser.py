@@ -25,6 +25,7 @@ from PIL import Image
 
 from tests.conftest import MOTIONLOG
 from tests.replay.view_session import write_session
+from tests.signals import sigint_default
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 CHROMEDRIVER = shutil.which("chromedriver")
@@ -81,7 +82,7 @@ def test_served_web_viewer_shows_the_session(tmp_path):
     serve = subprocess.Popen(
         [*MOTIONLOG, "view", str(session), "-o", str(tmp_path / "s.rrd"),
          "--serve", "--web-port", str(web), "--grpc-port", str(grpc), "--duration", "180"],
-        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, preexec_fn=sigint_default,
     )  # fmt: skip
     driver = subprocess.Popen([CHROMEDRIVER, f"--port={driver_port}"],
                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)  # fmt: skip
