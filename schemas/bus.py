@@ -573,6 +573,19 @@ class StreamEnd:
         )
 
 
+def end_reasons(topics: Iterable[str], ends: Mapping[str, StreamEnd]) -> list[str]:
+    """One reason per topic whose stream did not end whole: no end of stream, or an end
+    that says it stopped early."""
+    out = []
+    for topic in topics:
+        info = ends.get(topic)
+        if info is None:
+            out.append(f"{topic}: no end of stream")
+        elif not info.complete:
+            out.append(info.reason or f"{topic}: ended early")
+    return out
+
+
 class SequenceCheck:
     """Counts messages lost on the bus, per topic, from the publishers' numbering.
 
@@ -655,17 +668,9 @@ class OrderedMerge:
 
     def end_report(self) -> tuple[list[str], dict[str, int]]:
         """Why the stream is incomplete (one reason per topic) and the errors per topic."""
-        reasons: list[str] = []
-        errors: dict[str, int] = {}
-        for topic in self.bound:
-            info = self.ends.get(topic)
-            if info is None:
-                reasons.append(f"{topic}: no end of stream")
-            elif not info.complete:
-                reasons.append(info.reason or f"{topic}: ended early")
-            if info is not None and info.errors:
-                errors[topic] = info.errors
-        return reasons, errors
+        ends = self.ends
+        errors = {t: ends[t].errors for t in self.bound if t in ends and ends[t].errors}
+        return end_reasons(self.bound, ends), errors
 
     @property
     def done(self) -> bool:
@@ -947,14 +952,7 @@ class BusSink:
 
     def reasons(self) -> list[str]:
         """Why the recorded outputs are incomplete (empty when they are whole)."""
-        out = self.received.reasons()
-        for topic in self.outputs:
-            info = self._ended.get(topic)
-            if info is None:
-                out.append(f"{topic}: no end of stream")
-            elif not info.complete:
-                out.append(info.reason or f"{topic}: ended early")
-        return out
+        return self.received.reasons() + end_reasons(self.outputs, self._ended)
 
     def close(self) -> list[tuple[str, str, int, int, bytes]]:
         """End every topic; returns the processor outputs that arrived after the last
