@@ -185,32 +185,41 @@ class ProcessorNode:
                 else:
                     pub.put_many(run.log_time, run.publish_time, run.data)
 
-        def process(lt: np.ndarray, rank: np.ndarray, names: list[str], items: list) -> None:
-            if items:
-                pts, datas = zip(*items, strict=True)  # (publish_time, data) pairs, in C
-                emit(runner.process_columns(lt, rank, names, np.array(pts, np.int64), list(datas)))
+        def process(
+            lt: np.ndarray, rank: np.ndarray, names: list[str], pt: np.ndarray, datas: list
+        ) -> None:
+            if datas:
+                emit(runner.process_columns(lt, rank, names, pt, datas))
+
+        # live: (log times, topic ranks, publish times, payloads) in arrival order, per round
+        arrived: tuple[list, list, list, list] = ([], [], [], [])
+
+        def arrive(topic: str, lts: list, pts: list, datas: list) -> None:
+            arrived[0].extend(lts)
+            arrived[1].extend([live_index[topic]] * len(datas))
+            arrived[2].extend(pts)
+            arrived[3].extend(datas)
 
         while not runner.failed and not merge.done:
             samples = self._pending or inbox.get_samples()
             self._pending = []
-            arrived: tuple[list, list, list] = ([], [], [])  # live: arrival order, per round
+            for column in arrived:
+                column.clear()
             for i, (topic, (log_time, publish_time, sequence, kind), body) in enumerate(samples):
                 if topic not in types:
                     continue
-                if kind == BATCH or kind == DATA:
-                    if kind == BATCH:
-                        received.batch(topic, body.sequence)
-                        lts = body.log_time
-                        pairs = list(zip(body.publish_time.tolist(), body.data, strict=True))
-                    else:
-                        received.data(topic, sequence)
-                        lts, pairs = [log_time], [(publish_time, body)]
+                if kind == BATCH:
+                    received.batch(topic, body.sequence)
                     if ordered:
-                        merge.push_many(topic, lts, pairs)
+                        merge.push_columns(topic, body.log_time, body.publish_time, body.data)
                     else:
-                        arrived[0].extend(lts.tolist() if kind == BATCH else lts)
-                        arrived[1].extend([live_index[topic]] * len(pairs))
-                        arrived[2].extend(pairs)
+                        arrive(topic, body.log_time.tolist(), body.publish_time.tolist(), body.data)
+                elif kind == DATA:
+                    received.data(topic, sequence)
+                    if ordered:
+                        merge.push(topic, log_time, body, publish_time)
+                    else:
+                        arrive(topic, [log_time], [publish_time], [body])
                 elif kind == WATERMARK:
                     merge.advance(topic, log_time)
                 else:
@@ -223,11 +232,11 @@ class ProcessorNode:
                     if len(merge.ends) == len(types):  # the stream is over; keep the rest
                         self._pending = samples[i + 1 :]
                         break
-            if arrived[2]:
-                lt_a, rank_a = (np.array(a, dtype=np.int64) for a in arrived[:2])
-                process(lt_a, rank_a, live_names, arrived[2])
-            lt, rank, items = merge.ready_batch()
-            process(lt, rank, merge.names, items)
+            if arrived[3]:
+                lt_a, rank_a, pt_a = (np.array(a, dtype=np.int64) for a in arrived[:3])
+                process(lt_a, rank_a, live_names, pt_a, list(arrived[3]))
+            lt, rank, pt, datas = merge.ready_columns()
+            process(lt, rank, merge.names, pt, datas)
             if runner.processed:
                 busmod.advance_lagging(out_pubs, runner.bound(merge.low()))
             busmod.flush_all(out_pubs)  # what this round produced leaves now

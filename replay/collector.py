@@ -131,12 +131,11 @@ class Collector:
             totals = np.zeros(len(merge.names), dtype=np.int64)
             channel_of = np.array([cids[t] for t in merge.names], dtype=np.int64)
 
-            def write(released: tuple[np.ndarray, np.ndarray, list]) -> None:
+            def write(released: tuple[np.ndarray, np.ndarray, np.ndarray, list]) -> None:
                 """One released run into the log's chunks (LogWriter.write_batch)."""
-                lts, rank, items = released
-                if items:
-                    pts, datas = zip(*items, strict=True)  # (publish_time, data) pairs, in C
-                    writer.write_batch(channel_of[rank], lts, np.array(pts, np.int64), list(datas))
+                lts, rank, pts, datas = released
+                if datas:
+                    writer.write_batch(channel_of[rank], lts, pts, datas)
                     totals[:] += np.bincount(rank, minlength=len(totals))
 
             try:
@@ -147,23 +146,22 @@ class Collector:
                     for topic, (log_time, publish_time, sequence, kind), body in samples:
                         if kind == BATCH:
                             received.batch(topic, body.sequence)
-                            pairs = list(zip(body.publish_time.tolist(), body.data, strict=True))
-                            merge.push_many(topic, body.log_time, pairs)
+                            merge.push_columns(topic, body.log_time, body.publish_time, body.data)
                         elif kind == DATA:
                             received.data(topic, sequence)
-                            merge.push(topic, log_time, (publish_time, body))
+                            merge.push(topic, log_time, body, publish_time)
                         elif kind == WATERMARK:
                             merge.advance(topic, log_time)
                         else:
                             info = StreamEnd.parse(body)
                             received.end(topic, info)
                             merge.end(topic, info)
-                    write(merge.ready_batch())
+                    write(merge.ready_columns())
                     if self._stop:
                         break
                 if self._abort:
                     raise _Stop
-                write(merge.ready_batch(drain=True))
+                write(merge.ready_columns(drain=True))
             finally:
                 token.undeclare()
                 inbox.close()

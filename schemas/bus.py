@@ -29,7 +29,6 @@ advanced past them (by data, watermark or end), whatever the arrival interleavin
 
 from __future__ import annotations
 
-import bisect
 import itertools
 import json
 import operator
@@ -456,6 +455,8 @@ class Inbox:
         self._lock = threading.Lock()
         self._added = 0  # messages queued so far (callbacks, under the lock)
         self._taken = 0  # messages handed over (the reader only)
+        self._space = threading.Condition()  # a full queue's callbacks wait on it
+        self._blocked = False  # a callback waits for space
         self._pending: deque = deque()  # messages of a batch that get() has not handed over
         self.capacity = capacity
         self.rejected: list[str] = []  # samples dropped as malformed (one line each)
@@ -464,7 +465,7 @@ class Inbox:
 
     def _callback(self, topic: str) -> Any:
         items, unpack, ready, cap = self._items, STAMP.unpack, self._ready, self.capacity
-        sleep, guard, lock = time.sleep, self._guard, self._lock
+        space, guard, lock = self._space, self._guard, self._lock
 
         def on_sample(sample: Any) -> None:
             # copied before any wait: a sample held while its receive thread waits was seen
@@ -472,10 +473,13 @@ class Inbox:
             att = sample.attachment
             att = att.to_bytes() if att is not None else None
             payload = sample.payload.to_bytes()
-            while self._added - self._taken >= cap:  # bounded: hold Zenoh's receive thread
-                if self._closed:  # nobody reads any more: let Zenoh's thread go
-                    return
-                sleep(0.0002)
+            if self._added - self._taken >= cap:  # bounded: hold Zenoh's receive thread
+                with space:  # asleep until the reader takes (polling cost the GIL and CPU)
+                    while self._added - self._taken >= cap:
+                        if self._closed:  # nobody reads any more: let Zenoh's thread go
+                            return
+                        self._blocked = True
+                        space.wait(0.05)
             recs = None
             if guard is not None:  # vets the sample (a batch: every record in it)
                 checked = guard(topic, att, payload)
@@ -521,7 +525,14 @@ class Inbox:
         pop = items.popleft
         out = [pop() for _ in range(min(len(items), limit))]
         self._taken += sum(1 if s[1][3] != BATCH else len(s[2]) for s in out)
+        if self._blocked:
+            self._wake()
         return out
+
+    def _wake(self) -> None:
+        with self._space:
+            self._blocked = False
+            self._space.notify_all()
 
     def get_batch(self, timeout: float | None = None, limit: int = 1024) -> list:
         """What has arrived, one item per message: ``(topic, stamp, payload)``, a batch's
@@ -544,6 +555,7 @@ class Inbox:
 
     def close(self) -> None:
         self._closed = True
+        self._wake()
         for s in self._subs:
             s.undeclare()
         self._subs = []
@@ -645,20 +657,29 @@ class OrderedMerge:
     could still arrive on ``u`` sorts before it. The released sequence depends only on
     the messages, never on how they interleaved on the way in.
 
-    Each topic buffers its messages in arrival order; a release cuts each topic's buffer
-    at its limit (a bisection) and merges the pieces with one stable numpy sort, so the
-    cost per message is a few list operations (no heap of tuples). A topic whose times
-    arrive out of order is sorted (stably) before it is cut: the same order a heap of
-    ``(t, topic, arrival)`` gives.
+    A topic buffers what arrives as columns: whole batches as they came
+    (:meth:`push_columns`: log times, publish times, payloads) and single messages
+    (:meth:`push`) in a short tail. A release joins each topic's pieces, cuts them at the
+    topic's limit (a binary search) and merges the topics with one stable numpy sort, so a
+    batch costs a few numpy calls and a message no Python step of its own. A topic whose
+    times arrive out of order (a processor's late-stamped output) is sorted stably before
+    it is cut: the same order a heap of ``(t, topic, arrival)`` gives.
     """
 
     def __init__(self, topics: Iterable[str]) -> None:
         self.bound: dict[str, int] = {t: -(2**63) for t in topics}
         self.ends: dict[str, StreamEnd] = {}
         self.names = sorted(self.bound)  # index = a topic's rank in the tie-break
-        self._times: dict[str, list[int]] = {t: [] for t in self.names}  # in name order
-        self._items: dict[str, list[Any]] = {t: [] for t in self.names}
         self._rank = {t: i for i, t in enumerate(self.names)}
+        # per topic: whole pieces (log times, publish times, items) in arrival order, and a
+        # tail of single messages (log times, publish times, items) after them
+        self._pieces: dict[str, list[tuple[np.ndarray, np.ndarray, list[Any]]]] = {
+            t: [] for t in self.names
+        }
+        self._tail: dict[str, tuple[list[int], list[int], list[Any]]] = {
+            t: ([], [], []) for t in self.names
+        }
+        self._last: dict[str, int] = {}  # the latest buffered time of a topic
         self._unsorted: set[str] = set()
         self._count = 0
 
@@ -676,29 +697,45 @@ class OrderedMerge:
     def done(self) -> bool:
         return len(self.ends) == len(self.bound) and not self._count
 
-    def push(self, topic: str, log_time: int, item: Any) -> None:
-        times = self._times[topic]
-        if times and log_time < times[-1]:
+    def push(self, topic: str, log_time: int, item: Any, publish_time: int = 0) -> None:
+        """One message (``item`` is handed back on release as it is)."""
+        last = self._last.get(topic)
+        if last is not None and log_time < last:
             self._unsorted.add(topic)
+        if last is None or log_time > last:
+            self._last[topic] = log_time
+        times, pts, items = self._tail[topic]
         times.append(log_time)
-        self._items[topic].append(item)
+        pts.append(publish_time)
+        items.append(item)
         self._count += 1
         if log_time > self.bound[topic]:
             self.bound[topic] = log_time
 
     def push_many(self, topic: str, log_times: Sequence[int], items: Sequence[Any]) -> None:
         """Many messages of one topic, in arrival order (``log_times`` a list or array)."""
-        if not len(items):
+        lts = np.asarray(log_times, dtype=np.int64)
+        self.push_columns(topic, lts, np.zeros(len(lts), np.int64), list(items))
+
+    def push_columns(
+        self, topic: str, log_times: np.ndarray, publish_times: np.ndarray, items: list[Any]
+    ) -> None:
+        """Many messages of one topic, in arrival order, as columns (int64 arrays and a
+        list of the same length); kept as they are until released."""
+        n = len(items)
+        if not n:
             return
-        arr = np.asarray(log_times, dtype=np.int64)
-        lts = arr.tolist()
-        times = self._times[topic]
-        if (times and lts[0] < times[-1]) or bool(np.any(arr[1:] < arr[:-1])):
+        self._flush_tail(topic)
+        last = self._last.get(topic)
+        top = int(log_times.max())
+        if (last is not None and int(log_times[0]) < last) or (
+            n > 1 and bool(np.any(log_times[1:] < log_times[:-1]))
+        ):
             self._unsorted.add(topic)
-        times.extend(lts)
-        self._items[topic].extend(items)
-        self._count += len(lts)
-        top = int(arr.max())
+        if last is None or top > last:
+            self._last[topic] = top
+        self._pieces[topic].append((log_times, publish_times, items))
+        self._count += n
         if top > self.bound[topic]:
             self.bound[topic] = top
 
@@ -709,26 +746,53 @@ class OrderedMerge:
     def end(self, topic: str, info: StreamEnd) -> None:
         self.ends[topic] = info
 
+    def _flush_tail(self, topic: str) -> None:
+        times, pts, items = self._tail[topic]
+        if times:
+            self._pieces[topic].append((np.array(times, np.int64), np.array(pts, np.int64), items))
+            self._tail[topic] = ([], [], [])
+
+    def _joined(self, topic: str) -> tuple[np.ndarray, np.ndarray, list[Any]] | None:
+        """A topic's buffered messages as one piece, in log-time order (None: nothing)."""
+        self._flush_tail(topic)
+        pieces = self._pieces[topic]
+        if not pieces:
+            return None
+        if len(pieces) == 1:
+            lt, pt, items = pieces[0]
+        else:
+            lt = np.concatenate([p[0] for p in pieces])
+            pt = np.concatenate([p[1] for p in pieces])
+            items = list(itertools.chain.from_iterable(p[2] for p in pieces))
+        if topic in self._unsorted:
+            order = np.argsort(lt, kind="stable")  # stable: arrival breaks ties
+            lt, pt = lt[order], pt[order]
+            items = [items[i] for i in order.tolist()]
+            self._unsorted.discard(topic)
+        pieces[:] = [(lt, pt, items)]
+        return lt, pt, items
+
     def low(self) -> int:
         """Every message still to be released has log_time >= this."""
         cands = [self.bound[t] for t in self.bound if t not in self.ends]
-        for t, times in self._times.items():
-            if times:
-                cands.append(min(times) if t in self._unsorted else times[0])
+        for t in self.names:
+            pieces, tail = self._pieces[t], self._tail[t][0]
+            if t in self._unsorted:
+                cands += [int(p[0].min()) for p in pieces] + ([min(tail)] if tail else [])
+            elif pieces:
+                cands.append(int(pieces[0][0][0]))
+            elif tail:
+                cands.append(tail[0])
         return min(cands) if cands else 2**63 - 1
 
-    def _sort(self, topic: str) -> None:
-        times, items = self._times[topic], self._items[topic]
-        order = sorted(range(len(times)), key=times.__getitem__)  # stable: arrival breaks ties
-        self._times[topic] = [times[i] for i in order]
-        self._items[topic] = [items[i] for i in order]
-        self._unsorted.discard(topic)
-
-    def ready_batch(self, drain: bool = False) -> tuple[np.ndarray, np.ndarray, list[Any]]:
+    def ready_columns(
+        self, drain: bool = False
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[Any]]:
         """Pop every releasable message (``drain``: every buffered one) at once:
-        ``(log_time int64 (N,), topic index into names (N,), items)`` in release order."""
+        ``(log_time (N,), topic index into names (N,), publish_time (N,), items)`` in
+        release order."""
         if not self._count:
-            return _NO_TIMES, _NO_TIMES, []
+            return _NO_TIMES, _NO_TIMES, _NO_TIMES, []
         ends = self.ends
         first = second = (2**63, "\uffff")
         if not drain:  # the two smallest (bound, topic) of the live topics
@@ -740,41 +804,42 @@ class OrderedMerge:
                     first, second = bt, first
                 elif bt < second:
                     second = bt
-        parts_t: list[list[int]] = []
-        parts_k: list[int] = []
-        parts_i: list[list[Any]] = []
-        for topic, times in self._times.items():
-            if not times:
+        parts: list[tuple[np.ndarray, np.ndarray, list[Any]]] = []
+        ranks: list[int] = []
+        for topic in self.names:
+            if not self._pieces[topic] and not self._tail[topic][0]:
                 continue
-            if topic in self._unsorted:
-                self._sort(topic)
-                times = self._times[topic]
+            lt, pt, items = self._joined(topic)
             b, other = second if first[1] == topic else first
             if b >= 2**63:
-                cut = len(times)
+                cut = len(lt)
             else:  # (t, topic) < (b, other): t < b, or t == b and topic sorts first
-                cut = bisect.bisect_left(times, b + 1 if topic < other else b)
+                cut = int(np.searchsorted(lt, b + 1 if topic < other else b, side="left"))
             if not cut:
                 continue
-            items = self._items[topic]
-            parts_t.append(times[:cut])
-            parts_i.append(items[:cut])
-            parts_k.append(self._rank[topic])
-            del times[:cut]
-            del items[:cut]
+            parts.append((lt[:cut], pt[:cut], items[:cut]))
+            ranks.append(self._rank[topic])
+            rest = self._pieces[topic]
+            rest[:] = [(lt[cut:], pt[cut:], items[cut:])] if cut < len(lt) else []
             self._count -= cut
-        if not parts_t:
-            return _NO_TIMES, _NO_TIMES, []
-        if len(parts_t) == 1:
-            lt = np.array(parts_t[0], dtype=np.int64)
-            return lt, np.full(len(lt), parts_k[0], dtype=np.int64), parts_i[0]
-        lens = [len(p) for p in parts_t]
-        lt = np.fromiter(itertools.chain.from_iterable(parts_t), np.int64, sum(lens))
-        rank = np.repeat(np.array(parts_k, dtype=np.int64), lens)
+        if not parts:
+            return _NO_TIMES, _NO_TIMES, _NO_TIMES, []
+        if len(parts) == 1:
+            lt, pt, items = parts[0]
+            return lt, np.full(len(lt), ranks[0], dtype=np.int64), pt, items
+        lens = [len(p[0]) for p in parts]
+        lt = np.concatenate([p[0] for p in parts])
+        pt = np.concatenate([p[1] for p in parts])
+        rank = np.repeat(np.array(ranks, dtype=np.int64), lens)
         order = np.argsort(lt, kind="stable")  # parts are in name order: ties keep it
-        items_all = list(itertools.chain.from_iterable(parts_i))
+        items_all = list(itertools.chain.from_iterable(p[2] for p in parts))
         pick = operator.itemgetter(*order.tolist())  # >= 2 parts: always a tuple
-        return lt[order], rank[order], list(pick(items_all))
+        return lt[order], rank[order], pt[order], list(pick(items_all))
+
+    def ready_batch(self, drain: bool = False) -> tuple[np.ndarray, np.ndarray, list[Any]]:
+        """:meth:`ready_columns` without the publish times."""
+        lt, rank, _pt, items = self.ready_columns(drain)
+        return lt, rank, items
 
     def ready(self) -> Iterator[tuple[int, str, Any]]:
         """Pop every releasable message as ``(log_time, topic, item)``."""

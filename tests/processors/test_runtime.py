@@ -58,6 +58,34 @@ def test_ordered_merge_is_independent_of_interleaving():
         assert merged(data, rng, watermarks=bool(seed % 2)) == expect
 
 
+def test_ordered_merge_of_column_batches_matches_single_pushes():
+    """Batches (push_columns) of random sizes mixed with single messages release the same
+    order as single pushes, each publish time still beside its message."""
+    data = streams(np.random.default_rng(0))
+    expect = merged(data, np.random.default_rng(1), watermarks=False)
+    for seed in range(10):
+        rng = np.random.default_rng(seed + 100)
+        merge = OrderedMerge(list(data))
+        pos = dict.fromkeys(data, 0)
+        out = []
+        while not merge.done:
+            live = [t for t in data if t not in merge.ends]
+            t = live[rng.integers(len(live))]
+            msgs = data[t][pos[t] : pos[t] + int(rng.integers(1, 30))]
+            if not msgs:
+                merge.end(t, StreamEnd(True, "", 0))
+            elif len(msgs) == 1:
+                merge.push(t, msgs[0][0], msgs[0][1], publish_time=msgs[0][0] + 1)
+            else:
+                lts = np.array([m[0] for m in msgs], np.int64)
+                merge.push_columns(t, lts, lts + 1, [m[1] for m in msgs])
+            pos[t] += len(msgs)
+            lt, rank, pt, items = merge.ready_columns()
+            assert (pt == lt + 1).all() and np.all(np.diff(lt) >= 0)
+            out += items
+        assert out == expect
+
+
 def test_ordered_merge_waits_for_a_silent_input_until_it_advances():
     m = OrderedMerge(["/a", "/b"])
     m.push("/a", 10, "a10")
