@@ -752,25 +752,41 @@ class OrderedMerge:
             self._pieces[topic].append((np.array(times, np.int64), np.array(pts, np.int64), items))
             self._tail[topic] = ([], [], [])
 
-    def _joined(self, topic: str) -> tuple[np.ndarray, np.ndarray, list[Any]] | None:
-        """A topic's buffered messages as one piece, in log-time order (None: nothing)."""
+    def _take(self, topic: str, limit: int | None) -> tuple[np.ndarray, np.ndarray, list[Any]]:
+        """Remove and return a topic's buffered messages with log_time < ``limit`` (None:
+        all), in log-time order. Only the piece the limit falls in is split; the pieces
+        after it stay as they are."""
         self._flush_tail(topic)
         pieces = self._pieces[topic]
-        if not pieces:
-            return None
-        if len(pieces) == 1:
-            lt, pt, items = pieces[0]
-        else:
+        if topic in self._unsorted and pieces:  # join and sort (stable: arrival breaks ties)
             lt = np.concatenate([p[0] for p in pieces])
-            pt = np.concatenate([p[1] for p in pieces])
+            order = np.argsort(lt, kind="stable")
             items = list(itertools.chain.from_iterable(p[2] for p in pieces))
-        if topic in self._unsorted:
-            order = np.argsort(lt, kind="stable")  # stable: arrival breaks ties
-            lt, pt = lt[order], pt[order]
-            items = [items[i] for i in order.tolist()]
+            pt = np.concatenate([p[1] for p in pieces])[order]
+            pieces[:] = [(lt[order], pt, [items[i] for i in order.tolist()])]
             self._unsorted.discard(topic)
-        pieces[:] = [(lt, pt, items)]
-        return lt, pt, items
+        whole = 0
+        split = None
+        for lt, pt, items in pieces:
+            if limit is None or lt[-1] < limit:
+                whole += 1
+                continue
+            cut = int(np.searchsorted(lt, limit, side="left"))
+            if cut:
+                split = (lt[:cut], pt[:cut], items[:cut])
+                pieces[whole] = (lt[cut:], pt[cut:], items[cut:])
+            break
+        taken = pieces[:whole] + ([split] if split else [])
+        del pieces[:whole]
+        if not taken:
+            return _NO_TIMES, _NO_TIMES, []
+        if len(taken) == 1:
+            return taken[0]
+        return (
+            np.concatenate([p[0] for p in taken]),
+            np.concatenate([p[1] for p in taken]),
+            list(itertools.chain.from_iterable(p[2] for p in taken)),
+        )
 
     def low(self) -> int:
         """Every message still to be released has log_time >= this."""
@@ -809,18 +825,14 @@ class OrderedMerge:
         for topic in self.names:
             if not self._pieces[topic] and not self._tail[topic][0]:
                 continue
-            lt, pt, items = self._joined(topic)
             b, other = second if first[1] == topic else first
-            if b >= 2**63:
-                cut = len(lt)
-            else:  # (t, topic) < (b, other): t < b, or t == b and topic sorts first
-                cut = int(np.searchsorted(lt, b + 1 if topic < other else b, side="left"))
+            # (t, topic) < (b, other): t < b, or t == b and topic sorts first
+            lt, pt, items = self._take(topic, None if b >= 2**63 else b + (topic < other))
+            cut = len(items)
             if not cut:
                 continue
-            parts.append((lt[:cut], pt[:cut], items[:cut]))
+            parts.append((lt, pt, items))
             ranks.append(self._rank[topic])
-            rest = self._pieces[topic]
-            rest[:] = [(lt[cut:], pt[cut:], items[cut:])] if cut < len(lt) else []
             self._count -= cut
         if not parts:
             return _NO_TIMES, _NO_TIMES, _NO_TIMES, []

@@ -34,8 +34,21 @@ _HEAD_DTYPE = np.dtype(
 assert _HEAD_DTYPE.itemsize == HEAD_SIZE
 
 
+_INDEX_HEAD = struct.Struct("<BQHI")  # opcode, record length, channel, entries' byte length
+
+
 class ArrayIndex(MessageIndex):
     """A message index whose entries are numpy arrays, written in one go."""
+
+    def record(self) -> bytes:
+        """The whole MessageIndex record (what :meth:`write` writes)."""
+        pairs = np.empty((len(self.times), 2), dtype="<u8")
+        pairs[:, 0] = self.times
+        pairs[:, 1] = self.offsets
+        size = pairs.nbytes
+        return _INDEX_HEAD.pack(Opcode.MESSAGE_INDEX, 6 + size, self.channel_id, size) + (
+            pairs.tobytes()
+        )
 
     def __init__(self, channel_id: int, times: np.ndarray, offsets: np.ndarray) -> None:
         super().__init__(channel_id=channel_id, records=[])
@@ -43,14 +56,7 @@ class ArrayIndex(MessageIndex):
         self.offsets = offsets
 
     def write(self, stream: RecordBuilder) -> None:
-        stream.start_record(Opcode.MESSAGE_INDEX)
-        stream.write2(self.channel_id)
-        stream.write4(len(self.times) * 16)
-        pairs = np.empty((len(self.times), 2), dtype="<u8")
-        pairs[:, 0] = self.times
-        pairs[:, 1] = self.offsets
-        stream.write(pairs.tobytes())
-        stream.finish_record()
+        stream.write(self.record())
 
 
 class RecordChunk:
@@ -272,9 +278,13 @@ class LevelWriter(Writer):
         self._Writer__flush()
         index_start = stream.tell()
         if self._Writer__index_types & IndexType.MESSAGE:
-            for cid, mi in builder.message_indices.items():
-                index.message_index_offsets[cid] = index_start + records.count
-                mi.write(records)
+            blobs = []
+            at = index_start + records.count
+            for cid, mi in builder.message_indices.items():  # all in one write
+                index.message_index_offsets[cid] = at
+                blobs.append(mi.record())
+                at += len(blobs[-1])
+            records.write(b"".join(blobs))
         index.message_index_length = records.count
         self._Writer__flush()
         self._Writer__chunk_indices.append(index)
