@@ -106,11 +106,15 @@ def test_served_web_viewer_shows_the_session(tmp_path):
         caps = {"capabilities": {"alwaysMatch": {"goog:chromeOptions": opts}}}
         sid = _webdriver(base, "POST", "/session", caps)["value"]["sessionId"]
         _webdriver(base, "POST", f"/session/{sid}/url", {"url": url})
-        deadline = time.monotonic() + 90
+        deadline = time.monotonic() + 240  # software WebGL on 2 busy cores can take minutes
         seen = False
         while time.monotonic() < deadline and not seen:
             time.sleep(2)
-            png = base64.b64decode(_webdriver(base, "GET", f"/session/{sid}/screenshot")["value"])
+            try:
+                reply = _webdriver(base, "GET", f"/session/{sid}/screenshot")
+            except TimeoutError:  # the browser is still busy drawing: ask again
+                continue
+            png = base64.b64decode(reply["value"])
             shot.write_bytes(png)
             seen = frame_on_screen(png)
         assert seen, f"viewer never showed the session's video frame; last screenshot: {shot}"
