@@ -25,23 +25,29 @@ def streams(rng, topics=("/a", "/b", "/c"), n=200):
     return out
 
 
-def merged(data, rng, watermarks: bool):
-    """Feed the streams to OrderedMerge in a random interleaving; return the release order."""
+def merged(data, rng, watermarks: bool, batches: bool = False):
+    """Feed the streams to OrderedMerge in a random interleaving (``batches``: runs of
+    1-29 messages as columns, publish time = log time + 1); return the release order."""
     merge = OrderedMerge(list(data))
     pos = dict.fromkeys(data, 0)
     out = []
     while not merge.done:
         live = [t for t in data if t not in merge.ends]
         t = live[rng.integers(len(live))]
-        if pos[t] < len(data[t]):
-            log_time, item = data[t][pos[t]]
-            merge.push(t, log_time, item)
-            pos[t] += 1
-            if watermarks and pos[t] < len(data[t]) and rng.random() < 0.3:
-                merge.advance(t, data[t][pos[t]][0])  # the next one is not earlier
-        else:
+        msgs = data[t][pos[t] : pos[t] + (int(rng.integers(1, 30)) if batches else 1)]
+        if not msgs:
             merge.end(t, StreamEnd(True, "", 0))
-        out += [item for _, _, item in merge.ready()]
+        elif len(msgs) == 1:
+            merge.push(t, msgs[0][0], msgs[0][1], publish_time=msgs[0][0] + 1)
+        else:
+            lts = np.array([m[0] for m in msgs], np.int64)
+            merge.push_columns(t, lts, lts + 1, [m[1] for m in msgs])
+        pos[t] += len(msgs)
+        if watermarks and msgs and pos[t] < len(data[t]) and rng.random() < 0.3:
+            merge.advance(t, data[t][pos[t]][0])  # the next one is not earlier
+        lt, _rank, pt, items = merge.ready_columns()
+        assert (pt == lt + 1).all() and np.all(np.diff(lt) >= 0)
+        out += items
     return out
 
 
@@ -65,25 +71,7 @@ def test_ordered_merge_of_column_batches_matches_single_pushes():
     expect = merged(data, np.random.default_rng(1), watermarks=False)
     for seed in range(10):
         rng = np.random.default_rng(seed + 100)
-        merge = OrderedMerge(list(data))
-        pos = dict.fromkeys(data, 0)
-        out = []
-        while not merge.done:
-            live = [t for t in data if t not in merge.ends]
-            t = live[rng.integers(len(live))]
-            msgs = data[t][pos[t] : pos[t] + int(rng.integers(1, 30))]
-            if not msgs:
-                merge.end(t, StreamEnd(True, "", 0))
-            elif len(msgs) == 1:
-                merge.push(t, msgs[0][0], msgs[0][1], publish_time=msgs[0][0] + 1)
-            else:
-                lts = np.array([m[0] for m in msgs], np.int64)
-                merge.push_columns(t, lts, lts + 1, [m[1] for m in msgs])
-            pos[t] += len(msgs)
-            lt, rank, pt, items = merge.ready_columns()
-            assert (pt == lt + 1).all() and np.all(np.diff(lt) >= 0)
-            out += items
-        assert out == expect
+        assert merged(data, rng, watermarks=bool(seed % 2), batches=True) == expect
 
 
 def test_ordered_merge_waits_for_a_silent_input_until_it_advances():
