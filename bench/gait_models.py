@@ -9,11 +9,12 @@ calibration walk: a subject calibration (:mod:`processors.gaitml.calibration`) i
 there on the rig's labels, and every figure is scored after it, against /truth on the
 walking samples: the encoder (uncalibrated, calibrated, Kalman-tracked), a ridge regression
 on the same windows (trained on a fresh session of a training subject), the ZUPT foot-IMU
-speed, the decoder fed by the labels (case 1) and by the encoder (case 2), uncalibrated and
-calibrated, replay speed of gait.encoder + synth.decoder (x real time) and the models'
-training time. The evaluation subjects and seeds must differ from the models' training
-ones. Paper figures (seed 003) are printed alongside. ``--json``: the issue's keys, with
-the calibrated figures when ``--calibration`` > 0.
+speed, the decoder fed by the labels (case 1: scored where the labels cover its whole
+window, as a walk's first and last steps have none) and by the encoder (case 2: every
+walking sample), uncalibrated and calibrated, replay speed of gait.encoder + synth.decoder
+(x real time) and the models' training time. The evaluation subjects and seeds must differ
+from the models' training ones. Paper figures (seed 003) are printed alongside. ``--json``:
+the issue's keys, with the calibrated figures when ``--calibration`` > 0.
 """
 
 from __future__ import annotations
@@ -238,10 +239,11 @@ def main(argv=None) -> int:
             )
             # decoder: case 1 from the rig's labels, case 2 from the encoder (raw, as in replay)
             lab_v, lab_p = np.nan_to_num(s.velocity), np.nan_to_num(s.phase)
+            lab_ok = s.walking & np.isfinite(s.phase) & np.isfinite(s.velocity).all(axis=1)
             every = np.arange(len(s))
             for key, c in (("", cal), ("_raw", None)):
                 parts["c1" + key].append(
-                    ev.decoder_errors(dec, lab_v, lab_p, truth, every, s.body, s.path, c)
+                    ev.decoder_errors(dec, lab_v, lab_p, truth, every, s.body, s.path, c, lab_ok)
                 )
                 e = r if c is not None else raw
                 parts["c2" + key].append(
@@ -287,7 +289,8 @@ def main(argv=None) -> int:
             f"  decoder {case}: "
             + ", ".join(f"{j} {d[j]:.2f} deg (paper {paper[j]})" for j in d)
             + f"; pelvis dx {mean[key]['pelvis_dx_mae_mm']:.3f} mm, "
-            f"dz {mean[key]['pelvis_dz_mae_mm']:.3f} mm"
+            f"dz {mean[key]['pelvis_dz_mae_mm']:.3f} mm; "
+            f"{mean[key]['scored_share']:.0%} of walking scored"
         )
     print(f"  replay gait.encoder + synth.decoder: {rt:.0f}x real time (goal >= 50)")
     cpu = {k: train_seconds(m, "train_cpu_s") for k, m in models_used.items()}

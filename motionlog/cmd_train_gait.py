@@ -123,6 +123,21 @@ def _add(p: argparse.ArgumentParser, kind: str) -> None:
         help="condition on the subject's body record (the log's skeleton.json: segment "
         "lengths the lab enters), or not",
     )
+    p.add_argument(
+        "--condition-noise",
+        type=float,
+        default=0.0,
+        help="training-time jitter of the body record, in units of the subjects' spread",
+    )
+    if kind == "encoder":
+        p.add_argument(
+            "--bias-noise",
+            type=float,
+            nargs=2,
+            default=None,
+            metavar=("ACC", "GYRO"),
+            help="training-time IMU offset per window: std m/s^2 and rad/s per axis",
+        )
     p.add_argument("--stride", type=int, default=1, help="keep every N-th training window")
     p.add_argument("--max-windows", type=int, default=None, help="cap on training windows")
     p.add_argument(
@@ -145,6 +160,8 @@ def train(args: argparse.Namespace) -> int:
     for name in ("epochs", "patience", "batch", "window", "stride"):
         if getattr(args, name) < 1:
             raise MotionlogError(f"--{name} must be >= 1, got {getattr(args, name)}")
+    if args.condition_noise < 0 or any(b < 0 for b in getattr(args, "bias_noise", None) or []):
+        raise MotionlogError("--condition-noise and --bias-noise must be >= 0")
     t0 = time.perf_counter()
     need = ("phase", "velocity") if args.kind == "encoder" else ("phase", "velocity", "joints")
     sessions = [load_session(p, need, labels=args.labels) for p in args.sessions]
@@ -155,9 +172,15 @@ def train(args: argparse.Namespace) -> int:
     from motionlog.processors.gaitml.training import train as run
 
     torch.set_num_threads(int(os.environ.get("MOTIONLOG_TORCH_THREADS", "1")))
-    config: dict = {"window": args.window, "stride": args.stride, "condition": args.condition}
+    config: dict = {
+        "window": args.window,
+        "stride": args.stride,
+        "condition": args.condition,
+        "condition_noise": args.condition_noise,
+    }
     if args.kind == "encoder":
         for key, val in (
+            ("bias_noise", args.bias_noise),
             ("hidden", args.hidden),
             ("phase_head", args.phase_head),
             ("frame", args.frame),

@@ -26,6 +26,7 @@ from motionlog.schemas.errors import MotionlogError
 from .inference import run_decoder, run_encoder
 from .modelfile import GaitModel
 from .session import DECODER_JOINTS, SessionData
+from .windows import whole_window
 
 FORMAT = "motionlog.gait_calibration/1"
 MIN_WALKING_S = 3.0  # labelled walking needed inside the span
@@ -146,7 +147,8 @@ def fit_calibration(
         session.body,
         session.path,
     )
-    m = cal[dends]
+    # labels over the decoder's whole window (a walk's first steps have none)
+    m = cal[dends] & whole_window(lab_ok, int(decoder.config["window"]))[dends]
     resid = session.joints[dends][m] - y[m, :4]
     coef = np.linalg.lstsq(phase_basis(session.phase[dends][m], harmonics), resid, rcond=None)[0]
     return SubjectCalibration(

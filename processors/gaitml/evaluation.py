@@ -15,6 +15,7 @@ from .inference import circular_error, run_decoder, run_encoder
 from .kalman import GaitKalmanTracker
 from .modelfile import GaitModel
 from .session import DECODER_JOINTS, SessionData, Truth
+from .windows import whole_window
 from .zupt import ZuptStrideSpeed, speed_at
 
 
@@ -78,24 +79,33 @@ def decoder_errors(
     body=None,
     where: str = "",
     calibration: SubjectCalibration | None = None,
+    inputs_valid: np.ndarray | None = None,
 ):
     """Decoder fed per-sample (velocity, phase) at samples ``t_index`` (plus a subject
-    calibration's joint residual if given); scored vs truth."""
+    calibration's joint residual if given); scored vs truth.
+
+    ``inputs_valid`` (per input sample) marks where the inputs exist: a window is scored
+    only if all its frames do. Case 1 feeds the rig's labels, which a walk's first and last
+    steps lack (the truth walks there, the labels are NaN); without the mask those windows
+    would score the decoder on made-up zero inputs instead of on the labels."""
+    w = int(model.config["window"])
     ends, y = run_decoder(model, velocity, phase, body, where)
     if calibration is not None:
         y = y.astype(np.float64)
         y[:, :4] += calibration.joint_correction(np.asarray(phase)[ends])
     idx = t_index[ends]
-    contiguous = (t_index[ends] - t_index[ends - (int(model.config["window"]) - 1)]) == (
-        int(model.config["window"]) - 1
-    )
+    contiguous = (t_index[ends] - t_index[ends - (w - 1)]) == (w - 1)
     m = truth.walking[idx] & contiguous
+    n_walking = max(int(m.sum()), 1)
+    if inputs_valid is not None:
+        m &= whole_window(inputs_valid, w)[ends]
     err = np.degrees(np.mean(np.abs(y[m, :4] - truth.joints[idx][m]), axis=0))
     d = np.mean(np.abs(y[m, 4:6] - truth.delta[idx][m]), axis=0) * 1e3
     return {
         "joint_mae_deg": {n: float(e) for n, e in zip(DECODER_JOINTS, err, strict=True)},
         "pelvis_dx_mae_mm": float(d[0]),
         "pelvis_dz_mae_mm": float(d[1]),
+        "scored_share": float(m.sum() / n_walking),  # of the truth's walking windows
     }
 
 

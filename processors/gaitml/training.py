@@ -26,7 +26,7 @@ from .fourier import FourierGait
 from .inference import circular_error, decoder_features, encoder_inputs
 from .modelfile import FORMAT, LICENCE, build_net, n_condition
 from .session import DECODER_JOINTS, SessionData
-from .windows import block_of, gather, window_ends
+from .windows import block_of, gather, whole_window, window_ends
 
 ENCODER_DEFAULTS: dict[str, Any] = {
     "window": 10,
@@ -36,6 +36,8 @@ ENCODER_DEFAULTS: dict[str, Any] = {
     "frame": "sensor",
     "stride": 1,  # keep every stride-th training window
     "condition": "none",  # or "body": the subject's body record (skeleton.json)
+    "condition_noise": 0.0,  # training-time jitter of the body record (normalised units)
+    "bias_noise": [0.0, 0.0],  # per-window IMU offsets drawn in training: m/s^2, rad/s
 }
 DECODER_DEFAULTS: dict[str, Any] = {
     "window": 10,
@@ -44,6 +46,7 @@ DECODER_DEFAULTS: dict[str, Any] = {
     "phase_input": "sincos",
     "stride": 1,
     "condition": "none",
+    "condition_noise": 0.0,
 }
 DECODER_OUTPUTS = (*DECODER_JOINTS, "pelvis_dx", "pelvis_dz")
 
@@ -91,15 +94,6 @@ def _blocks(sessions: list[SessionData], split: str) -> list[np.ndarray]:
     return [np.full(len(s), role[s.subject], dtype=np.int8) for s in sessions]
 
 
-def _whole_window(mask: np.ndarray, length: int) -> np.ndarray:
-    """mask[k] and all of mask[k-length+1..k]."""
-    c = np.concatenate([[0], np.cumsum(mask.astype(np.int64))])
-    out = np.zeros(len(mask), dtype=bool)
-    k = np.arange(length - 1, len(mask))
-    out[k] = (c[k + 1] - c[k + 1 - length]) == length
-    return out
-
-
 def build_windows(
     kind: str, sessions: list[SessionData], config: dict[str, Any], split: str
 ) -> Windows:
@@ -119,7 +113,7 @@ def build_windows(
             target = np.column_stack([s.velocity, s.phase])
         else:
             lab = phase_ok & np.isfinite(s.velocity).all(axis=1)
-            valid = _whole_window(lab, w) & np.isfinite(s.joints).all(axis=1)
+            valid = whole_window(lab, w) & np.isfinite(s.joints).all(axis=1)
             valid &= np.isfinite(s.delta).all(axis=1)
             feats = decoder_features(
                 np.nan_to_num(s.velocity), np.nan_to_num(s.phase), config["phase_input"]
@@ -198,6 +192,41 @@ class _Objective:
         }
 
 
+class Augment:
+    """Training-time perturbations that a new subject or sensor brings and a training set of
+    a few dozen subjects under-samples (off by default; the config records them).
+
+    * ``condition_noise``: Gaussian jitter (in units of the training subjects' spread) on
+      the body record, so a network cannot use the record's exact values as the name of a
+      training subject and must depend smoothly on the segment lengths.
+    * ``bias_noise`` (encoder): a constant accelerometer / gyroscope offset per window
+      (m/s^2, rad/s std per axis), as a sensor's turn-on bias differs from session to session.
+    """
+
+    def __init__(
+        self, kind: str, cfg: dict[str, Any], x_std: np.ndarray, gen: torch.Generator
+    ) -> None:
+        self.gen = gen
+        self.c_noise = float(cfg.get("condition_noise") or 0.0)
+        b = np.asarray(cfg.get("bias_noise") or [0.0, 0.0], dtype=float)
+        if self.c_noise < 0 or b.shape != (2,) or np.any(b < 0):
+            raise MotionlogError("condition_noise >= 0 and bias_noise [acc, gyro] >= 0 needed")
+        bias = np.zeros(len(x_std))
+        if kind == "encoder":  # inputs: acceleration (3), angular velocity (3)
+            bias = np.repeat(b, 3)
+        elif np.any(b):
+            raise MotionlogError("bias_noise is an encoder option")
+        self.x_scale = torch.from_numpy((bias / x_std).astype(np.float32))
+        self.bias = bool(np.any(bias))
+
+    def __call__(self, x: torch.Tensor, c: torch.Tensor | None):
+        if self.bias:
+            x = x + torch.randn((x.shape[0], 1, x.shape[2]), generator=self.gen) * self.x_scale
+        if self.c_noise and c is not None:
+            c = c + self.c_noise * torch.randn(c.shape, generator=self.gen)
+        return x, c
+
+
 def _rows(c: torch.Tensor | None, i: int, n: int) -> torch.Tensor | None:
     return None if c is None else c[i : i + n]
 
@@ -245,6 +274,7 @@ def train(
     adam = torch.optim.Adam(net.parameters(), lr=opt.lr)
     sched = torch.optim.lr_scheduler.ExponentialLR(adam, gamma=opt.decay)
     gen = torch.Generator().manual_seed(opt.seed)
+    aug = Augment(kind, cfg, x_std, gen)
     n_batches = math.ceil(len(tr) / opt.batch)
     history: list[dict[str, float]] = []
     best = (math.inf, -1, None)
@@ -262,7 +292,8 @@ def train(
         for b in range(n_batches):
             sel = perm[b * opt.batch : (b + 1) * opt.batch]
             adam.zero_grad()
-            loss = obj.loss(net(x_tr[sel], None if c_tr is None else c_tr[sel]), t_tr[sel])
+            xb, cb = aug(x_tr[sel], None if c_tr is None else c_tr[sel])
+            loss = obj.loss(net(xb, cb), t_tr[sel])
             loss.backward()
             adam.step()
             run += loss.item() * len(sel)

@@ -17,6 +17,16 @@ def window_ends(valid: np.ndarray, length: int) -> np.ndarray:
     return k[k >= length - 1]
 
 
+def whole_window(mask: np.ndarray, length: int) -> np.ndarray:
+    """``mask[k]`` and all of ``mask[k-length+1..k]``: the window ending at k lies wholly in
+    the mask (False for k < length-1)."""
+    c = np.concatenate([[0], np.cumsum(np.asarray(mask, dtype=np.int64))])
+    out = np.zeros(len(mask), dtype=bool)
+    k = np.arange(length - 1, len(mask))
+    out[k] = (c[k + 1] - c[k + 1 - length]) == length
+    return out
+
+
 def gather(x: np.ndarray, ends: np.ndarray, length: int) -> np.ndarray:
     """Windows ``x[k-length+1 : k+1]`` for each k in ``ends``: shape (len(ends), length, C)."""
     x = np.asarray(x)

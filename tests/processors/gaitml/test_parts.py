@@ -9,7 +9,7 @@ from motionlog.processors.gaitml.fourier import FourierGait
 from motionlog.processors.gaitml.frames import heading_free
 from motionlog.processors.gaitml.inference import circular_error
 from motionlog.processors.gaitml.kalman import GaitKalmanTracker
-from motionlog.processors.gaitml.windows import block_of, gather, window_ends
+from motionlog.processors.gaitml.windows import block_of, gather, whole_window, window_ends
 from motionlog.schemas.errors import MotionlogError
 
 
@@ -24,6 +24,14 @@ def test_windows_end_at_their_sample_and_blocks_are_contiguous():
     b = block_of(np.arange(100))
     assert list(np.bincount(b)) == [75, 10, 15]
     assert np.all(np.diff(b) >= 0)
+
+
+def test_whole_window_needs_every_frame_of_the_window():
+    mask = np.array([1, 1, 1, 0, 1, 1, 1, 1, 0, 1], bool)
+    got = whole_window(mask, 3)
+    assert list(np.flatnonzero(got)) == [2, 6, 7]  # none before k = 2, none touching a gap
+    assert not whole_window(mask, 5).any()
+    assert whole_window(np.ones(4, bool), 1).all()
 
 
 def test_circular_error_takes_the_short_way_round():

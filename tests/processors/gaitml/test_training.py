@@ -206,3 +206,102 @@ def test_cli_calibration_feeds_the_processors_and_refuses_another_model(
     assert not np.allclose(a["position"], b["position"])  # the corrections apply
     with pytest.raises(MotionlogError, match="another encoder"):  # the shipped one
         run_log(sim_session, [("gait.encoder", {"calibration": str(out)})], include=["/imu/pelvis"])
+
+
+def test_augmentation_is_off_by_default_and_shapes_its_noise():
+    from motionlog.processors.gaitml.training import ENCODER_DEFAULTS, Augment
+
+    x_std = np.array([2.0, 2.0, 2.0, 0.5, 0.5, 0.5])
+    x = torch.zeros((4000, 10, 6))
+    c = torch.zeros((4000, 6))
+    off = Augment("encoder", dict(ENCODER_DEFAULTS), x_std, torch.Generator().manual_seed(0))
+    x0, c0 = off(x, c)
+    assert torch.equal(x0, x) and torch.equal(c0, c)
+    cfg = {**ENCODER_DEFAULTS, "bias_noise": [0.04, 0.004], "condition_noise": 0.1}
+    xa, ca = Augment("encoder", cfg, x_std, torch.Generator().manual_seed(0))(x, c)
+    # one constant offset per window and axis (a sensor bias), in normalised units
+    assert torch.equal(xa, xa[:, :1].expand_as(xa))
+    std = xa[:, 0].std(dim=0).numpy()
+    np.testing.assert_allclose(std, [0.02] * 3 + [0.008] * 3, rtol=0.1)
+    assert float(ca.std()) == pytest.approx(0.1, rel=0.1)
+    with pytest.raises(MotionlogError, match="encoder option"):
+        Augment("decoder", {"bias_noise": [0.1, 0.0]}, np.ones(4), torch.Generator())
+    with pytest.raises(MotionlogError, match=">= 0"):
+        Augment("encoder", {"condition_noise": -1.0}, x_std, torch.Generator())
+
+
+def test_augmented_training_is_recorded_and_repeats(session):
+    cfg = {**TINY_ENCODER, "condition": "body", "condition_noise": 0.2}
+    cfg["bias_noise"] = [0.04, 0.004]
+    opts = TrainOptions(epochs=1, progress=False, seed=3, max_train=600)
+    a = train("encoder", [session], cfg, opts)
+    assert a["config"]["bias_noise"] == [0.04, 0.004] and a["config"]["condition_noise"] == 0.2
+    assert to_bytes(a) == to_bytes(train("encoder", [session], cfg, opts))
+    plain = train("encoder", [session], {**cfg, "condition_noise": 0.0, "bias_noise": None}, opts)
+    assert to_bytes(plain) != to_bytes(a)  # the noise reached the weights
+
+
+def test_cli_refuses_negative_noise_in_one_line(sim_session, tmp_path):
+    res = subprocess.run(
+        [
+            *MOTIONLOG,
+            "train",
+            "encoder",
+            str(sim_session),
+            "-o",
+            str(tmp_path / "m.pt"),
+            "--bias-noise",
+            "0.1",
+            "-0.01",
+        ],
+        capture_output=True,
+        text=True,
+    )
+    assert res.returncode == 2
+    assert res.stderr.count("\n") == 1 and "--bias-noise" in res.stderr
+    assert not (tmp_path / "m.pt").exists()
+
+
+def test_decoder_scoring_skips_windows_whose_inputs_are_missing(session, tiny_models):
+    from motionlog.processors.gaitml.evaluation import decoder_errors
+    from motionlog.processors.gaitml.session import Truth
+
+    dec = GaitModel.load(tiny_models["decoder"], "decoder")
+    n = len(session)
+    walk = session.walking.copy()
+    truth = Truth(
+        session.phase, walk, session.velocity, session.velocity[:, 0], session.joints, session.delta
+    )  # the labels as the "truth": finite where the labels are
+    ok = walk & np.isfinite(session.phase) & np.isfinite(session.velocity).all(axis=1)
+    ok &= np.isfinite(session.joints).all(axis=1) & np.isfinite(session.delta).all(axis=1)
+    truth.walking = ok.copy()
+    v, p = np.nan_to_num(session.velocity), np.nan_to_num(session.phase)
+    every = np.arange(n)
+    full = decoder_errors(dec, v, p, truth, every, session.body, "s", None, ok)
+    assert full["scored_share"] > 0.9  # only each walk's first frames lack a whole window
+    # the inputs go missing over the second half: those windows are skipped, not scored
+    # on zeros, and scoring equals scoring the first half alone
+    gone = ok.copy()
+    gone[n // 2 :] = False
+    v2, p2 = v.copy(), p.copy()
+    v2[n // 2 :], p2[n // 2 :] = 0.0, 0.0
+    half = decoder_errors(dec, v2, p2, truth, every, session.body, "s", None, gone)
+    first = Truth(
+        *(
+            np.asarray(a).copy()
+            for a in (
+                truth.phase,
+                truth.walking,
+                truth.velocity,
+                truth.speed,
+                truth.joints,
+                truth.delta,
+            )
+        )
+    )
+    first.walking[n // 2 :] = False
+    ref = decoder_errors(dec, v, p, first, every, session.body, "s", None, ok)
+    assert half["joint_mae_deg"] == pytest.approx(ref["joint_mae_deg"])
+    assert half["scored_share"] < 0.6 * full["scored_share"]
+    unmasked = decoder_errors(dec, v2, p2, truth, every, session.body, "s", None)
+    assert unmasked["joint_mae_deg"]["right_knee"] > half["joint_mae_deg"]["right_knee"]
