@@ -69,6 +69,7 @@ def augment_vae(model: MotionGenerator, n: int, rng: np.random.Generator,
             "parameters": {
                 "near_sampling": bool(near and model.kind == "vae"),
                 "near_n": model.near_n,
+                "phase_aligned_cycles": bool(getattr(model, "cycles_", False)),
                 "frames": len(g.features),
             },  # fmt: skip
             "sources": g.sources,

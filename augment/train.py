@@ -18,6 +18,15 @@ The two tricks of seed 004 (Sec. 3.1):
   ``z ~ N(mean mu, mean sigma^2)`` over ``near_n`` random training clips instead of
   ``N(0, I)``; the generated length is the mean of theirs.
 
+Phase alignment (``phase="auto"``, ours, not the seed's): when the content is periodic
+(:mod:`.phase`: most training clips hold 3 or more whole cycles, e.g. walks), the networks
+learn single cycles cut at a common event instead of whole clips squeezed to ``frames``
+frames (which aliases a 6-13 cycle walk and lets near sampling average two swings of
+different phase into a near-standing walk). A generated motion is then a chain of decoded
+cycles (near sampling: cycle k of each of the two source clips), stitched (:func:`.phase.stitch`)
+to a training clip's length. An epoch draws as many cycles as there are clips, so the schedule
+and cost are the clip mode's.
+
 References
 ----------
 Seed 004: "Data Augmentation for Human Motion Prediction", Sec. 3.1 and 4.
@@ -49,6 +58,7 @@ from .models import (
     SequenceDiscriminator,
 )
 from .motion import Clip, MotionFormat
+from .phase import PhaseSignal, cycles, is_periodic, relative_xz, stitch
 
 BANDAI_LICENCE = "CC BY-NC 4.0 (Bandai-Namco-Research-Motiondataset)"
 
@@ -81,6 +91,8 @@ class MotionGenerator:
         Weight of the adversarial term in the VAE loss.
     near_n : int
         Training clips averaged for sampling near samples (seed: 2).
+    phase : {"auto", "off"}
+        ``auto``: learn phase-aligned cycles when the training clips are periodic.
     seed : int
         Torch and numpy seed (training is reproducible on one machine).
     """
@@ -101,6 +113,7 @@ class MotionGenerator:
         adv_near: bool = True,
         dis_lr: float = 2e-4,
         near_n: int = 2,
+        phase: str = "auto",
         seed: int = 0,
     ) -> None:
         self.kind = kind
@@ -117,30 +130,59 @@ class MotionGenerator:
         self.adv_near = adv_near
         self.dis_lr = dis_lr
         self.near_n = near_n
+        self.phase = phase
         self.seed = seed
 
     def params(self) -> dict[str, Any]:
         keys = ("kind", "adversarial", "near_sampling", "epochs", "batch_size", "lr", "frames",
                 "beta", "adv_weight", "adv_loss", "adv_start", "adv_near", "dis_lr", "near_n",
-                "seed")  # fmt: skip
+                "phase", "seed")  # fmt: skip
         return {k: getattr(self, k) for k in keys}
 
     # ----------------------------------------------------------------------------- training
     def _prepare(self, clips: list[Clip]) -> torch.Tensor:
         if self.kind not in ("vae", "gan"):
             raise MotionlogError(f"augment model: kind must be vae or gan, got {self.kind!r}")
+        if self.phase not in ("auto", "off"):
+            raise MotionlogError(f"augment model: phase must be auto or off, got {self.phase!r}")
         if len(clips) < 2:
             raise MotionlogError("augment training needs at least 2 clips")
         self.format_ = MotionFormat(clips[0])
         feats = [self.format_.features(c) for c in clips]
-        seq = np.stack([resample(f, self.frames) for f in feats])
-        self.mean_ = seq.reshape(-1, seq.shape[-1]).mean(0)
-        self.std_ = np.maximum(seq.reshape(-1, seq.shape[-1]).std(0), 1e-2)
+        rots = [self.format_.rotations(f) for f in feats]
+        self.phase_ = PhaseSignal().fit(rots)
+        self.cycles_ = self.phase == "auto" and is_periodic(self.phase_, rots)
         self.lengths_ = np.array([len(f) for f in feats])
         self.starts_ = np.stack([self.format_.start(c) for c in clips])
         self.train_files_ = [c.source for c in clips]
         self.frame_time_ = float(np.median([c.bvh.frame_time for c in clips]))
+        seq = self._units(feats)
+        self.mean_ = seq.reshape(-1, seq.shape[-1]).mean(0)
+        self.std_ = np.maximum(seq.reshape(-1, seq.shape[-1]).std(0), 1e-2)
         return torch.tensor((seq - self.mean_) / self.std_, dtype=torch.float32)
+
+    def _xz(self) -> list[int]:
+        """Feature columns of the translating joints' horizontal positions."""
+        n = self.format_.n_rot
+        return [n + 3 * k + a for k in range(len(self.format_.pos_joints)) for a in (0, 2)]
+
+    def _units(self, feats: list[np.ndarray]) -> np.ndarray:
+        """The training sequences ``(units, frames, dim)``: whole clips, or (cycle mode) every
+        clip's cycles; sets ``unit_clip_`` and ``unit_lengths_`` (frames, end inclusive)."""
+        if not self.cycles_:
+            self.unit_clip_ = np.arange(len(feats))
+            self.unit_lengths_ = np.array([len(f) for f in feats])
+            return np.stack([resample(f, self.frames) for f in feats])
+        units, owner = [], []
+        for i, f in enumerate(feats):
+            for a, b in cycles(self.phase_.events(self.format_.rotations(f))):
+                units.append(relative_xz(f[a : b + 1], self._xz()))
+                owner.append(i)
+        if len(units) < 2:
+            raise MotionlogError("augment: fewer than 2 whole cycles found in the clips")
+        self.unit_clip_ = np.array(owner)
+        self.unit_lengths_ = np.array([len(u) for u in units])
+        return np.stack([resample(u, self.frames) for u in units])
 
     def fit(self, clips: list[Clip], progress: bool = False) -> MotionGenerator:
         """Train on ``clips`` (one skeleton); returns self."""
@@ -164,8 +206,10 @@ class MotionGenerator:
                    unit="epoch")  # fmt: skip
         for epoch in bar:
             sums: dict[str, float] = {}
-            order = torch.randperm(len(x), generator=gen)
-            batches = [order[i : i + self.batch_size] for i in range(0, len(x), self.batch_size)]
+            # cycle mode: as many units per epoch as there are clips (the clip mode's schedule)
+            order = torch.randperm(len(x), generator=gen)[: len(self.lengths_)]
+            bs = self.batch_size
+            batches = [order[i : i + bs] for i in range(0, len(order), bs)]
             adv_w = self._adv_ramp(epoch) if vae else 1.0
             for idx in batches:
                 real = x[idx]
@@ -198,7 +242,7 @@ class MotionGenerator:
                 for k, v in parts.items():
                     sums[k] = sums.get(k, 0.0) + v * len(idx)
             for k, v in sums.items():
-                curves.setdefault(k, [float("nan")] * epoch).append(v / len(x))
+                curves.setdefault(k, [float("nan")] * epoch).append(v / len(order))
             bar.set_postfix(loss=f"{curves['loss'][-1]:.4f}")
         self.losses_ = curves
         self.train_seconds_ = time.perf_counter() - t0
@@ -266,28 +310,38 @@ class MotionGenerator:
         rng = np.random.default_rng(rng)
         near = self.near_sampling if near_sampling is None else near_sampling
         near = near and self.kind == "vae"
-        k_train = len(self.lengths_)
-        zs, picks = [], []
+        eligible = np.unique(self.unit_clip_)  # clips with at least one unit
+        units_of = {int(c): np.flatnonzero(self.unit_clip_ == c) for c in eligible}
+        zs, plans = [], []
         for _ in range(n):
-            if near:
-                pick = rng.choice(k_train, size=min(self.near_n, k_train), replace=False)
-                mu = self.latents_[0][pick].mean(0)
-                var = np.exp(self.latents_[1][pick]).mean(0)
-                zs.append(mu + np.sqrt(var) * rng.standard_normal(len(mu)))
-            else:
-                pick = rng.choice(k_train, size=1)
-                zs.append(rng.standard_normal(self.model_.latent))
-            picks.append(pick)
+            size = min(self.near_n, len(eligible)) if near else 1
+            pick = eligible[rng.choice(len(eligible), size=size, replace=False)]
+            length = max(2, int(round(self.lengths_[pick].mean())))
+            steps: list[int] = []  # frames of each unit, end inclusive
+            while not steps or sum(steps) - len(steps) + 1 < length:
+                k = len(steps)
+                units = [units_of[int(p)][k % len(units_of[int(p)])] for p in pick]
+                if near:
+                    mu = self.latents_[0][units].mean(0)
+                    var = np.exp(self.latents_[1][units]).mean(0)
+                    zs.append(mu + np.sqrt(var) * rng.standard_normal(len(mu)))
+                else:
+                    zs.append(rng.standard_normal(self.model_.latent))
+                steps.append(length if not self.cycles_ else
+                             max(2, int(round(self.unit_lengths_[units].mean()))))  # fmt: skip
+            plans.append((pick, length, steps))
         z = torch.tensor(np.stack(zs), dtype=torch.float32)
         with torch.no_grad():
             dec = self.model_.decoder if self.kind == "vae" else self.model_.generator
             y = dec(z).numpy().astype(np.float64) * self.std_ + self.mean_
-        out = []
-        for yi, pick in zip(y, picks, strict=True):
-            length = max(2, int(round(self.lengths_[pick].mean())))
-            pool = getattr(self, "pool_files_", self.train_files_)
+        out, used = [], 0
+        pool = getattr(self, "pool_files_", self.train_files_)
+        for pick, length, steps in plans:
+            parts = [resample(y[used + k], m) for k, m in enumerate(steps)]
+            used += len(steps)
+            motion = stitch(parts, self._xz())[:length] if self.cycles_ else parts[0]
             sources = [Path(pool[p]).name for p in pick] if near else []
-            out.append(Generated(resample(yi, length), sources, self.starts_[pick[0]]))
+            out.append(Generated(motion, sources, self.starts_[pick[0]]))
         return out
 
     def use_pool(self, clips: list[Clip]) -> MotionGenerator:
@@ -297,7 +351,7 @@ class MotionGenerator:
         for c in clips:
             self.format_.check(c)
         feats = [self.format_.features(c) for c in clips]
-        seq = np.stack([resample(f, self.frames) for f in feats])
+        seq = self._units(feats)
         x = torch.tensor((seq - self.mean_) / self.std_, dtype=torch.float32)
         with torch.no_grad():
             mu, logvar = self.model_.encoder(x)
@@ -333,6 +387,10 @@ class MotionGenerator:
             "frame_time": self.frame_time_,
             "losses": self.losses_,
             "latents": getattr(self, "latents_", None),
+            "cycles": self.cycles_,
+            "phase_direction": self.phase_.direction_,
+            "unit_clip": self.unit_clip_,
+            "unit_lengths": self.unit_lengths_,
             "template_bvh": bvh_text(self.format_.template.bvh),
             "template_source": self.format_.template.source,
         }
@@ -361,6 +419,12 @@ class MotionGenerator:
         self.model_.eval()
         self.mean_, self.std_ = doc["mean"], doc["std"]
         self.lengths_, self.starts_ = doc["lengths"], doc["starts"]
+        self.cycles_ = bool(doc.get("cycles", False))
+        self.phase_ = PhaseSignal()
+        if doc.get("phase_direction") is not None:
+            self.phase_.direction_ = doc["phase_direction"]
+        self.unit_clip_ = doc.get("unit_clip", np.arange(len(self.lengths_)))
+        self.unit_lengths_ = doc.get("unit_lengths", self.lengths_)
         self.frame_time_ = doc["frame_time"]
         self.losses_ = doc["losses"]
         self.train_files_ = doc["meta"]["train_files"]

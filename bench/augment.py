@@ -94,7 +94,7 @@ def split(train_dir: Path, test_dir: Path, content: str, test_ids: set[str],
 def model_settings(label: str, args: argparse.Namespace) -> dict:
     """The MotionGenerator parameters of one trained row (``gan``, ``vae``, ``vae_adv``)."""
     common = dict(epochs=args.epochs, frames=args.frames, batch_size=args.batch_size,
-                  seed=args.seed)  # fmt: skip
+                  phase=args.phase, seed=args.seed)  # fmt: skip
     if label == "gan":
         return dict(kind="gan", lr=args.gan_lr, dis_lr=args.gan_lr, adv_loss=args.gan_loss,
                     **common)  # fmt: skip
@@ -259,6 +259,12 @@ def main() -> None:
     ap.add_argument("--epochs", type=int, default=EPOCHS)
     ap.add_argument("--frames", type=int, default=FRAMES)
     ap.add_argument("--batch-size", type=int, default=BATCH)
+    ap.add_argument(
+        "--phase",
+        choices=("auto", "off"),
+        default="auto",
+        help="auto: periodic contents (walk) learnt as phase-aligned cycles; off: whole clips",
+    )
     ap.add_argument("--beta", type=float, default=0.05, help="VAE KL weight")
     ap.add_argument("--adv-weight", type=float, default=ADV_WEIGHT, help="VAE adversarial weight")
     ap.add_argument("--adv-loss", choices=("features", "bce"), default=ADV_LOSS)

@@ -68,6 +68,9 @@ def register_trainer(kinds: argparse._SubParsersAction) -> None:
     tr.add_argument("--adv-weight", type=float, default=0.005, help="adversarial weight (0.005)")
     tr.add_argument("--adv-start", type=float, default=0.5,
                     help="share of epochs before the adversarial term starts (0.5)")  # fmt: skip
+    tr.add_argument("--phase", choices=["auto", "off"], default="auto",
+                    help="auto: periodic clips (walks) learnt as phase-aligned cycles; "
+                    "off: whole clips (default auto)")  # fmt: skip
     tr.add_argument("--seed", type=int, default=0)
     tr.add_argument("--plot", help="loss-curve PNG (default: MODEL with .losses.png)")
     tr.set_defaults(func=run_train)
@@ -181,7 +184,7 @@ def run_train(args: argparse.Namespace) -> int:
         kind=args.kind, adversarial=not args.no_adversarial,
         near_sampling=not args.no_near_sampling, epochs=args.epochs, batch_size=args.batch_size,
         lr=args.lr, frames=args.frames, beta=args.beta, adv_weight=args.adv_weight,
-        adv_start=args.adv_start, seed=args.seed,
+        adv_start=args.adv_start, phase=args.phase, seed=args.seed,
     ).fit(clips, progress=True)  # fmt: skip
     out = Path(args.output)
     model.save(out, {"command": _command(), "content": args.content})

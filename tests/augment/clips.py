@@ -83,3 +83,27 @@ def bvh_text(clip: Clip) -> str:
     from motionlog.augment.bvh_writer import bvh_text as text
 
     return text(clip.bvh)
+
+
+def gait_clip(seed: int = 0, frames: int = 150, period: float = 30.0, name: str = "") -> Clip:
+    """A periodic clip: every channel a sine of one period (frames), the clip's phase random
+    (``seed``), the hips walking forward; legs in antiphase. ``period=0``: one raise and
+    lower of the arm over the clip (not periodic)."""
+    rng = np.random.default_rng(seed)
+    t = np.arange(frames, dtype=float)
+    n_ch = 6 + 3 * 6
+    v = np.zeros((frames, n_ch))
+    v[:, 1] = 90.0
+    v[:, 2] = 3.0 * t
+    if period > 0:
+        w = 2 * np.pi * t / period + rng.uniform(0, 2 * np.pi)
+        v[:, 7] = 30 * np.sin(w)  # UpperLeg_L Xrotation
+        v[:, 10] = -30 * np.sin(w)  # UpperLeg_R Xrotation
+        v[:, 13] = 10 * np.sin(w)  # Shoulder_L Xrotation
+    else:
+        v[:, 15] = 80 * np.sin(np.pi * t / (frames - 1)) ** 2  # UpperArm_L Zrotation
+    v += rng.normal(0, 0.3, v.shape) * (np.arange(n_ch) >= 6)
+    rows = "\n".join(" ".join(f"{x:.5f}" for x in row) for row in v)
+    text = f"{HIERARCHY}MOTION\nFrames: {frames}\nFrame Time: 0.0333333\n{rows}\n"
+    name = name or f"synthetic_gait_{seed:03d}"
+    return Clip(name, parse_bvh(f"{name}.bvh", text=text), f"{name}.bvh", "walk", "", "")
