@@ -25,14 +25,17 @@ the GAN / VAE + both ratio: with 14 test clips the estimator's noise is about +-
         [--epochs 100] [--frames 32] [--batch-size 8] [--adv-weight 0.005] [--n 60]
         [--validate] [--physics 10] [--workers 2] [--train DIR] [--test DIR] [--plots DIR]
         [--labels vae_adv,gan,vae,ik] [--permutations 2000] [--resamples 2000] [--json]
+        [--phase auto|off] [--cache DIR]
 """
 
 from __future__ import annotations
 
 import argparse
+import hashlib
 import json
 import multiprocessing
 import os
+import pickle
 import sys
 import time
 from pathlib import Path
@@ -195,6 +198,40 @@ def score_mmd(task: tuple[int, str, dict, argparse.Namespace]) -> tuple[str, dic
                      "null": null, "boot": dict(zip(ys, boot.T, strict=True))}  # fmt: skip
 
 
+RUN_ONLY = ("workers", "plots", "progress", "json", "cache", "labels", "contents", "methods")
+
+
+def settings_key(args: argparse.Namespace) -> str:
+    """A digest of every option that changes a task's result (not of how the run is run) and
+    of the code that computes it (augment/*.py and this file)."""
+    opts = {k: sorted(v) if isinstance(v, set) else str(v) for k, v in vars(args).items()
+            if k not in RUN_ONLY}  # fmt: skip
+    h = hashlib.sha256(json.dumps(opts, sort_keys=True).encode())
+    code = Path(__file__).resolve()
+    for f in [code, *sorted((code.parents[1] / "augment").glob("*.py"))]:
+        h.update(f.read_bytes())
+    return h.hexdigest()[:16]
+
+
+def run_task(item: tuple[str, str, tuple]) -> tuple:
+    """One worker task ``(function, name, task)``; with ``--cache DIR`` its result is kept as
+    DIR/NAME_KEY.pkl and a later run with the same settings and code loads it instead (a run
+    stopped by its timeout resumes where it was)."""
+    fn_name, name, task = item
+    fn = {"job": job, "score_dtw": score_dtw, "score_mmd": score_mmd}[fn_name]
+    args = task[-1]
+    if not args.cache:
+        return fn(task)
+    path = Path(args.cache) / f"{name}_{settings_key(args)}.pkl"
+    if path.is_file():
+        return pickle.loads(path.read_bytes())
+    out = fn(task)
+    tmp = path.with_name(path.name + ".partial")
+    tmp.write_bytes(pickle.dumps(out))
+    tmp.replace(path)
+    return out
+
+
 def run_all(args: argparse.Namespace, contents: list[str]) -> tuple[dict, dict]:
     """Every content's models and IK rows on ``args.workers`` processes (one torch thread
     each; the longest tasks first), then every method's metrics; returns the per-content
@@ -206,7 +243,8 @@ def run_all(args: argparse.Namespace, contents: list[str]) -> tuple[dict, dict]:
     noise: dict[str, dict] = {}
     ctx = multiprocessing.get_context("spawn")
     with ctx.Pool(args.workers) as pool:
-        for content, label, out in pool.imap_unordered(job, tasks):
+        items = [("job", f"job_{t[0]}_{t[1]}", t) for t in tasks]
+        for content, label, out in pool.imap_unordered(run_task, items):
             print(f"  done: {content} {label} ({out['cpu_seconds']:.0f} s CPU)", file=sys.stderr)
             r = per[content]
             r["gen_seconds"].update(out["gen_seconds"])
@@ -218,9 +256,11 @@ def run_all(args: argparse.Namespace, contents: list[str]) -> tuple[dict, dict]:
             generated[content].update(out["generated"])
         dtw = [(c, n, generated[c].get(n), args) for c in contents for n in args.methods]
         mmd = [(i, c, generated[c], args) for i, c in enumerate(contents)]
-        for content, name, d in pool.imap_unordered(score_dtw, dtw):
+        dtw = [("score_dtw", f"dtw_{t[0]}_{t[1]}", t) for t in dtw]
+        for content, name, d in pool.imap_unordered(run_task, dtw):
             per[content]["methods"][name] = {"min_dtw": d}
-        for content, out in pool.imap_unordered(score_mmd, mmd):
+        mmd = [("score_mmd", f"mmd_{t[0]}_{t[1]}_{'-'.join(args.methods)}", t) for t in mmd]
+        for content, out in pool.imap_unordered(run_task, mmd):
             noise[content] = out
             for name, m in per[content]["methods"].items():
                 m["mmd"] = out["mmd"][name]
@@ -303,8 +343,15 @@ def main() -> None:
     ap.add_argument("--plots", help="folder for the loss-curve PNGs")
     ap.add_argument("--progress", action="store_true", help="tqdm bars while training")
     ap.add_argument("--json", action="store_true")
+    ap.add_argument(
+        "--cache",
+        help="folder keeping every finished task (keyed by the settings and the code): a rerun "
+        "of a run cut short resumes",
+    )
     args = ap.parse_args()
     torch.set_num_threads(1)
+    if args.cache:
+        Path(args.cache).mkdir(parents=True, exist_ok=True)
     if not args.train.is_dir() or not args.test.is_dir():
         sys.exit(f"bench: clips not found ({args.train}, {args.test})")
     args.drop_ids = set(args.test_ids.split(",")) if args.validate else set()
