@@ -9,12 +9,17 @@ and scored on the same validation windows each epoch:
 * ``seed-d1``: the same, fitted on the dataset-1 fit clips only (is more data better?);
 * ``deep``: a second, dilated encoder conv (receptive field 25 -> 73 frames);
 * ``centred``: the seed's network, each window's B minus its own per-DOF mean (posture
-  offset removed) before z-scoring.
+  offset removed) before z-scoring;
+* ``augmented``: the seed's network, fitted on the fit clips as recorded plus their
+  augmented windows (``--augment`` caches: left/right mirror, time scaling, ...; the
+  validation clips' augmented windows are dropped, validation is on them as recorded).
 
 Losses: MSE of R in per-DOF variances of the fit clips' R (R = 0 scores 1 on fit clips),
 beside the R = 0 predictor on the validation windows.
 
     python bench/realism_variants.py --windows d1.npz d2.npz [--epochs 12] [--json]
+    python bench/realism_variants.py --windows d1.npz d2.npz --augment aug_mirror.npz \
+        --variants seed,augmented
     python bench/realism_variants.py ../shared/data/bvh/bandai/dataset-*/*.bvh
 """
 
@@ -29,6 +34,7 @@ import torch
 from threadpoolctl import threadpool_limits
 
 from motionlog.processors.realism_data import (
+    add_windows,
     build_windows,
     load_windows,
     merge_windows,
@@ -36,17 +42,19 @@ from motionlog.processors.realism_data import (
 )
 from motionlog.processors.realism_model import Windows, split_by_clip, train
 
-VARIANTS = ("seed", "seed-d1", "deep", "centred")
+VARIANTS = ("seed", "seed-d1", "deep", "centred", "augmented")
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("files", nargs="*", help="BVH clips (decomposed here)")
     ap.add_argument("--windows", nargs="*", default=[], help="npz caches of decomposed windows")
+    ap.add_argument("--augment", nargs="*", default=[],
+                    help="npz caches of augmented windows of the same clips")  # fmt: skip
     ap.add_argument("--epochs", type=int, default=12)
     ap.add_argument("--lr", type=float, default=1e-3)
     ap.add_argument("--val-seed", type=int, default=1)
-    ap.add_argument("--variants", default=",".join(VARIANTS))
+    ap.add_argument("--variants", default=",".join(VARIANTS[:4]))
     ap.add_argument("--json", action="store_true", help="print the figures as one JSON line last")
     args = ap.parse_args()
     threadpool_limits(1)
@@ -55,18 +63,24 @@ def main() -> None:
     if args.files:
         parts.append(build_windows(sorted(args.files)))
     w = merge_windows(parts)
+    for path in args.augment:
+        w = add_windows(w, load_windows(path))
     test = split_by_clip(len(w.clips), 0.1, 0)  # motionlog train realism's test clips
-    dev = select_clips(w, ~test)
+    aug = select_clips(w, ~test)  # the training clips, with any augmented windows
+    dev = select_clips(w, ~test, variants=[""])
     val = split_by_clip(len(dev.clips), 0.1, args.val_seed)
     d1 = np.array(["dataset-1" in c for c in dev.clips])
     print(f"{len(w.clips)} clips ({int(test.sum())} test clips set aside, unused); "
           f"{int((~val).sum())} fit clips ({int((~val & d1).sum())} of dataset-1), "
-          f"{int(val.sum())} validation clips; {len(dev.basic)} windows")  # fmt: skip
+          f"{int(val.sum())} validation clips; {len(dev.basic)} windows "
+          f"(+ {len(aug.basic) - len(dev.basic)} augmented)")  # fmt: skip
     out = {}
     for name in args.variants.split(","):
         data, held = dev, val
         if name == "seed-d1":  # fit on dataset-1 only, validate on the same clips
             data, held = select_clips(dev, d1 | val), val[d1 | val]
+        if name == "augmented":
+            data = aug
         if name == "centred":
             data = Windows(dev.basic - dev.basic.mean(axis=1, keepdims=True), dev.realistic,
                            dev.clip, dev.clips, dev.joint_names)  # fmt: skip

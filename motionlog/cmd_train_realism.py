@@ -32,7 +32,19 @@ def register(kinds: argparse._SubParsersAction) -> None:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--directions", type=int, default=64, help="MEMD directions")
     p.add_argument("--jobs", type=int, default=1, help="worker processes for MEMD")
-    p.add_argument("--windows-cache", help="npz of decomposed windows (reused if present)")
+    p.add_argument(
+        "--augment",
+        action="append",
+        default=[],
+        metavar="SPEC",
+        help="add windows of the training clips changed before MEMD (repeatable): "
+        "mirror, time0.8-1.25, offset60, parts joined by + (test clips never)",
+    )
+    p.add_argument(
+        "--windows-cache",
+        help="npz of decomposed windows (reused if present; "
+        "augmentations it lacks are added to it)",
+    )
     p.add_argument("--licence", help="licence of the training data (default: from the files)")
     p.add_argument("--no-progress", action="store_true")
     p.set_defaults(func=train_realism)
@@ -50,14 +62,22 @@ def licence_of(files: list[str]) -> tuple[str, str]:
 
 
 def train_realism(args: argparse.Namespace) -> int:
+    import dataclasses
     import os
 
     import numpy as np
     import torch
     from tqdm import tqdm
 
-    from motionlog.processors.realism_data import build_windows, load_windows, save_windows
-    from motionlog.processors.realism_model import save_model, train
+    from motionlog.processors.realism_data import (
+        Variant,
+        augment_windows,
+        build_windows,
+        load_windows,
+        save_windows,
+        select_clips,
+    )
+    from motionlog.processors.realism_model import save_model, split_by_clip, train
     from motionlog.schemas.errors import MotionlogError
 
     os.environ.setdefault("OMP_NUM_THREADS", "1")
@@ -67,6 +87,8 @@ def train_realism(args: argparse.Namespace) -> int:
         raise MotionlogError(f"{out}: folder {out.parent} does not exist")
     if args.epochs < 1 or args.lr <= 0:
         raise MotionlogError("train realism: --epochs must be >= 1 and --lr > 0")
+    for spec in args.augment:
+        Variant.parse(spec)
     files = sorted(dict.fromkeys(args.files))
     t0 = time.perf_counter()
     cache = Path(args.windows_cache) if args.windows_cache else None
@@ -79,9 +101,27 @@ def train_realism(args: argparse.Namespace) -> int:
         bar.close()
         if cache is not None:
             save_windows(cache, windows)
+    missing = [s for s in dict.fromkeys(args.augment) if s not in windows.variants]
+    if missing:
+        # the training clips of train()'s split: augmented windows never of a test clip
+        keep = ~split_by_clip(len(windows.clips), args.test_fraction, args.seed)
+        bar = tqdm(total=len(missing) * int(keep.sum()), desc="augment", unit="clip",
+                   disable=args.no_progress)  # fmt: skip
+        windows = augment_windows(windows, missing, keep, args.directions, args.jobs,
+                                  progress=bar.update)  # fmt: skip
+        bar.close()
+        if cache is not None:
+            save_windows(cache, windows)
+    used = np.isin(np.asarray(windows.variants)[windows.variant], ["", *args.augment])
+    if not used.all():  # a cache may hold augmentations not asked for this time
+        all_clips = np.ones(len(windows.clips), dtype=bool)
+        windows = dataclasses.replace(select_clips(windows, all_clips, ["", *args.augment]),
+                                      skipped=windows.skipped)  # fmt: skip
     prep_s = time.perf_counter() - t0
-    print(f"{len(windows.basic)} windows of 240 frames from {len(windows.clips)} clips "
-          f"({len(windows.skipped)} shorter clips skipped) in {prep_s:.0f} s")  # fmt: skip
+    n_orig = int(windows.original.sum())
+    print(f"{n_orig} windows of 240 frames from {len(windows.clips)} clips "
+          f"({len(windows.skipped)} shorter clips skipped), {len(windows.basic) - n_orig} "
+          f"augmented ({', '.join(args.augment) or 'none'}) in {prep_s:.0f} s")  # fmt: skip
     bar = tqdm(total=args.epochs, desc="train", unit="epoch", disable=args.no_progress)
 
     def progress(epoch: int, h: dict) -> None:
@@ -106,6 +146,9 @@ def train_realism(args: argparse.Namespace) -> int:
         "memd_directions": args.directions,
         "windows": {"frames": 240, "hop": 120, "rate_hz": 60.0,
                     "train": res.n_train, "test": res.n_test},
+        "augment": {"variants": list(args.augment), "of": "training clips only; test "
+                    "windows as recorded; normalisation and train loss over all training "
+                    "windows, augmented included"},
         "split": f"by clip, {args.test_fraction:.0%} of clips held out (seed {args.seed})",
         "train_loss": last["train"], "test_loss": last["test"],
         "zero_predictor": {"train": res.zero_train, "test": res.zero_test},
@@ -116,7 +159,8 @@ def train_realism(args: argparse.Namespace) -> int:
         "licence": licence,
         "seconds": {"memd": round(prep_s, 1), "train": round(train_s, 1)},
         "command": f"motionlog train realism --epochs {args.epochs} --lr {args.lr} "
-        f"--dropout {args.dropout} --arch {args.arch} FILES -o {out.name}",
+        f"--dropout {args.dropout} --arch {args.arch}"
+        + "".join(f" --augment {a}" for a in args.augment) + f" FILES -o {out.name}",
     }  # fmt: skip
     save_model(out, res, windows.joint_names, report)
     out.with_suffix(".json").write_text(json.dumps(report, indent=1) + "\n")
@@ -132,7 +176,6 @@ def train_realism(args: argparse.Namespace) -> int:
     print(f"epoch {last['epoch']}: train {last['train']:.3f}, test {last['test']:.3f} "
           f"(R = 0 predictor: test {res.zero_test:.3f}); seed: 0.41 / 0.59")  # fmt: skip
     print(f"wrote {out}, {out.with_suffix('.json')}, {out.with_suffix('.png')}")
-    _ = np
     return 0
 
 

@@ -32,8 +32,10 @@ def resample(x: np.ndarray, rate_in: float, rate_out: float = RATE_HZ) -> np.nda
     return x[idx] * (1.0 - w) + x[idx + 1] * w
 
 
-def bvh_robot_angles(path: str | Path, profile: str = "humanoid25") -> tuple[np.ndarray, list[str]]:
-    """A BVH file's motion as robot joint angles (T, J) in rad at 60 Hz, and the joint names."""
+def bvh_robot_angles(path: str | Path, profile: str = "humanoid25", mirror: bool = False
+                     ) -> tuple[np.ndarray, list[str]]:  # fmt: skip
+    """A BVH file's motion as robot joint angles (T, J) in rad at 60 Hz, and the joint names
+    (``mirror``: of the motion mirrored left-right first)."""
     from motionlog.capture.importers.bvh import (
         detect_unit,
         hierarchy_json,
@@ -44,6 +46,10 @@ def bvh_robot_angles(path: str | Path, profile: str = "humanoid25") -> tuple[np.
     from .retarget import HumanoidRetargeter
 
     bvh = parse_bvh(path)
+    if mirror:
+        from .motion_mirror import mirror_bvh
+
+        bvh = mirror_bvh(bvh)
     unit = detect_unit(bvh) or "cm"
     retarget = HumanoidRetargeter(profile, hierarchy_json(bvh, unit))
     out = retarget.process({"name": bvh.channel_names, "position": skeleton_columns(bvh, unit)})

@@ -85,6 +85,17 @@ class Windows:
     clips: list[str]
     joint_names: list[str]
     skipped: list[str] = field(default_factory=list)  # clips shorter than one window
+    variant: np.ndarray | None = None  # (W,) index into ``variants``; None = all originals
+    variants: list[str] = field(default_factory=lambda: [""])  # "" = the clip as recorded
+
+    def __post_init__(self) -> None:
+        if self.variant is None:
+            self.variant = np.zeros(len(self.clip), dtype=np.int64)
+
+    @property
+    def original(self) -> np.ndarray:
+        """(W,) bool: the window comes from the clip as recorded (not an augmentation)."""
+        return np.asarray([self.variants[v] == "" for v in self.variant], dtype=bool)
 
 
 @dataclass
@@ -162,7 +173,9 @@ def train(
 ) -> TrainResult:
     """Train the autoencoder on ``windows`` with a 90/10 split by clip; the losses of
     every epoch (train = on the training windows in eval mode, test = held-out clips).
-    ``held_out`` (bool per clip) replaces the seeded split, e.g. with a validation split."""
+    ``held_out`` (bool per clip) replaces the seeded split, e.g. with a validation split.
+    Augmented windows (``windows.variant``) train only: those of held-out clips are dropped
+    and the test is on the held-out clips as recorded."""
     torch = _torch()
     torch.manual_seed(seed)
     if len(windows.basic) < 2:
@@ -170,13 +183,14 @@ def train(
     test_clip = split_by_clip(len(windows.clips), test_fraction, seed)
     if held_out is not None:
         test_clip = np.asarray(held_out, dtype=bool)
-    is_test = test_clip[windows.clip]
-    if is_test.all() or not is_test.any():
+    is_test = test_clip[windows.clip] & windows.original
+    is_train = ~test_clip[windows.clip]
+    if not is_train.any() or not is_test.any():
         raise MotionlogError("train realism: need clips on both sides of the split (give more)")
-    norm = Normalisation.fit(windows.basic[~is_test], windows.realistic[~is_test])
+    norm = Normalisation.fit(windows.basic[is_train], windows.realistic[is_train])
     b = to_network_layout(windows.basic, norm.b_mean, norm.b_std)
     r = to_network_layout(windows.realistic, None, norm.r_std)
-    btr, rtr, bte, rte = b[~is_test], r[~is_test], b[is_test], r[is_test]
+    btr, rtr, bte, rte = b[is_train], r[is_train], b[is_test], r[is_test]
     net = build_network(b.shape[1], hidden=hidden, dropout=dropout, arch=arch)
     opt = torch.optim.Adam(net.parameters(), lr=lr)
     rng = np.random.default_rng(seed)

@@ -87,6 +87,73 @@ def test_merge_and_select_keep_windows_with_their_clips():
     assert np.array_equal(s.basic[2], b.basic[0]) and np.array_equal(s.realistic[1], a.realistic[3])
 
 
+def test_augmented_windows_only_train_and_the_test_is_the_held_out_clips_as_recorded():
+    import torch
+
+    from motionlog.processors.realism_data import add_windows, select_clips
+
+    torch.set_num_threads(1)
+    w = synthetic_windows(per_clip=1)  # 12 clips, one window each
+    held = np.zeros(len(w.clips), dtype=bool)
+    held[[0, 5]] = True
+    e = synthetic_windows(per_clip=1, seed=2)
+    extra = Windows(e.basic.copy(), e.realistic, e.clip, w.clips, w.joint_names,
+                    variant=np.zeros(12, dtype=np.int64), variants=["mirror"])  # fmt: skip
+    extra.basic[held] = np.nan  # a held-out clip's augmented window, used anywhere, poisons it
+    a = add_windows(w, extra)
+    assert a.variants == ["", "mirror"] and list(a.original) == [True] * 12 + [False] * 12
+    res = train(a, epochs=1, lr=3e-3, batch_size=4, hidden=16, held_out=held)
+    assert res.n_test == 2 and res.n_train == 20  # 10 fit clips twice; held-out as recorded
+    assert np.isfinite([[h["train"], h["test"]] for h in res.history]).all()
+    assert np.isfinite(res.norm.b_mean).all()
+    only = select_clips(a, np.ones(12, dtype=bool), variants=[""])
+    assert np.array_equal(only.basic, w.basic) and only.original.all()
+
+
+def test_variant_specs_and_windows_cache_round_trip(tmp_path):
+    from motionlog.processors.realism_data import (
+        Variant,
+        add_windows,
+        load_windows,
+        save_windows,
+    )
+
+    v = Variant.parse("mirror+time0.8-1.25+offset60")
+    assert v == Variant(True, (0.8, 1.25), 60)
+    f = v.factor("a/clip_001.bvh")
+    assert 0.8 <= f <= 1.25 and f == v.factor("b/clip_001.bvh")  # one draw per clip name
+    assert f != v.factor("a/clip_002.bvh") and Variant.parse("time0.5").factor("x") == 0.5
+    for bad in ("flip", "time", "timex", "time2-1", "offset240", "time8"):
+        with pytest.raises(MotionlogError, match="augment"):
+            Variant.parse(bad)
+    w = synthetic_windows(n_clips=3, per_clip=1)
+    e = Windows(w.basic + 1, w.realistic, w.clip, w.clips, w.joint_names,
+                variant=np.zeros(3, dtype=np.int64), variants=["time0.8"])  # fmt: skip
+    save_windows(tmp_path / "w.npz", add_windows(w, e))
+    back = load_windows(tmp_path / "w.npz")
+    assert back.variants == ["", "time0.8"] and list(back.variant) == [0, 0, 0, 1, 1, 1]
+    assert np.allclose(back.basic[3:], w.basic + 1, atol=1e-6)
+
+
+def test_mirrored_time_scaled_clip_windows_reconstruct_the_changed_motion(shared_data):
+    from motionlog.processors.motion_windows import resample, window_starts
+    from motionlog.processors.realism_data import _clip_windows, clip_angles
+
+    path = str(shared_data / "bvh/bandai/dataset-1/dataset-1_walk_normal_001.bvh")
+    x, names = clip_angles(path)
+    xm, _ = clip_angles(path, mirror=True)
+    i, j = names.index("l_knee_bend"), names.index("r_knee_bend")
+    assert np.allclose(xm[:, i], x[:, j], atol=1e-9) and not np.allclose(xm, x, atol=1e-3)
+    y = resample(xm, 40.0)  # time1.5: 1.5 times as long
+    assert abs(len(y) - 1.5 * len(x)) <= 2
+    _, _, b, r = _clip_windows((path, 8, "mirror+time1.5"))
+    starts = window_starts(len(y))
+    assert len(b) == len(starts) > len(window_starts(len(x)))
+    assert np.abs(b + r - np.stack([y[s : s + 240] for s in starts])).max() < 1e-9
+    _, _, b60, _ = _clip_windows((path, 8, "offset60"))
+    assert len(b60) == len(range(60, len(x) - 240 + 1, 120))
+
+
 def test_model_file_errors_are_one_line(tmp_path):
     bad = tmp_path / "bad.pt"
     bad.write_bytes(b"not a model")
