@@ -225,3 +225,35 @@ def test_keyframes_toml_and_errors(tmp_path):
     f.write_text("[[pose]]\ntime = 1\n[[pose]]\ntime = 0\n")
     with pytest.raises(MotionlogError, match="times must increase"):
         load_keyframes(f, ["a"])
+
+
+def test_train_realism_cli_augments_the_training_clips_only(tmp_path, shared_data):
+    import json
+
+    from motionlog.cli import main
+    from motionlog.processors.realism_data import load_windows
+    from motionlog.processors.realism_model import split_by_clip
+
+    bvh = shared_data / "bvh/bandai/dataset-1"
+    files = [str(bvh / f"dataset-1_walk_{s}.bvh")
+             for s in ("active_001", "angry_001", "giant_001", "normal_001")]  # fmt: skip
+    cache, out = tmp_path / "w.npz", tmp_path / "m.pt"
+    common = ["train", "realism", *files, "-o", str(out), "--epochs", "1", "--directions", "8",
+              "--test-fraction", "0.25", "--windows-cache", str(cache), "--no-progress"]  # fmt: skip
+    with pytest.raises(SystemExit) as done:
+        main([*common, "--augment", "mirror"])
+    assert done.value.code == 0
+    w = load_windows(cache)
+    test = split_by_clip(len(w.clips), 0.25, 0)
+    n_test = int(test[w.clip].sum())
+    assert w.variants == ["", "mirror"] and 0 < n_test < int(w.original.sum())
+    assert not test[w.clip[~w.original]].any()  # no test clip augmented
+    assert (~w.original).sum() == (w.original & ~test[w.clip]).sum()  # one mirror each
+    report = json.loads(out.with_suffix(".json").read_text())
+    assert report["windows"]["test"] == n_test
+    assert report["windows"]["train"] == len(w.basic) - n_test
+    assert report["augment"]["variants"] == ["mirror"] and "--augment mirror" in report["command"]
+    with pytest.raises(SystemExit):  # from the cache, without the augmentation it holds
+        main(common)
+    report = json.loads(out.with_suffix(".json").read_text())
+    assert report["windows"]["train"] == int(w.original.sum()) - n_test
