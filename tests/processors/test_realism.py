@@ -238,8 +238,22 @@ def test_train_realism_cli_augments_the_training_clips_only(tmp_path, shared_dat
     files = [str(bvh / f"dataset-1_walk_{s}.bvh")
              for s in ("active_001", "angry_001", "giant_001", "normal_001")]  # fmt: skip
     cache, out = tmp_path / "w.npz", tmp_path / "m.pt"
-    common = ["train", "realism", *files, "-o", str(out), "--epochs", "1", "--directions", "8",
-              "--test-fraction", "0.25", "--windows-cache", str(cache), "--no-progress"]  # fmt: skip
+    common = [
+        "train",
+        "realism",
+        *files,
+        "-o",
+        str(out),
+        "--epochs",
+        "1",
+        "--directions",
+        "8",
+        "--test-fraction",
+        "0.25",
+        "--windows-cache",
+        str(cache),
+        "--no-progress",
+    ]
     with pytest.raises(SystemExit) as done:
         main([*common, "--augment", "mirror"])
     assert done.value.code == 0
