@@ -19,6 +19,13 @@ joint orientations into the BVH give different ``S_j`` along the body (Bandai: `
 limbs, a Y flip at the hips, a Z flip on the spine), so channel sign flips alone would be
 wrong there. Rotations are written back in each joint's own channel order, so any BVH order
 works; mirroring twice gives the input back.
+
+The frames are a property of the skeleton, not of the motion, but a clip far from symmetric
+on average (a wave of one hand, a turn) does not show them: the estimate is ambiguous and
+:func:`mirror_frames` refuses. :func:`reference_frames` finds them once per skeleton (same
+joints, parents and channels) from the first of several clips that shows them, and
+``mirror_bvh(bvh, frames)`` applies them to any clip of that skeleton (any vertical mirror
+plane gives a valid mirror, so one ``M`` serves every clip).
 """
 
 from __future__ import annotations
@@ -31,7 +38,7 @@ from scipy.spatial.transform import Rotation
 from motionlog.capture.importers.bvh import CHANNEL_NAMES, BvhMotion, local_transforms
 from motionlog.schemas.errors import MotionlogError
 
-__all__ = ["mirror_bvh", "mirror_frames", "partners"]
+__all__ = ["mirror_bvh", "mirror_frames", "partners", "reference_frames", "skeleton_key"]
 
 _SIDE = re.compile(r"Left|Right|left|right|LEFT|RIGHT|(?<![A-Za-z])[LR](?![a-z])")
 _SWAP = {"L": "R", "R": "L", "Left": "Right", "Right": "Left", "left": "right",
@@ -112,9 +119,31 @@ def mirror_frames(bvh: BvhMotion) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return m, frames, twin
 
 
-def mirror_bvh(bvh: BvhMotion) -> BvhMotion:
-    """``bvh`` mirrored left-right (same skeleton, frame time and channel layout)."""
-    m, frames, twin = mirror_frames(bvh)
+def skeleton_key(bvh: BvhMotion) -> tuple:
+    """What the mirror frames depend on: joint names, parents and channels."""
+    return tuple((j.name, j.parent, tuple(j.channels)) for j in bvh.joints)
+
+
+def reference_frames(bvhs) -> dict[tuple, tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    """{skeleton_key: mirror_frames} from the first clip of each skeleton in ``bvhs`` (an
+    iterable of BvhMotion, read lazily) whose frames are unambiguous."""
+    out: dict[tuple, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+    for bvh in bvhs:
+        key = skeleton_key(bvh)
+        if key not in out:
+            try:
+                out[key] = mirror_frames(bvh)
+            except MotionlogError:
+                continue
+    return out
+
+
+def mirror_bvh(bvh: BvhMotion, frames: tuple | None = None) -> BvhMotion:
+    """``bvh`` mirrored left-right (same skeleton, frame time and channel layout); ``frames``
+    (M, S, partners from :func:`mirror_frames` of a clip of the same skeleton) else its own."""
+    m, frames, twin = frames if frames is not None else mirror_frames(bvh)
+    if len(twin) != len(bvh.joints):
+        raise MotionlogError("mirror: the frames are of another skeleton")
     rots, trans = local_transforms(bvh)
     values = np.empty_like(bvh.values)
     col = 0

@@ -32,10 +32,15 @@ def resample(x: np.ndarray, rate_in: float, rate_out: float = RATE_HZ) -> np.nda
     return x[idx] * (1.0 - w) + x[idx + 1] * w
 
 
-def bvh_robot_angles(path: str | Path, profile: str = "humanoid25", mirror: bool = False
-                     ) -> tuple[np.ndarray, list[str]]:  # fmt: skip
+def bvh_robot_angles(
+    path: str | Path,
+    profile: str = "humanoid25",
+    mirror: bool = False,
+    mirror_frames: dict | None = None,
+) -> tuple[np.ndarray, list[str]]:
     """A BVH file's motion as robot joint angles (T, J) in rad at 60 Hz, and the joint names
-    (``mirror``: of the motion mirrored left-right first)."""
+    (``mirror``: of the motion mirrored left-right first, with the skeleton's frames from
+    ``mirror_frames`` (:func:`.motion_mirror.reference_frames`) where it has them)."""
     from motionlog.capture.importers.bvh import (
         detect_unit,
         hierarchy_json,
@@ -47,9 +52,9 @@ def bvh_robot_angles(path: str | Path, profile: str = "humanoid25", mirror: bool
 
     bvh = parse_bvh(path)
     if mirror:
-        from .motion_mirror import mirror_bvh
+        from .motion_mirror import mirror_bvh, skeleton_key
 
-        bvh = mirror_bvh(bvh)
+        bvh = mirror_bvh(bvh, (mirror_frames or {}).get(skeleton_key(bvh)))
     unit = detect_unit(bvh) or "cm"
     retarget = HumanoidRetargeter(profile, hierarchy_json(bvh, unit))
     out = retarget.process({"name": bvh.channel_names, "position": skeleton_columns(bvh, unit)})

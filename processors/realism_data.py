@@ -8,7 +8,8 @@ Algorithm 1 into basic motion B and realistic features R.
 Augmentation (training clips only; :func:`augment_windows`) adds windows of each clip
 changed before MEMD, named by a variant spec, parts joined by ``+``:
 
-* ``mirror``: the BVH mirrored left-right (:mod:`.motion_mirror`), then retargeted;
+* ``mirror``: the BVH mirrored left-right (:mod:`.motion_mirror`, each skeleton's frames
+  found once from the training clips), then retargeted;
 * ``time0.8`` / ``time0.8-1.25``: the 60 Hz angles resampled to last 0.8 times as long,
   or one factor per clip drawn log-uniformly from the range (seeded by the clip's name);
 * ``offset60``: windows starting 60 frames later (hop 120), between the recorded ones.
@@ -89,10 +90,11 @@ class Variant:
         return float(np.exp(np.log(lo) + u * (np.log(hi) - np.log(lo))))
 
 
-def clip_angles(path: str | Path, mirror: bool = False) -> tuple[np.ndarray, list[str]]:
+def clip_angles(path: str | Path, mirror: bool = False, mirror_frames: dict | None = None
+                ) -> tuple[np.ndarray, list[str]]:  # fmt: skip
     p = Path(path)
     if p.suffix.lower() == ".bvh":
-        return bvh_robot_angles(p, mirror=mirror)
+        return bvh_robot_angles(p, mirror=mirror, mirror_frames=mirror_frames)
     if mirror:
         raise MotionlogError(f"{p}: mirroring needs a BVH file")
     if p.suffix.lower() == ".mcap":
@@ -100,10 +102,10 @@ def clip_angles(path: str | Path, mirror: bool = False) -> tuple[np.ndarray, lis
     raise MotionlogError(f"{p}: not a .bvh or .mcap file")
 
 
-def _clip_windows(args: tuple[str, int, str]) -> tuple[str, list[str], np.ndarray, np.ndarray]:
-    path, n_directions, spec = args
+def _clip_windows(args: tuple) -> tuple[str, list[str], np.ndarray, np.ndarray]:
+    path, n_directions, spec, *ref = args
     v = Variant.parse(spec)
-    x, names = clip_angles(path, mirror=v.mirror)
+    x, names = clip_angles(path, mirror=v.mirror, mirror_frames=ref[0] if ref else None)
     factor = v.factor(path)
     if factor != 1.0:
         x = resample(x, RATE_HZ / factor)
@@ -152,7 +154,7 @@ def build_windows(
                    skipped)  # fmt: skip
 
 
-def _run(tasks: list[tuple[str, int, str]], jobs: int,
+def _run(tasks: list[tuple], jobs: int,
          progress: Callable[[int], None] | None) -> list:  # fmt: skip
     results = []
     if jobs > 1:
@@ -182,7 +184,16 @@ def augment_windows(
     for spec in specs:
         Variant.parse(spec)
     todo = [(k, spec) for spec in specs for k in np.flatnonzero(keep)]
-    results = _run([(w.clips[k], n_directions, spec) for k, spec in todo], jobs, progress)
+    ref = None
+    if any(Variant.parse(s).mirror for s in specs):  # the skeletons' mirror frames, once
+        from motionlog.capture.importers.bvh import parse_bvh
+
+        from .motion_mirror import reference_frames
+
+        bvhs = [w.clips[k] for k in np.flatnonzero(keep) if w.clips[k].lower().endswith(".bvh")]
+        ref = reference_frames(parse_bvh(c) for c in bvhs)
+    tasks = [(w.clips[k], n_directions, spec, ref) for k, spec in todo]
+    results = _run(tasks, jobs, progress)
     variants = list(dict.fromkeys([*w.variants, *specs]))
     bs, rs, clip, var = [w.basic], [w.realistic], [w.clip], [w.variant]
     for (k, spec), (path, names, b, r) in zip(todo, results, strict=True):

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from motionlog.capture.importers.bvh import forward_kinematics, parse_bvh
+from motionlog.capture.importers.bvh import BvhMotion, forward_kinematics, parse_bvh
 from motionlog.processors.motion_mirror import mirror_bvh, mirror_frames
 from motionlog.schemas.errors import MotionlogError
 
@@ -85,3 +85,42 @@ def test_bandai_walk_mirrored_twice_is_itself_and_left_is_the_right_reflected(sh
     for a, b in (("l_knee_bend", "r_knee_bend"), ("l_elbow_bend", "r_elbow_bend")):
         assert np.allclose(y[:, n.index(a)], x[:, n.index(b)], atol=1e-9)
         assert np.ptp(x[:, n.index(b)]) > 0.1
+
+
+def test_a_clip_far_from_symmetric_is_mirrored_with_its_skeletons_reference_frames(
+    shared_data,
+):
+    """Waving one hand all clip long hides the arm's frames (one clear refusal); the frames
+    of the same skeleton found on another clip mirror it exactly."""
+    from motionlog.capture.importers.bvh import hierarchy_json, skeleton_columns
+    from motionlog.processors.motion_mirror import reference_frames, skeleton_key
+    from motionlog.processors.retarget import HumanoidRetargeter
+
+    bye = parse_bvh(shared_data / "bvh/bandai/dataset-1/dataset-1_bye_giant_001.bvh")
+    walk = parse_bvh(shared_data / WALK)
+    with pytest.raises(MotionlogError, match="mirror: "):
+        mirror_frames(bye)
+    ref = reference_frames([bye, walk])  # the first clip that shows them: the walk
+    assert list(ref) == [skeleton_key(bye)] and skeleton_key(walk) == skeleton_key(bye)
+    m, _, twin = ref[skeleton_key(bye)]
+    once = mirror_bvh(bye, ref[skeleton_key(bye)])
+    p, q = forward_kinematics(bye), forward_kinematics(once)
+    assert np.abs(q - p[:, twin] * np.diag(m)).max() < 1e-6  # every joint, cm
+    twice = mirror_bvh(once, ref[skeleton_key(bye)])
+    assert np.abs(((twice.values - bye.values + 180) % 360) - 180).max() < 1e-9
+
+    def robot(b):
+        r = HumanoidRetargeter("humanoid25", hierarchy_json(b, "cm"))
+        out = r.process({"name": b.channel_names, "position": skeleton_columns(b, "cm")})
+        return out["position"], list(out["name"])
+
+    (x, n), (y, _) = robot(bye), robot(once)
+    for a, b in (("l_elbow_bend", "r_elbow_bend"), ("l_shoulder_roll", "r_shoulder_roll"),
+                 ("l_knee_bend", "r_knee_bend")):  # fmt: skip
+        assert np.allclose(y[:, n.index(a)], x[:, n.index(b)], atol=1e-6)
+    assert (
+        np.ptp(x[:, n.index("r_elbow_bend")]) > 0.3 or np.ptp(x[:, n.index("l_elbow_bend")]) > 0.3
+    )
+    three = BvhMotion(walk.joints[:3], walk.frame_time, walk.values[:, :18], "")
+    with pytest.raises(MotionlogError, match="another skeleton"):
+        mirror_bvh(three, ref[skeleton_key(bye)])
