@@ -53,13 +53,19 @@ def log(msg: str) -> None:
     print(msg, file=sys.stderr, flush=True)
 
 
-# candidate feature sets, fixed before any dataset-2 run of this session; per held-out
+# candidate feature sets, fixed before any dataset-2 run of the third session; per held-out
 # style the inner CV on the training styles alone picks one (nested CV: no held-out style
 # enters its own choice). `plain` (the first session's features) is no longer a candidate:
-# the development set (dataset-1) and every inner CV of the last session ranked it below
+# the development set (dataset-1) and every inner CV of the second session ranked it below
 # `invariant`.
 INVARIANT = {"speed_normalise": True, "shape": True, "direction": True}
-CANDIDATES = {"invariant": INVARIANT, "oscillation": INVARIANT | {"oscillation": True}}
+OSCILLATION = INVARIANT | {"oscillation": True}
+CANDIDATES = {"invariant": (INVARIANT, False), "oscillation": (OSCILLATION, False)}
+# dataset-2 (fourth session): the training data is the choice. `invariant` is no longer a
+# candidate (every inner CV of the third session chose `oscillation`, 0.934 vs 0.847);
+# `+dataset-1` adds dataset-1's clips of dataset-2's contents (walk, run: the same names)
+# to every fit's training side, minus the held-out style's dataset-1 counterpart
+CANDIDATES_2 = {"oscillation": (OSCILLATION, False), "oscillation+dataset-1": (OSCILLATION, True)}
 
 
 def features(clips, fingers=False, **blocks):
@@ -79,16 +85,21 @@ def vote(*preds: list[str]) -> list[str]:
     return out
 
 
-def on_choice(make, feats: dict, ys: list[str], gs: np.ndarray, chosen: dict) -> dict:
+def on_choice(make, feats: dict, ys: list[str], gs: np.ndarray, chosen: dict, extra=None) -> dict:
     """Leave-one-group-out scores (and predictions) of the classifier ``make()`` trained,
-    per held-out group, on the feature set ``chosen`` for that group."""
+    per held-out group, on the candidate ``chosen`` for that group (``extra``: per candidate,
+    training-only clips, ``classify_eval.Extra``)."""
     from motionlog.classify_eval import scores
 
     pred = [""] * len(ys)
     for group, pick in chosen.items():
         test, train = np.flatnonzero(gs == group), np.flatnonzero(gs != group)
         xs = feats[pick]
-        clf = make().fit([xs[i] for i in train], [ys[i] for i in train])
+        trx, tr_y = [xs[i] for i in train], [ys[i] for i in train]
+        if extra and pick in extra:
+            ex, ey = extra[pick].training([group])
+            trx, tr_y = trx + ex, tr_y + ey
+        clf = make().fit(trx, tr_y)
         for i, p in zip(test, clf.predict([xs[i] for i in test]), strict=True):
             pred[i] = p
     out = scores(ys, pred, len(chosen))
@@ -96,21 +107,41 @@ def on_choice(make, feats: dict, ys: list[str], gs: np.ndarray, chosen: dict) ->
     return out
 
 
-def evaluate(name: str, clips, group: str, nn: bool, epochs: int, inner: int | None) -> dict:
-    """The HMM (features chosen per held-out group by nested CV), DTW-kNN and the CNN (on
-    the HMM's choice of features) and their majority vote, on one dataset."""
-    from motionlog.classify_eval import nested_cross_validate, scores
+def evaluate(
+    name: str,
+    clips,
+    group: str,
+    nn: bool,
+    epochs: int,
+    inner: int | None,
+    candidates: dict = CANDIDATES,
+    extra_clips=None,
+) -> dict:
+    """The HMM (candidate chosen per held-out group by nested CV), DTW-kNN and the CNN (on
+    the HMM's choice) and their majority vote, on one dataset. A candidate is a feature set
+    and whether ``extra_clips`` (training only) join every fit."""
+    from motionlog.classify_eval import Extra, nested_cross_validate, scores
     from motionlog.processors.motion_classifier import MotionClassifier
     from motionlog.processors.motion_dtw import DTWNearestNeighbour
     from motionlog.processors.motion_nn import SequenceCNNClassifier
 
     timing = {"predict_s": 0.0, "fit_s": 0.0, "predict_cpu_s": 0.0, "frames": 0}
-    feats = {}
-    for k, v in CANDIDATES.items():
-        t0, c0 = time.perf_counter(), time.process_time()
-        feats[k] = features(clips, **v)
-        timing[f"features_{k}_s"] = time.perf_counter() - t0
-        timing[f"features_{k}_cpu_s"] = time.process_time() - c0
+    timing["features_s"], timing["features_cpu_s"] = {}, {}
+    feats, extra, cache = {}, {}, {}
+    for k, (blocks, with_extra) in candidates.items():
+        key = json.dumps(blocks, sort_keys=True)
+        if key not in cache:
+            t0, c0 = time.perf_counter(), time.process_time()
+            cache[key] = features(clips, **blocks)
+            timing["features_s"][k] = time.perf_counter() - t0
+            timing["features_cpu_s"][k] = time.process_time() - c0
+        feats[k] = cache[key]
+        if with_extra:
+            extra[k] = Extra(
+                features(extra_clips, **blocks),
+                [c.label for c in extra_clips],
+                [c.groups[group] for c in extra_clips],
+            )
     timing["clip_frames"] = sum(len(x) for x in next(iter(feats.values())))
     ys = [c.label for c in clips]
     gs = np.array([c.groups[group] for c in clips])
@@ -130,7 +161,7 @@ def evaluate(name: str, clips, group: str, nn: bool, epochs: int, inner: int | N
         ch = r.get("chosen")
         picks = (
             " (features per held-out fold by inner CV: "
-            + ", ".join(f"{k} {sum(v == k for v in ch.values())}" for k in CANDIDATES)
+            + ", ".join(f"{k} {sum(v == k for v in ch.values())}" for k in candidates)
             + "; each candidate alone: "
             + ", ".join(f"{k} {v:.3f}" for k, v in r["candidates"].items())
             + ")"
@@ -147,23 +178,31 @@ def evaluate(name: str, clips, group: str, nn: bool, epochs: int, inner: int | N
 
     res = {}
     t0, c0 = time.perf_counter(), time.process_time()
-    res["hmm"] = nested_cross_validate(feats, ys, gs, hmm, f"{name} hmm", inner)
+    res["hmm"] = nested_cross_validate(feats, ys, gs, hmm, f"{name} hmm", inner, extra)
     report("HMM", res["hmm"], t0, c0)
     chosen = res["hmm"]["chosen"]
     # the other methods get, per held-out group, the features the HMM's inner CV chose
     # there (a nested CV of their own would cost another 28-120 fits per candidate)
     t0, c0 = time.perf_counter(), time.process_time()
-    res["dtw"] = on_choice(lambda: DTWNearestNeighbour(), feats, ys, gs, chosen)
+    res["dtw"] = on_choice(lambda: DTWNearestNeighbour(), feats, ys, gs, chosen, extra)
     report("DTW-kNN", res["dtw"], t0, c0)
     if nn:
         t0, c0 = time.perf_counter(), time.process_time()
-        res["nn"] = on_choice(lambda: SequenceCNNClassifier(epochs=epochs), feats, ys, gs, chosen)
+        res["nn"] = on_choice(
+            lambda: SequenceCNNClassifier(epochs=epochs), feats, ys, gs, chosen, extra
+        )
         report("CNN", res["nn"], t0, c0)
         t0, c0 = time.perf_counter(), time.process_time()
         pred = vote(res["hmm"]["pred"], res["nn"]["pred"], res["dtw"]["pred"])
         res["vote"] = scores(ys, pred, len(chosen))
         res["vote"]["pred"] = pred
         report("vote (HMM, CNN, DTW)", res["vote"], t0, c0)
+    for k in candidates:  # for information, outer folds only: no choice rests on this
+        if any(v != k for v in chosen.values()):
+            t0, c0 = time.perf_counter(), time.process_time()
+            every = dict.fromkeys(chosen, k)
+            res[f"dtw {k}"] = on_choice(lambda: DTWNearestNeighbour(), feats, ys, gs, every, extra)
+            report(f"DTW-kNN, {k} in every fold", res[f"dtw {k}"], t0, c0)
     by_style = {
         m: {
             str(u): float(np.mean([r["pred"][i] == ys[i] for i in np.flatnonzero(gs == u)]))
@@ -175,7 +214,80 @@ def evaluate(name: str, clips, group: str, nn: bool, epochs: int, inner: int | N
     log(f"{name}: accuracy per held-out {group}: {json.dumps(by_style)}")
     res["by_group"] = by_style
     res["timing"] = timing
+    res["clips"] = [{"source": c.source, "label": c.label, group: c.groups[group]} for c in clips]
     return res
+
+
+# the oscillation block in sliding windows: `count` (reversals per clip or window, what the
+# features have used so far: a 2 s window of a long wave counts fewer than its clip) and
+# `rate` (reversals per second: a window and its clip agree)
+WINDOW_VARIANTS = {"count": OSCILLATION, "rate": OSCILLATION | {"oscillation_rate": True}}
+
+
+def windows_held_out(makes: dict, clips, group: str, blocks: dict, extra_clips=None) -> dict:
+    """What ``classify.motion`` outputs, on held-out groups: per held-out group each
+    classifier ``makes[m]()`` is trained on the other groups' whole clips (plus the
+    ``extra_clips`` of the other groups), then labels the held-out whole clips and every
+    2 s window (0.5 s stride) of them from the window's own features (``window_features``:
+    what the processor computes). A window's truth is its clip's label."""
+    from motionlog.classify_eval import Extra, window_features
+    from motionlog.processors.motion_features import MotionFeatureExtractor
+
+    fx = MotionFeatureExtractor(**blocks)
+    t0, c0 = time.perf_counter(), time.process_time()
+    xs = [c.features(fx, False) for c in clips]
+    wins = [window_features(fx, c, False, 2.0, 0.5) for c in clips]
+    log(
+        f"windows: {sum(map(len, wins))} windows of {len(clips)} clips, features "
+        f"{time.process_time() - c0:.0f} s CPU, {time.perf_counter() - t0:.0f} s wall"
+    )
+    ys = [c.label for c in clips]
+    gs = np.array([c.groups[group] for c in clips])
+    extra = None
+    if extra_clips:
+        extra = Extra(
+            [c.features(fx, False) for c in extra_clips],
+            [c.label for c in extra_clips],
+            [c.groups[group] for c in extra_clips],
+        )
+    out = {}
+    for m, make in makes.items():
+        t0, c0 = time.perf_counter(), time.process_time()
+        clip_ok, win_ok = np.zeros(len(clips), bool), [[] for _ in clips]
+        for u in sorted(set(gs)):
+            test, train = np.flatnonzero(gs == u), np.flatnonzero(gs != u)
+            trx, tr_y = [xs[i] for i in train], [ys[i] for i in train]
+            if extra is not None:
+                ex, ey = extra.training([u])
+                trx, tr_y = trx + ex, tr_y + ey
+            clf = make().fit(trx, tr_y)
+            for i, p in zip(test, clf.predict([xs[i] for i in test]), strict=True):
+                clip_ok[i] = p == ys[i]
+                win_ok[i] = [clf.classify_window(w)[0] == ys[i] for w in wins[i]]
+        flat = [ok for w in win_ok for ok in w]
+        out[m] = {
+            "clip_acc": float(clip_ok.mean()),
+            "window_acc": float(np.mean(flat)),
+            "windows": len(flat),
+            "window_acc_by_group": {
+                str(u): float(np.mean([ok for i in np.flatnonzero(gs == u) for ok in win_ok[i]]))
+                for u in sorted(set(gs))
+            },
+            "window_acc_by_class": {
+                c: float(np.mean([ok for i in range(len(ys)) if ys[i] == c for ok in win_ok[i]]))
+                for c in sorted(set(ys))
+            },
+        }
+        log(
+            f"windows ({m}): clip accuracy {out[m]['clip_acc']:.3f} on {len(clips)} held-out "
+            f"clips, window accuracy {out[m]['window_acc']:.3f} on {len(flat)} windows (2 s, "
+            f"0.5 s stride); per held-out {group}: "
+            + json.dumps({k: round(v, 3) for k, v in out[m]["window_acc_by_group"].items()})
+            + "; per class: "
+            + json.dumps({k: round(v, 3) for k, v in out[m]["window_acc_by_class"].items()})
+            + f"; {time.process_time() - c0:.0f} s CPU, {time.perf_counter() - t0:.0f} s wall"
+        )
+    return out
 
 
 def speed(tm: dict) -> tuple[float, float]:
@@ -183,7 +295,7 @@ def speed(tm: dict) -> tuple[float, float]:
     extraction plus the forward algorithm, each measured as a rate and combined."""
     out = []
     for suffix in ("s", "cpu_s"):
-        feat_s = max(tm[f"features_{k}_{suffix}"] for k in CANDIDATES) / tm["clip_frames"]
+        feat_s = max(tm["features_" + suffix].values()) / tm["clip_frames"]
         pred_s = tm["predict_" + suffix] / max(tm["frames"], 1)
         out.append(1.0 / 30.0 / (feat_s + pred_s))
     return out[0], out[1]
@@ -259,12 +371,24 @@ def main() -> int:
     ap.add_argument("--model", type=Path, help="with --data: model file (default: shipped)")
     ap.add_argument("--labels", default="bandai", help="with --data: label source")
     ap.add_argument("--no-nn", action="store_true", help="skip the CNN baseline")
+    ap.add_argument("--details", type=Path, help="write per-clip predictions here (JSON)")
+    ap.add_argument(
+        "--windows-variants",
+        default="count,rate",
+        help="with --part windows: oscillation variants (count, rate)",
+    )
+    ap.add_argument(
+        "--windows-extra",
+        action="store_true",
+        help="with --part windows: dataset-1's walk / run clips join training (as +dataset-1)",
+    )
     ap.add_argument("--epochs", type=int, default=20, help="CNN epochs (default 20)")
     ap.add_argument("--subjects", type=int, default=6, help="simulated task subjects")
     ap.add_argument(
         "--part",
         default="bandai2,bandai1,sim_tasks",
-        help="comma-separated parts to run (default all: bandai2,bandai1,sim_tasks)",
+        help="comma-separated parts to run (default all: bandai2,bandai1,sim_tasks; also "
+        "windows: held-out accuracy of 2 s windows, what classify.motion outputs)",
     )
     args = ap.parse_args()
     import torch
@@ -272,7 +396,7 @@ def main() -> int:
 
     torch.set_num_threads(1)
     threadpool_limits(1)
-    from motionlog.classify_data import load_clips
+    from motionlog.classify_data import load_clips, training_only_clips
     from motionlog.schemas.errors import MotionlogError
 
     try:
@@ -281,10 +405,28 @@ def main() -> int:
         else:
             t_all, c_all = time.perf_counter(), time.process_time()
             parts = set(args.part.split(","))
-            result = {}
+            result, details = {}, {}
             if "bandai2" in parts:
                 d2 = load_clips([str(SHARED / "dataset-2")], "bandai")
-                b2 = evaluate("bandai2", d2, "style", not args.no_nn, args.epochs, None)
+                d1_extra = training_only_clips(
+                    [str(SHARED / "dataset-1")], "bandai", {c.label for c in d2}, "style"
+                )
+                log(
+                    f"bandai2: {len(d1_extra)} dataset-1 clips join training ("
+                    + ", ".join(sorted({c.label for c in d1_extra}))
+                    + ")"
+                )
+                b2 = evaluate(
+                    "bandai2",
+                    d2,
+                    "style",
+                    not args.no_nn,
+                    args.epochs,
+                    None,
+                    CANDIDATES_2,
+                    d1_extra,
+                )
+                details["bandai2"] = b2
                 result["bandai2"] = {
                     "hmm_acc": b2["hmm"]["accuracy"],
                     "nn_acc": b2["nn"]["accuracy"] if "nn" in b2 else None,
@@ -297,10 +439,30 @@ def main() -> int:
                 ]
                 # 15 styles: the inner CV uses 3 folds of the 14 training styles (cost)
                 b1 = evaluate("bandai1", d1, "style", not args.no_nn, args.epochs, 3)
+                details["bandai1"] = b1
                 result["bandai1"] = {
                     "hmm_acc": b1["hmm"]["accuracy"],
                     "nn_acc": b1["nn"]["accuracy"] if "nn" in b1 else None,
                 }
+            if "windows" in parts:  # not in the default run: for the processor's figures
+                from motionlog.processors.motion_classifier import MotionClassifier
+                from motionlog.processors.motion_dtw import DTWNearestNeighbour
+
+                d2 = load_clips([str(SHARED / "dataset-2")], "bandai")
+                d1_extra = None
+                if args.windows_extra:
+                    d1_extra = training_only_clips(
+                        [str(SHARED / "dataset-1")], "bandai", {c.label for c in d2}, "style"
+                    )
+                makes = {"hmm": MotionClassifier, "dtw": DTWNearestNeighbour}
+                for v in args.windows_variants.split(","):
+                    log(f"windows: oscillation {v}, dataset-1 in training: {bool(d1_extra)}")
+                    r = windows_held_out(makes, d2, "style", WINDOW_VARIANTS[v], d1_extra)
+                    details[f"windows {v}"] = r
+                    result[f"windows_{v}"] = {
+                        m: {"clip_acc": x["clip_acc"], "window_acc": x["window_acc"]}
+                        for m, x in r.items()
+                    }
             if "sim_tasks" in parts:
                 st = sim_tasks(args.subjects, 60.0)
                 result["sim_tasks"] = {
@@ -315,6 +477,8 @@ def main() -> int:
                     "10 class HMMs, dataset-2 clips; prediction timed over every nested-CV fit)"
                 )
                 result["realtime_factor"] = rtf
+            if args.details:
+                args.details.write_text(json.dumps(details, default=str) + "\n")
             log(
                 f"whole run: {time.process_time() - c_all:.0f} s CPU, "
                 f"{time.perf_counter() - t_all:.0f} s wall"

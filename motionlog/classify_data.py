@@ -26,6 +26,15 @@ from motionlog.processors.motion_features import MotionFeatureExtractor, Skeleto
 from motionlog.schemas.errors import MotionlogError
 
 BANDAI_PATTERN = r"dataset-(?P<dataset>\d)_(?P<label>.+)_(?P<style>[^_]+)_(?P<trial>\d+)\.bvh$"
+# dataset-1 styles that are dataset-2 styles under another name (equal names need no entry):
+# training-only dataset-1 clips take the dataset-2 name as their group, so that a fold
+# holding out a dataset-2 style holds out its dataset-1 counterpart too
+BANDAI1_STYLE_AS_2 = {
+    "old": "elderly",
+    "tired": "exhausted",
+    "masculinity": "masculine",
+    "childish": "youthful",
+}
 BODY_TOPIC = "/mocap/skeleton"
 GLOVE_TOPICS = ("/glove/left", "/glove/right")
 
@@ -294,3 +303,20 @@ def check_classes(clips: list[Clip], labels: str) -> None:
         raise MotionlogError(f"--labels {labels}: class {empty[0]!r} is empty")
     if len(counts) < 2:
         raise MotionlogError(f"--labels {labels}: only one class ({next(iter(counts))!r})")
+
+
+def training_only_clips(
+    inputs: list[str], labels: str, classes: set[str], group: str
+) -> list[Clip]:
+    """Clips of another dataset to add to training only: those whose label names one of
+    ``classes`` (the same content under the same name; any other content is dropped), with
+    their ``group`` renamed to the main data's name for it (``BANDAI1_STYLE_AS_2``)."""
+    clips = [c for c in load_clips(inputs, labels) if c.label in classes]
+    if not clips:
+        raise MotionlogError(
+            f"{inputs[0]}: no clip of the training classes ({', '.join(sorted(classes))})"
+        )
+    for c in clips:
+        if group in c.groups:
+            c.groups[group] = BANDAI1_STYLE_AS_2.get(c.groups[group], c.groups[group])
+    return clips

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -30,6 +31,21 @@ def group_folds(groups: Sequence[str], k: int | None) -> list[np.ndarray]:
     return [np.flatnonzero(np.isin(g, [uniq[i] for i in order[f::k]])) for f in range(k)]
 
 
+@dataclass(frozen=True)
+class Extra:
+    """Training-only clips (another dataset): features, labels and groups. A fit whose test
+    groups include one of theirs leaves those clips out (a held-out style stays unseen,
+    under any dataset's name for it); they are never tested."""
+
+    features: Sequence[np.ndarray]
+    labels: Sequence[str]
+    groups: Sequence[str]
+
+    def training(self, held_out: Sequence[str]) -> tuple[list[np.ndarray], list[str]]:
+        keep = [i for i, g in enumerate(self.groups) if g not in set(held_out)]
+        return [self.features[i] for i in keep], [self.labels[i] for i in keep]
+
+
 def cross_validate(
     features: Sequence[np.ndarray],
     labels: Sequence[str],
@@ -37,8 +53,10 @@ def cross_validate(
     fit_predict: Callable[[list[np.ndarray], list[str], list[np.ndarray]], list[str]],
     k: int | None = None,
     progress: str | None = None,
+    extra: Extra | None = None,
 ) -> dict:
-    """Predictions for every clip from models trained without its group."""
+    """Predictions for every clip from models trained without its group (plus the
+    training-only ``extra`` clips of other groups)."""
     import sys
 
     from tqdm import tqdm
@@ -53,9 +71,11 @@ def cross_validate(
         disable=progress is None or not sys.stderr.isatty(),
     ):
         train = np.setdiff1d(np.arange(len(labels)), test)
-        out = fit_predict(
-            [features[i] for i in train], [labels[i] for i in train], [features[i] for i in test]
-        )
+        trx, tr_y = [features[i] for i in train], [labels[i] for i in train]
+        if extra is not None:
+            ex, ey = extra.training(sorted({groups[i] for i in test}))
+            trx, tr_y = trx + ex, tr_y + ey
+        out = fit_predict(trx, tr_y, [features[i] for i in test])
         for i, p in zip(test, out, strict=True):
             pred[i] = p
     return scores(labels, pred, len(folds))
@@ -68,6 +88,7 @@ def nested_cross_validate(
     fit_predict: Callable[[list[np.ndarray], list[str], list[np.ndarray]], list[str]],
     progress: str | None = None,
     inner_folds: int | None = None,
+    extra: dict[str, Extra] | None = None,
 ) -> dict:
     """Leave-one-group-out predictions where the feature set is chosen per held-out group.
 
@@ -77,7 +98,9 @@ def nested_cross_validate(
     inner test groups); the best (the first listed on ties) is trained on every group but
     g and predicts g's clips. No figure of g enters its own choice. The per-candidate plain
     leave-one-group-out accuracies come back too (``candidates``), for information, and
-    every clip's prediction (``pred``)."""
+    every clip's prediction (``pred``). ``extra`` adds, per candidate, training-only clips
+    (:class:`Extra`) to every fit whose held-out groups are not theirs: a candidate may be
+    a choice of training data as well as of features."""
     import sys
 
     from tqdm import tqdm
@@ -110,7 +133,11 @@ def nested_cross_validate(
         xs = features[name]
         test = np.flatnonzero(np.isin(g, out))
         train = np.flatnonzero(~np.isin(g, out))
-        got = fit_predict([xs[i] for i in train], [labels[i] for i in train], [xs[i] for i in test])
+        trx, tr_y = [xs[i] for i in train], [labels[i] for i in train]
+        if extra and name in extra:
+            ex, ey = extra[name].training(out)
+            trx, tr_y = trx + ex, tr_y + ey
+        got = fit_predict(trx, tr_y, [xs[i] for i in test])
         right[name, out] = {int(i): p == y[i] for i, p in zip(test, got, strict=True)}
         if len(out) == 1:
             pred[name, out[0]] = {int(i): p for i, p in zip(test, got, strict=True)}
@@ -217,3 +244,37 @@ def summary_lines(report: dict) -> list[str]:
             f" lowest recall " + ", ".join(f"{c} {v:.2f}" for c, v in worst)
         )
     return lines
+
+
+def window_cuts(t: np.ndarray, window_s: float, stride_s: float) -> list[np.ndarray]:
+    """Frame indices of the windows ``classify.motion`` cuts from frames at times ``t`` (s):
+    the first ends ``window_s`` after the first frame, the next every ``stride_s`` until
+    the last frame; each keeps the frames in [end - window, end], when there are >= 4."""
+    out = []
+    end = t[0] + window_s
+    while t[-1] >= end - 1e-9:
+        keep = np.flatnonzero((t >= end - window_s - 1e-9) & (t <= end + 1e-9))
+        if len(keep) >= 4:
+            out.append(keep)
+        end += stride_s
+    return out
+
+
+def window_features(fx, clip, fingers: bool, window_s: float, stride_s: float) -> list:
+    """The feature arrays ``classify.motion`` computes for each window of ``clip``: the
+    window's own features (its own speed, size and oscillation counts)."""
+    out = []
+    for keep in window_cuts(clip.t, window_s, stride_s):
+        t = clip.t[keep]
+        hands = [(th - t[0], ang) for th, ang in clip.hands] if fingers else []
+        x, _ = fx.integrated(clip.skeleton, clip.names, clip.values[keep], t - t[0], hands)
+        out.append(x)
+    return out
+
+
+def window_labels(clf, fx, clip, fingers: bool, window_s: float, stride_s: float) -> list[str]:
+    """What ``classify.motion`` labels each window of ``clip`` with
+    (``clf.classify_window`` on :func:`window_features`)."""
+    return [
+        clf.classify_window(x)[0] for x in window_features(fx, clip, fingers, window_s, stride_s)
+    ]

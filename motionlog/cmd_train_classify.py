@@ -77,6 +77,21 @@ def register(kinds: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--dtw", action="store_true", help="also cross-validate DTW nearest neighbour (k=3)"
     )
+    p.add_argument(
+        "--method",
+        choices=("hmm", "dtw"),
+        default="hmm",
+        help="the model written: hmm (one HMM per class, seed 002; default) or dtw (DTW "
+        "3-nearest-neighbour on the HMM's projection; cross-validated too)",
+    )
+    p.add_argument(
+        "--extra",
+        nargs="+",
+        default=[],
+        metavar="PATH",
+        help="training-only clips (another dataset, same --labels): those of the inputs' "
+        "classes join every fit; a fold leaves out those of its held-out group",
+    )
     p.add_argument("--licence", help="licence of the training data (default: from the inputs)")
     p.set_defaults(func=train_classify)
 
@@ -124,6 +139,21 @@ def make_classifier(args) -> object:
     return clf
 
 
+def make_model(args):
+    """The classifier that ``--method`` writes (DTW uses its own fixed settings)."""
+    if args.method == "dtw":
+        from motionlog.processors.motion_dtw import DTWNearestNeighbour
+
+        return DTWNearestNeighbour()
+    return make_classifier(args)
+
+
+MODEL_PARAMETERS = {
+    "hmm": ("n_states", "covariance_type", "topology", "projection", "n_components", "n_iter"),
+    "dtw": ("n_frames", "n_components", "lda_slices", "k", "band"),
+}
+
+
 def baseline_fit_predict(kind: str):
     """fit-and-predict of a baseline beside the HMM: ``nn`` (the CNN) or ``dtw`` (DTW 3-NN)."""
     if kind == "nn":
@@ -142,7 +172,7 @@ def train_classify(args: argparse.Namespace) -> int:
 
     threadpool_limits(int(os.environ.get("OMP_NUM_THREADS", "1")))  # BLAS: share the machine
     from motionlog import classify_eval as ev
-    from motionlog.classify_data import load_clips
+    from motionlog.classify_data import load_clips, training_only_clips
     from motionlog.processors.motion_classifier import MODEL_FORMAT
     from motionlog.processors.motion_features import MotionFeatureExtractor
     from motionlog.schemas.errors import MotionlogError
@@ -156,6 +186,11 @@ def train_classify(args: argparse.Namespace) -> int:
     fx.check()
     t0 = time.perf_counter()
     clips = load_clips(args.inputs, args.labels)
+    extra_clips = (
+        training_only_clips(args.extra, args.labels, {c.label for c in clips}, args.group)
+        if args.extra
+        else []
+    )
     has_hands = all(c.hands for c in clips)
     if args.fingers == "on" and not has_hands:
         missing = next(c.source for c in clips if not c.hands)
@@ -163,6 +198,14 @@ def train_classify(args: argparse.Namespace) -> int:
     variants = {"body": False} | ({"body+fingers": True} if has_hands else {})
     feats = {name: [c.features(fx, f) for c in clips] for name, f in variants.items()}
     labels = [c.label for c in clips]
+    extra = {
+        name: ev.Extra(
+            [c.features(fx, f) for c in extra_clips],
+            [c.label for c in extra_clips],
+            [c.groups.get(args.group, c.source) for c in extra_clips],
+        )
+        for name, f in variants.items()
+    }
     if args.group == "file":
         groups = [c.groups.get("file", c.source) for c in clips]
     else:
@@ -174,7 +217,14 @@ def train_classify(args: argparse.Namespace) -> int:
     frames = sum(len(f) for f in feats["body"])
     print(
         f"train classify: {len(clips)} clips, {len(set(labels))} classes, {frames} frames "
-        f"at {args.rate:g} Hz ({frames / args.rate / 60:.1f} min)",
+        f"at {args.rate:g} Hz ({frames / args.rate / 60:.1f} min)"
+        + (
+            f"; {len(extra_clips)} training-only clips ("
+            + ", ".join(sorted({c.label for c in extra_clips}))
+            + ")"
+            if extra_clips
+            else ""
+        ),
         file=sys.stderr,
     )
     results: dict[str, dict] = {}
@@ -188,22 +238,33 @@ def train_classify(args: argparse.Namespace) -> int:
             def hmm_fit_predict(trx, tr_y, tex):
                 return make_classifier(args).fit(trx, tr_y).predict(tex)
 
+            ex = extra[name] if extra_clips else None
             results[f"hmm {name}"] = ev.cross_validate(
-                xs, labels, groups, hmm_fit_predict, k, progress=f"hmm {name}"
+                xs, labels, groups, hmm_fit_predict, k, progress=f"hmm {name}", extra=ex
             )
             timing[f"hmm {name} cv_s"] = time.perf_counter() - t1
-            for kind in [m for m, on in (("nn", args.nn), ("dtw", args.dtw)) if on]:
+            dtw = args.dtw or args.method == "dtw"
+            for kind in [m for m, on in (("nn", args.nn), ("dtw", dtw)) if on]:
                 t1 = time.perf_counter()
                 results[f"{kind} {name}"] = ev.cross_validate(
-                    xs, labels, groups, baseline_fit_predict(kind), k, progress=f"{kind} {name}"
+                    xs,
+                    labels,
+                    groups,
+                    baseline_fit_predict(kind),
+                    k,
+                    progress=f"{kind} {name}",
+                    extra=ex,
                 )
                 timing[f"{kind} {name} cv_s"] = time.perf_counter() - t1
     use_fingers = has_hands and args.fingers != "off"
     final = "body+fingers" if use_fingers else "body"
     t1 = time.perf_counter()
-    clf = make_classifier(args).fit(feats[final], labels)
+    train_x, train_y = extra[final].training([]) if extra_clips else ([], [])
+    clf = make_model(args).fit(feats[final] + train_x, labels + train_y)
     timing["final fit_s"] = time.perf_counter() - t1
-    licence, credit = (args.licence, "as given") if args.licence else licence_of(args.inputs)
+    licence, credit = (
+        (args.licence, "as given") if args.licence else licence_of(args.inputs + args.extra)
+    )
     counts = {c: labels.count(c) for c in sorted(set(labels))}
     report = {
         "title": f"{len(clips)} clips, folds by {args.group}",
@@ -216,6 +277,19 @@ def train_classify(args: argparse.Namespace) -> int:
             "clips_per_class": counts,
             "group": args.group,
             "groups": sorted(set(groups)),
+            "training_only": {
+                "inputs": [str(p) for p in args.extra],
+                "clips": len(extra_clips),
+                "clips_per_class": {
+                    c: [x.label for x in extra_clips].count(c)
+                    for c in sorted({x.label for x in extra_clips})
+                },
+                "rule": "clips of the inputs' classes only (same content name); a fold "
+                "leaves out those of its held-out group (dataset-1 styles under their "
+                "dataset-2 names: classify_data.BANDAI1_STYLE_AS_2)",
+            }
+            if extra_clips
+            else None,
         },
         "results": results,
         "timing_s": timing,
@@ -245,17 +319,8 @@ def train_classify(args: argparse.Namespace) -> int:
             if sys.argv[1:3] == ["train", "classify"]
             else "",
             "trained_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
-            "parameters": {
-                k: getattr(clf, k)
-                for k in (
-                    "n_states",
-                    "covariance_type",
-                    "topology",
-                    "projection",
-                    "n_components",
-                    "n_iter",
-                )
-            },
+            "method": args.method,
+            "parameters": {k: getattr(clf, k) for k in MODEL_PARAMETERS[args.method]},
         },
     }
     tmp = out.with_name(out.name + ".part")
@@ -273,7 +338,8 @@ def train_classify(args: argparse.Namespace) -> int:
         if lic is not None:
             shutil.copyfile(lic, out.parent / f"{stem}.LICENSE.txt")
     print(
-        f"{out}: {len(clf.classes_)} classes ({final}), {time.perf_counter() - t0:.0f} s",
+        f"{out}: {args.method}, {len(clf.classes_)} classes ({final}), "
+        f"{out.stat().st_size / 1e6:.1f} MB, {time.perf_counter() - t0:.0f} s",
         file=sys.stderr,
     )
     return 0

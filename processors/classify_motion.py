@@ -141,13 +141,13 @@ class MotionClassProcessor(Processor):
                 tg = np.concatenate(ts)
                 hands.append(((tg - start) / 1e9, np.concatenate(vs)))
         x, _ = self.fx.integrated(self.skeleton, self.names, values, tw, hands, BODY_TOPIC)
-        ll = self.clf.log_likelihoods(x, anywhere=True) / len(x)
-        order = np.argsort(ll)[::-1]
-        margin = float(ll[order[0]] - ll[order[1]]) if len(ll) > 1 else 0.0
+        label, ll = self.clf.classify_window(x)
+        best = self.classes.index(label)
+        margin = float(ll[best] - np.delete(ll, best).max()) if len(ll) > 1 else 0.0
         header = msg_class("std_msgs/msg/Header")(stamp=time_msg(end), frame_id="classify")
         return self._msg(
             header=header,
-            label=self.classes[int(order[0])],
+            label=label,
             classes=self.classes,
             log_likelihood=ll.astype(np.float64),
             margin=margin,

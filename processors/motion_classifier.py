@@ -280,6 +280,12 @@ class MotionClassifier:
         """The most likely class of each sequence."""
         return [self.classes_[int(np.argmax(self.log_likelihoods(s)))] for s in sequences]
 
+    def classify_window(self, x: np.ndarray) -> tuple[str, np.ndarray]:
+        """Class of a window cut out of longer motion, and per class its log-likelihood in
+        nats per frame (it may start and end in any state)."""
+        ll = self.log_likelihoods(x, anywhere=True) / len(x)
+        return self.classes_[int(np.argmax(ll))], ll
+
 
 def lda_directions(
     z: np.ndarray, lengths: Sequence[int], labels: Sequence[str], slices: int, n_components

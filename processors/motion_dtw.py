@@ -7,7 +7,7 @@ are standardised on the training set and projected on the same Fisher directions
 HMM's (class x time-slice sub-classes: style suppressed, motion kept), every sequence is
 resampled to a fixed number of frames (tempo differences become a warp DTW absorbs, and
 every pair shares one grid so that the dynamic programme runs for thousands of pairs at
-once in numpy), and the distance is the mean frame distance along the best warp path.
+once), and the distance is the mean frame distance along the best warp path.
 
 References
 ----------
@@ -20,6 +20,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
+import numba
 import numpy as np
 
 from motionlog.processors.motion_classifier import lda_directions
@@ -85,7 +86,7 @@ class DTWNearestNeighbour:
             self.components_ = lda_directions(
                 z, [len(s) for s in sequences], list(labels), self.lda_slices, self.n_components
             )
-        self.templates_ = self._prepare(sequences)
+        self.templates_ = self._prepare(sequences).astype(np.float32)  # small model files
         self.labels_ = np.asarray(labels)
         self.classes_ = sorted(set(labels))
         return self
@@ -97,16 +98,22 @@ class DTWNearestNeighbour:
 
     def predict(self, sequences: Sequence[np.ndarray]) -> list[str]:
         """The majority class of the k nearest training sequences (nearest on ties)."""
-        d = self.distances(sequences)
-        out = []
-        for row in d:
-            near = np.argsort(row, kind="stable")[: self.k]
-            votes: dict[str, int] = {}
-            for i in near:
-                votes[self.labels_[i]] = votes.get(self.labels_[i], 0) + 1
-            top = max(votes.values())
-            out.append(next(str(self.labels_[i]) for i in near if votes[self.labels_[i]] == top))
-        return out
+        return [self._vote(row) for row in self.distances(sequences)]
+
+    def _vote(self, row: np.ndarray) -> str:
+        near = np.argsort(row, kind="stable")[: self.k]
+        votes: dict[str, int] = {}
+        for i in near:
+            votes[self.labels_[i]] = votes.get(self.labels_[i], 0) + 1
+        top = max(votes.values())
+        return next(str(self.labels_[i]) for i in near if votes[self.labels_[i]] == top)
+
+    def classify_window(self, x: np.ndarray) -> tuple[str, np.ndarray]:
+        """Class of a window (the k-NN vote), and per class minus the DTW distance to its
+        nearest training sequence (higher: nearer; standardised units)."""
+        row = self.distances([x])[0]
+        nearest = np.array([row[self.labels_ == c].min() for c in self.classes_])
+        return self._vote(row), -nearest
 
 
 def resample_frames(x: np.ndarray, n: int) -> np.ndarray:
@@ -119,32 +126,36 @@ def resample_frames(x: np.ndarray, n: int) -> np.ndarray:
     return x[lo] * (1 - w) + x[lo + 1] * w
 
 
-def dtw_matrix(a: np.ndarray, b: np.ndarray, band: float = 0.25, chunk: int = 4096) -> np.ndarray:
+def dtw_matrix(a: np.ndarray, b: np.ndarray, band: float = 0.25) -> np.ndarray:
     """DTW distances between every sequence of ``a`` (N, T, d) and of ``b`` (M, T, d).
 
-    Frame cost: Euclidean distance; steps (1,0), (0,1), (1,1); the total cost is divided by
-    2T (the path-length normaliser of the symmetric step pattern's bound). The dynamic
-    programme sweeps anti-diagonals, vectorised over pairs (``chunk`` at a time)."""
-    n, t, _ = a.shape
-    m = len(b)
-    w = max(1, int(np.ceil(band * t)))
-    sq_a = (a**2).sum(2)  # (N, T)
-    sq_b = (b**2).sum(2)
-    out = np.empty((n, m))
-    pairs = np.stack(np.meshgrid(np.arange(n), np.arange(m), indexing="ij"), -1).reshape(-1, 2)
-    ii, jj = np.meshgrid(np.arange(t), np.arange(t), indexing="ij")
-    outside = np.abs(ii - jj) > w
-    for lo in range(0, len(pairs), chunk):
-        p = pairs[lo : lo + chunk]
-        cross = np.einsum("ptd,psd->pts", a[p[:, 0]], b[p[:, 1]])
-        cost = np.sqrt(np.maximum(sq_a[p[:, 0], :, None] + sq_b[p[:, 1], None, :] - 2 * cross, 0))
-        cost[:, outside] = np.inf
-        acc = np.full((len(p), t + 1, t + 1), np.inf)
-        acc[:, 0, 0] = 0.0
-        for s in range(2, 2 * t + 1):  # anti-diagonal i + j = s in the padded grid
-            i = np.arange(max(1, s - t), min(t, s - 1) + 1)
-            j = s - i
-            best = np.minimum(np.minimum(acc[:, i - 1, j], acc[:, i, j - 1]), acc[:, i - 1, j - 1])
-            acc[:, i, j] = cost[:, i - 1, j - 1] + best
-        out[p[:, 0], p[:, 1]] = acc[:, t, t] / (2 * t)
+    Frame cost: Euclidean distance; steps (1,0), (0,1), (1,1) within the Sakoe-Chiba band;
+    the total cost is divided by 2T (the path-length normaliser of the symmetric step
+    pattern's bound). One compiled loop over pairs (numba): the band's cells only."""
+    a = np.ascontiguousarray(a, np.float64)
+    b = np.ascontiguousarray(b)  # float32 templates stay float32 (compiled for both)
+    if a.shape[1:] != b.shape[1:]:
+        raise MotionlogError(f"dtw: sequence shapes differ {a.shape[1:]} vs {b.shape[1:]}")
+    w = max(1, int(np.ceil(band * a.shape[1])))
+    out = np.empty((len(a), len(b)))
+    _dtw_pairs(a, b, w, out)
     return out
+
+
+@numba.njit(cache=True, nogil=True)
+def _dtw_pairs(a, b, w, out):  # pragma: no cover - compiled
+    n, t, d = a.shape
+    acc = np.empty((t + 1, t + 1))
+    for p in range(n):
+        for q in range(b.shape[0]):
+            acc[:] = np.inf
+            acc[0, 0] = 0.0
+            for i in range(1, t + 1):
+                for j in range(max(1, i - w), min(t, i + w) + 1):
+                    s = 0.0
+                    for k in range(d):
+                        diff = a[p, i - 1, k] - b[q, j - 1, k]
+                        s += diff * diff
+                    best = min(acc[i - 1, j], acc[i, j - 1], acc[i - 1, j - 1])
+                    acc[i, j] = np.sqrt(s) + best
+            out[p, q] = acc[t, t] / (2 * t)

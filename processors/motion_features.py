@@ -223,6 +223,9 @@ class MotionFeatureExtractor:
         reverses within the sequence (window)), counted where that velocity exceeds
         ``speed_floor``: a wave reverses many times, a raise or a reach once or twice,
         whatever the performer's size (the same value on every frame).
+    oscillation_rate
+        Count the reversals per second of the sequence (window) instead of per sequence:
+        a 2 s window of a wave then gives what its whole clip gives.
     """
 
     def __init__(
@@ -240,6 +243,7 @@ class MotionFeatureExtractor:
         speed_floor: float = 0.05,
         straightness_frames: tuple[int, ...] = (15, 31),
         oscillation: bool = False,
+        oscillation_rate: bool = False,
     ) -> None:
         self.rate_hz = rate_hz
         self.representation = representation
@@ -254,6 +258,7 @@ class MotionFeatureExtractor:
         self.speed_floor = speed_floor
         self.straightness_frames = tuple(straightness_frames)
         self.oscillation = oscillation
+        self.oscillation_rate = oscillation_rate
 
     def params(self) -> dict:
         """The constructor arguments (what a model file stores to rebuild the extractor)."""
@@ -341,7 +346,10 @@ class MotionFeatureExtractor:
             parts.append(unit.reshape(n, -1))
         if self.oscillation:
             v = _smooth(joint_vel.reshape(n, -1), self.smooth_frames)
-            parts.append(np.broadcast_to(np.log1p(reversals(v, self.speed_floor)), v.shape))
+            count = reversals(v, self.speed_floor)
+            if self.oscillation_rate:
+                count = count * self.rate_hz / n  # per second
+            parts.append(np.broadcast_to(np.log1p(count), v.shape))
         return np.concatenate(parts, axis=1), grid
 
     def integrated(

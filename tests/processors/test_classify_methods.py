@@ -27,7 +27,7 @@ def _dtw_naive(a: np.ndarray, b: np.ndarray, w: int) -> float:
 def test_dtw_matrix_is_the_dynamic_programme_and_absorbs_a_warp():
     rng = np.random.default_rng(0)
     a, b = rng.normal(size=(3, 12, 2)), rng.normal(size=(4, 12, 2))
-    got = dtw_matrix(a, b, band=0.25, chunk=5)  # chunks split the pairs unevenly
+    got = dtw_matrix(a, b, band=0.25)
     want = np.array([[_dtw_naive(x, y, 3) for y in b] for x in a])
     assert np.allclose(got, want)
     # a time-warped copy is nearer under DTW than by frame-to-frame distance
