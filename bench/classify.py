@@ -236,7 +236,8 @@ def windows_held_out(makes: dict, clips, group: str, blocks: dict, extra_clips=N
     fx = MotionFeatureExtractor(**blocks)
     t0, c0 = time.perf_counter(), time.process_time()
     xs = [c.features(fx, False) for c in clips]
-    wins = [window_features(fx, c, False, 2.0, 0.5) for c in clips]
+    any_windows = any(not m.endswith(":clips") for m in makes)
+    wins = [window_features(fx, c, False, 2.0, 0.5) if any_windows else [] for c in clips]
     log(
         f"windows: {sum(map(len, wins))} windows of {len(clips)} clips, features "
         f"{time.process_time() - c0:.0f} s CPU, {time.perf_counter() - t0:.0f} s wall"
@@ -253,6 +254,7 @@ def windows_held_out(makes: dict, clips, group: str, blocks: dict, extra_clips=N
     out = {}
     for m, make in makes.items():
         t0, c0 = time.perf_counter(), time.process_time()
+        on_windows = not m.endswith(":clips")  # "dtw:clips": whole clips only (cheap)
         clip_ok, win_ok = np.zeros(len(clips), bool), [[] for _ in clips]
         for u in sorted(set(gs)):
             test, train = np.flatnonzero(gs == u), np.flatnonzero(gs != u)
@@ -263,30 +265,44 @@ def windows_held_out(makes: dict, clips, group: str, blocks: dict, extra_clips=N
             clf = make().fit(trx, tr_y)
             for i, p in zip(test, clf.predict([xs[i] for i in test]), strict=True):
                 clip_ok[i] = p == ys[i]
-                win_ok[i] = [clf.classify_window(w)[0] == ys[i] for w in wins[i]]
-        flat = [ok for w in win_ok for ok in w]
+                if on_windows:
+                    win_ok[i] = [clf.classify_window(w)[0] == ys[i] for w in wins[i]]
         out[m] = {
             "clip_acc": float(clip_ok.mean()),
-            "window_acc": float(np.mean(flat)),
-            "windows": len(flat),
-            "window_acc_by_group": {
-                str(u): float(np.mean([ok for i in np.flatnonzero(gs == u) for ok in win_ok[i]]))
-                for u in sorted(set(gs))
-            },
-            "window_acc_by_class": {
-                c: float(np.mean([ok for i in range(len(ys)) if ys[i] == c for ok in win_ok[i]]))
-                for c in sorted(set(ys))
-            },
+            "clip_acc_by_group": {str(u): float(clip_ok[gs == u].mean()) for u in sorted(set(gs))},
         }
-        log(
+        if on_windows:
+            flat = [ok for w in win_ok for ok in w]
+            out[m] |= {
+                "window_acc": float(np.mean(flat)),
+                "windows": len(flat),
+                "window_acc_by_group": {
+                    str(u): float(
+                        np.mean([ok for i in np.flatnonzero(gs == u) for ok in win_ok[i]])
+                    )
+                    for u in sorted(set(gs))
+                },
+                "window_acc_by_class": {
+                    c: float(
+                        np.mean([ok for i in range(len(ys)) if ys[i] == c for ok in win_ok[i]])
+                    )
+                    for c in sorted(set(ys))
+                },
+            }
+        line = (
             f"windows ({m}): clip accuracy {out[m]['clip_acc']:.3f} on {len(clips)} held-out "
-            f"clips, window accuracy {out[m]['window_acc']:.3f} on {len(flat)} windows (2 s, "
-            f"0.5 s stride); per held-out {group}: "
-            + json.dumps({k: round(v, 3) for k, v in out[m]["window_acc_by_group"].items()})
-            + "; per class: "
-            + json.dumps({k: round(v, 3) for k, v in out[m]["window_acc_by_class"].items()})
-            + f"; {time.process_time() - c0:.0f} s CPU, {time.perf_counter() - t0:.0f} s wall"
+            f"clips; per held-out {group}: "
+            + json.dumps({k: round(v, 3) for k, v in out[m]["clip_acc_by_group"].items()})
         )
+        if on_windows:
+            line += (
+                f"; window accuracy {out[m]['window_acc']:.3f} on {len(flat)} windows (2 s, "
+                f"0.5 s stride); per held-out {group}: "
+                + json.dumps({k: round(v, 3) for k, v in out[m]["window_acc_by_group"].items()})
+                + "; per class: "
+                + json.dumps({k: round(v, 3) for k, v in out[m]["window_acc_by_class"].items()})
+            )
+        log(line + f"; {time.process_time() - c0:.0f} s CPU, {time.perf_counter() - t0:.0f} s wall")
     return out
 
 
@@ -378,6 +394,11 @@ def main() -> int:
         help="with --part windows: oscillation variants (count, rate)",
     )
     ap.add_argument(
+        "--windows-methods",
+        default="hmm,dtw",
+        help="with --part windows: hmm, dtw (METHOD:clips: whole clips only, no windows)",
+    )
+    ap.add_argument(
         "--windows-extra",
         action="store_true",
         help="with --part windows: dataset-1's walk / run clips join training (as +dataset-1)",
@@ -455,12 +476,13 @@ def main() -> int:
                         [str(SHARED / "dataset-1")], "bandai", {c.label for c in d2}, "style"
                     )
                 makes = {"hmm": MotionClassifier, "dtw": DTWNearestNeighbour}
+                makes = {m: makes[m.split(":")[0]] for m in args.windows_methods.split(",")}
                 for v in args.windows_variants.split(","):
                     log(f"windows: oscillation {v}, dataset-1 in training: {bool(d1_extra)}")
                     r = windows_held_out(makes, d2, "style", WINDOW_VARIANTS[v], d1_extra)
                     details[f"windows {v}"] = r
                     result[f"windows_{v}"] = {
-                        m: {"clip_acc": x["clip_acc"], "window_acc": x["window_acc"]}
+                        m: {"clip_acc": x["clip_acc"], "window_acc": x.get("window_acc")}
                         for m, x in r.items()
                     }
             if "sim_tasks" in parts:

@@ -64,7 +64,15 @@ def register(kinds: argparse._SubParsersAction) -> None:
         help="style-invariant feature blocks, comma-separated: speed (velocities over the "
         "clip's own RMS speed), shape (paths over their own size), direction (direction "
         "of motion, path straightness), oscillation (how often each joint's velocity "
-        "reverses); default none",
+        "reverses in the clip or window), oscillation-rate (the same per second); default none",
+    )
+    p.add_argument(
+        "--window-invariant",
+        metavar="BLOCKS",
+        help="also fit a second model of the same method, with these --invariant blocks, "
+        "that classify.motion runs on its sliding windows instead of the first (e.g. "
+        "oscillation-rate: per-clip reversal counts do not carry over to 2 s windows); "
+        "default none: the windows use the first model",
     )
     p.add_argument("--iterations", type=int, default=10, help="Baum-Welch iterations")
     p.add_argument(
@@ -103,10 +111,12 @@ def licence_of(paths: list[str]) -> tuple[str, str]:
 
 
 INVARIANT_BLOCKS = {
-    "speed": "speed_normalise",
-    "shape": "shape",
-    "direction": "direction",
-    "oscillation": "oscillation",
+    "speed": ("speed_normalise",),
+    "shape": ("shape",),
+    "direction": ("direction",),
+    "oscillation": ("oscillation",),
+    # reversals per second: a 2 s window of classify.motion and a whole clip agree
+    "oscillation-rate": ("oscillation", "oscillation_rate"),
 }
 
 
@@ -120,7 +130,7 @@ def invariant_blocks(spec: str) -> dict[str, bool]:
         raise MotionlogError(
             f"--invariant {bad[0]!r}: expected some of {', '.join(INVARIANT_BLOCKS)}"
         )
-    return {INVARIANT_BLOCKS[b]: True for b in names}
+    return {kw: True for b in names for kw in INVARIANT_BLOCKS[b]}
 
 
 def make_classifier(args) -> object:
@@ -184,6 +194,13 @@ def train_classify(args: argparse.Namespace) -> int:
         rate_hz=args.rate, representation=args.representation, **invariant_blocks(args.invariant)
     )
     fx.check()
+    fx_window = None
+    if args.window_invariant is not None:
+        fx_window = MotionFeatureExtractor(
+            rate_hz=args.rate,
+            representation=args.representation,
+            **invariant_blocks(args.window_invariant),
+        )
     t0 = time.perf_counter()
     clips = load_clips(args.inputs, args.labels)
     extra_clips = (
@@ -262,6 +279,13 @@ def train_classify(args: argparse.Namespace) -> int:
     train_x, train_y = extra[final].training([]) if extra_clips else ([], [])
     clf = make_model(args).fit(feats[final] + train_x, labels + train_y)
     timing["final fit_s"] = time.perf_counter() - t1
+    window = None
+    if fx_window is not None:  # the same clips, the window features: for classify.motion
+        t1 = time.perf_counter()
+        wx = [c.features(fx_window, use_fingers) for c in clips + extra_clips]
+        clf_w = make_model(args).fit(wx, labels + [c.label for c in extra_clips])
+        window = {"classifier": clf_w, "features": fx_window.params()}
+        timing["window fit_s"] = time.perf_counter() - t1
     licence, credit = (
         (args.licence, "as given") if args.licence else licence_of(args.inputs + args.extra)
     )
@@ -302,6 +326,7 @@ def train_classify(args: argparse.Namespace) -> int:
         "fingers": use_fingers,
         "classes": clf.classes_,
         "skeleton": clips[0].skeleton,
+        "window": window,
         "metadata": {
             "licence": licence,
             "credit": credit,
@@ -320,6 +345,9 @@ def train_classify(args: argparse.Namespace) -> int:
             else "",
             "trained_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
             "method": args.method,
+            "window_model": f"--window-invariant {args.window_invariant}"
+            if window
+            else "none (windows use the model itself)",
             "parameters": {k: getattr(clf, k) for k in MODEL_PARAMETERS[args.method]},
         },
     }

@@ -62,8 +62,11 @@ class MotionClassProcessor(Processor):
 
     def setup(self, ctx: Context) -> None:
         model = load_model(ctx.model_path)
-        self.clf = model["classifier"]
-        self.fx = MotionFeatureExtractor(**model["features"])
+        # a model may carry a second classifier for windows (features that carry over from
+        # whole training clips to a window, e.g. reversals per second): it runs here
+        scorer = model.get("window") or model
+        self.clf = scorer["classifier"]
+        self.fx = MotionFeatureExtractor(**scorer["features"])
         self.fingers = bool(model["fingers"])
         self.skeleton = model.get("skeleton")
         if HIERARCHY in ctx.attachments:

@@ -12,6 +12,7 @@ from motionlog.classify_eval import (
     cross_validate,
     nested_cross_validate,
     window_cuts,
+    window_features,
     window_labels,
 )
 from motionlog.processors.motion_classifier import load_model
@@ -173,3 +174,66 @@ def test_train_classify_dtw_with_training_only_clips(tmp_path):
     assert meta["training_data"]["training_only"]["clips_per_class"] == {"run": 15, "walk": 30}
     assert set(meta["report"]) == {"hmm body", "dtw body"}
     assert meta["report"]["dtw body"]["n"] == 14  # extra clips are never tested
+
+
+def test_invariant_oscillation_rate_block():
+    from motionlog.cmd_train_classify import invariant_blocks
+
+    got = invariant_blocks("speed,oscillation-rate")
+    assert got == {"speed_normalise": True, "oscillation": True, "oscillation_rate": True}
+    fx = MotionFeatureExtractor(**got)
+    assert fx.params()["oscillation_rate"] is True  # a model file rebuilds the same extractor
+    assert "oscillation_rate" not in invariant_blocks("oscillation")
+    with pytest.raises(MotionlogError, match="--invariant 'rate'"):
+        invariant_blocks("oscillation,rate")
+
+
+@needs_bandai
+def test_window_model_is_what_classify_motion_runs(tmp_path):
+    """--window-invariant stores a second model (reversals per second) beside the clip
+    model; classify.motion labels its windows with that one, bench --data uses the first."""
+    files = [
+        str(p)
+        for c in ("wave-left-hand", "raise-up-left-hand")
+        for p in sorted(BANDAI2.glob(f"dataset-2_{c}_*_00[12].bvh"))
+    ]
+    model = tmp_path / "m.pkl"
+    r = _run(
+        "train",
+        "classify",
+        *files,
+        "--labels",
+        "bandai",
+        "--group",
+        "style",
+        "--folds",
+        "2",
+        "--invariant",
+        "speed,shape,direction,oscillation",
+        "--window-invariant",
+        "speed,shape,direction,oscillation-rate",
+        "--states",
+        "4",
+        "--iterations",
+        "3",
+        "-o",
+        str(model),
+    )
+    assert r.returncode == 0, r.stderr
+    m = load_model(model)
+    assert m["features"]["oscillation"] and not m["features"]["oscillation_rate"]
+    win = m["window"]
+    assert win["features"]["oscillation_rate"] and win["classifier"] is not m["classifier"]
+    assert win["classifier"].classes_ == m["classifier"].classes_
+    src = BANDAI2 / "dataset-2_wave-left-hand_feminine_003.bvh"
+    raw, out = tmp_path / "clip.mcap", tmp_path / "out.mcap"
+    assert _run("import", str(src), "-o", str(raw)).returncode == 0
+    res = run_log(raw, [("classify.motion", {"model": str(model)})], out=out)
+    got = list(res.columns("/classify/motion")["label"])
+    clip = next(c for c in load_clips([str(src), files[-1]], "bandai") if c.source == str(src))
+    fx_w = MotionFeatureExtractor(**win["features"])
+    assert got == window_labels(win["classifier"], fx_w, clip, False, 2.0, 0.5)
+    # the window model's own per-window log-likelihoods, not the clip model's
+    x = window_features(fx_w, clip, False, 2.0, 0.5)[0]
+    ll = res.columns("/classify/motion")["log_likelihood"][0]
+    assert np.allclose(ll, win["classifier"].classify_window(x)[1])
