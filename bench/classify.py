@@ -116,6 +116,8 @@ def evaluate(
     inner: int | None,
     candidates: dict = CANDIDATES,
     extra_clips=None,
+    shard: tuple[int, int] | None = None,
+    fitted: dict | None = None,
 ) -> dict:
     """The HMM (candidate chosen per held-out group by nested CV), DTW-kNN and the CNN (on
     the HMM's choice) and their majority vote, on one dataset. A candidate is a feature set
@@ -178,7 +180,11 @@ def evaluate(
 
     res = {}
     t0, c0 = time.perf_counter(), time.process_time()
-    res["hmm"] = nested_cross_validate(feats, ys, gs, hmm, f"{name} hmm", inner, extra)
+    res["hmm"] = nested_cross_validate(
+        feats, ys, gs, hmm, f"{name} hmm", inner, extra, shard=shard, fitted=fitted
+    )
+    if shard is not None:  # this shard's fits only: the run that hands them back chooses
+        return {"fits": res["hmm"]["fits"], "timing": timing}
     report("HMM", res["hmm"], t0, c0)
     chosen = res["hmm"]["chosen"]
     # the other methods get, per held-out group, the features the HMM's inner CV chose
@@ -389,6 +395,19 @@ def main() -> int:
     ap.add_argument("--no-nn", action="store_true", help="skip the CNN baseline")
     ap.add_argument("--details", type=Path, help="write per-clip predictions here (JSON)")
     ap.add_argument(
+        "--shard",
+        help="with --part bandai2: I/N, run only every N-th HMM fit of the nested CV from "
+        "the I-th and write their predictions to --shard-out (the fits are independent)",
+    )
+    ap.add_argument("--shard-out", type=Path, help="with --shard: predictions file (JSON)")
+    ap.add_argument(
+        "--fitted",
+        type=Path,
+        nargs="+",
+        default=[],
+        help="with --part bandai2: shard files whose HMM fits are reused (the rest run)",
+    )
+    ap.add_argument(
         "--windows-variants",
         default="count,rate",
         help="with --part windows: oscillation variants (count, rate)",
@@ -437,6 +456,14 @@ def main() -> int:
                     + ", ".join(sorted({c.label for c in d1_extra}))
                     + ")"
                 )
+                shard = tuple(map(int, args.shard.split("/"))) if args.shard else None
+                fitted = {}
+                for f in args.fitted:
+                    for key, got in json.loads(f.read_text()).items():
+                        cand, held = key.split("\t")
+                        fitted[cand, tuple(held.split(","))] = got
+                if fitted:
+                    log(f"bandai2: {len(fitted)} HMM fits of the nested CV read from shards")
                 b2 = evaluate(
                     "bandai2",
                     d2,
@@ -446,7 +473,14 @@ def main() -> int:
                     None,
                     CANDIDATES_2,
                     d1_extra,
+                    shard,
+                    fitted or None,
                 )
+                if shard is not None:
+                    doc = {f"{c}\t{','.join(h)}": p for (c, h), p in b2["fits"].items()}
+                    args.shard_out.write_text(json.dumps(doc) + "\n")
+                    log(f"bandai2: shard {args.shard}: {len(doc)} fits to {args.shard_out}")
+                    return 0
                 details["bandai2"] = b2
                 result["bandai2"] = {
                     "hmm_acc": b2["hmm"]["accuracy"],
@@ -491,7 +525,7 @@ def main() -> int:
                     "body_acc": st["body_acc"],
                     "body_fingers_acc": st["body_fingers_acc"],
                 }
-            if "bandai2" in parts:
+            if "bandai2" in parts and not args.fitted:  # reused fits were not timed here
                 rtf, rtf_cpu = speed(b2["timing"])
                 log(
                     f"classification speed: {rtf:.0f}x real time by wall clock, {rtf_cpu:.0f}x "

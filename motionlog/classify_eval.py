@@ -89,6 +89,8 @@ def nested_cross_validate(
     progress: str | None = None,
     inner_folds: int | None = None,
     extra: dict[str, Extra] | None = None,
+    shard: tuple[int, int] | None = None,
+    fitted: dict[tuple[str, tuple[str, ...]], Sequence[str]] | None = None,
 ) -> dict:
     """Leave-one-group-out predictions where the feature set is chosen per held-out group.
 
@@ -100,7 +102,11 @@ def nested_cross_validate(
     leave-one-group-out accuracies come back too (``candidates``), for information, and
     every clip's prediction (``pred``). ``extra`` adds, per candidate, training-only clips
     (:class:`Extra`) to every fit whose held-out groups are not theirs: a candidate may be
-    a choice of training data as well as of features."""
+    a choice of training data as well as of features.
+
+    The fits are independent: ``shard=(i, n)`` runs every n-th of them from the i-th and
+    returns only their predictions (``{"fits": {(candidate, held-out groups): labels}}``);
+    ``fitted`` hands such predictions back (any shard's), and only the fits not in it run."""
     import sys
 
     from tqdm import tqdm
@@ -124,23 +130,38 @@ def nested_cross_validate(
     right: dict[tuple[str, tuple[str, ...]], dict[int, bool]] = {}
     pred: dict[tuple[str, str], dict[int, str]] = {}
     jobs = [(name, out) for name in features for out in held]
-    for name, out in tqdm(
-        jobs,
-        desc=progress or "nested",
-        leave=False,
-        disable=progress is None or not sys.stderr.isatty(),
+    done: dict[tuple[str, tuple[str, ...]], list[str]] = {}
+    for k, (name, out) in enumerate(
+        tqdm(
+            jobs,
+            desc=progress or "nested",
+            leave=False,
+            disable=progress is None or not sys.stderr.isatty(),
+        )
     ):
         xs = features[name]
         test = np.flatnonzero(np.isin(g, out))
-        train = np.flatnonzero(~np.isin(g, out))
-        trx, tr_y = [xs[i] for i in train], [labels[i] for i in train]
-        if extra and name in extra:
-            ex, ey = extra[name].training(out)
-            trx, tr_y = trx + ex, tr_y + ey
-        got = fit_predict(trx, tr_y, [xs[i] for i in test])
+        if fitted is not None and (name, out) in fitted:
+            got = [str(p) for p in fitted[name, out]]
+            if len(got) != len(test):
+                raise MotionlogError(
+                    f"nested CV: fit {name} {out}: {len(got)} labels, {len(test)} clips"
+                )
+        elif shard is not None and k % shard[1] != shard[0]:
+            continue
+        else:
+            train = np.flatnonzero(~np.isin(g, out))
+            trx, tr_y = [xs[i] for i in train], [labels[i] for i in train]
+            if extra and name in extra:
+                ex, ey = extra[name].training(out)
+                trx, tr_y = trx + ex, tr_y + ey
+            got = list(fit_predict(trx, tr_y, [xs[i] for i in test]))
+        done[name, out] = got
         right[name, out] = {int(i): p == y[i] for i, p in zip(test, got, strict=True)}
         if len(out) == 1:
             pred[name, out[0]] = {int(i): p for i, p in zip(test, got, strict=True)}
+    if shard is not None:
+        return {"fits": done}
     final: list[str | None] = [None] * len(labels)
     chosen: dict[str, str] = {}
     inner_acc: dict[str, dict[str, float]] = {}

@@ -237,3 +237,35 @@ def test_window_model_is_what_classify_motion_runs(tmp_path):
     x = window_features(fx_w, clip, False, 2.0, 0.5)[0]
     ll = res.columns("/classify/motion")["log_likelihood"][0]
     assert np.allclose(ll, win["classifier"].classify_window(x)[1])
+
+
+def test_nested_cv_in_shards_is_the_nested_cv():
+    """Fits run in shards (any split) and handed back give the same choice and
+    predictions as one run; handed-back fits are not refitted."""
+    rng = np.random.default_rng(3)
+    groups = [g for g in "abcd" for _ in range(6)]
+    labels = ["x", "y", "z"] * 8
+    feats = {
+        k: [rng.normal(labels.index(y) * s, 1.0, (5, 2)) for y in labels]
+        for k, s in (("weak", 0.2), ("strong", 3.0))
+    }
+    calls = []
+
+    def fit_predict(trx, tr_y, tex):  # nearest class mean of the first frame
+        calls.append(1)
+        means = {
+            c: np.mean([x[0] for x, y in zip(trx, tr_y, strict=True) if y == c], 0)
+            for c in set(tr_y)
+        }
+        return [min(means, key=lambda c: np.linalg.norm(x[0] - means[c])) for x in tex]
+
+    whole = nested_cross_validate(feats, labels, groups, fit_predict)
+    n_fits = len(calls)
+    fits = {}
+    for i in range(3):
+        fits |= nested_cross_validate(feats, labels, groups, fit_predict, shard=(i, 3))["fits"]
+    assert len(fits) == n_fits and len(calls) == 2 * n_fits
+    again = nested_cross_validate(feats, labels, groups, fit_predict, fitted=fits)
+    assert len(calls) == 2 * n_fits  # nothing refitted
+    assert again["chosen"] == whole["chosen"] and again["pred"] == whole["pred"]
+    assert set(whole["chosen"].values()) == {"strong"}
