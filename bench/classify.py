@@ -17,6 +17,11 @@ Default run (the issue's figures, all on data the models never saw):
 on a folder of BVH clips labelled by file name (``--labels``, default the Bandai pattern).
 ``--json`` prints one JSON line last with exactly the issue's keys. ``--part`` runs some of
 ``bandai2,bandai1,sim_tasks`` only (the realtime factor comes with ``bandai2``).
+
+Beyond the issue's figures: ``--part windows`` is the held-out accuracy of the 2 s windows
+``classify.motion`` labels (per-clip vs per-second reversal counts, HMM and DTW);
+``bandai2``'s nested CV (dataset-1's walk / run clips a training-data candidate) can run in
+shards, ``--shard I/N --shard-out F`` each, then ``--fitted F...`` reuses their fits.
 """
 
 from __future__ import annotations
