@@ -136,6 +136,12 @@ def test_window_labels_are_what_the_processor_writes(tmp_path):
     assert len(got) >= 3 and len(set(got)) >= 1
 
 
+# labels from Bandai file names, folds by style, the shipped model's clip features
+BANDAI_STYLE_ARGS = ("--labels", "bandai", "--group", "style",
+                     "--invariant", "speed,shape,direction,oscillation")  # fmt: skip
+TINY_HMM = ("--states", "4", "--iterations", "3")  # seconds, not minutes, per model
+
+
 @needs_bandai
 def test_train_classify_dtw_with_training_only_clips(tmp_path):
     files = sorted(BANDAI2.glob("dataset-2_walk_*_001.bvh")) + sorted(
@@ -146,20 +152,12 @@ def test_train_classify_dtw_with_training_only_clips(tmp_path):
         "train",
         "classify",
         *map(str, files),
-        "--labels",
-        "bandai",
-        "--group",
-        "style",
-        "--invariant",
-        "speed,shape,direction,oscillation",
+        *BANDAI_STYLE_ARGS,
         "--method",
         "dtw",
         "--extra",
         str(BANDAI1),
-        "--states",
-        "4",
-        "--iterations",
-        "3",
+        *TINY_HMM,
         "-o",
         str(model),
     )
@@ -202,20 +200,12 @@ def test_window_model_is_what_classify_motion_runs(tmp_path):
         "train",
         "classify",
         *files,
-        "--labels",
-        "bandai",
-        "--group",
-        "style",
+        *BANDAI_STYLE_ARGS,
         "--folds",
         "2",
-        "--invariant",
-        "speed,shape,direction,oscillation",
         "--window-invariant",
         "speed,shape,direction,oscillation-rate",
-        "--states",
-        "4",
-        "--iterations",
-        "3",
+        *TINY_HMM,
         "-o",
         str(model),
     )
