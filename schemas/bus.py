@@ -659,9 +659,10 @@ class OrderedMerge:
 
     A topic buffers what arrives as columns: whole batches as they came
     (:meth:`push_columns`: log times, publish times, payloads) and single messages
-    (:meth:`push`) in a short tail. A release joins each topic's pieces, cuts them at the
-    topic's limit (a binary search) and merges the topics with one stable numpy sort, so a
-    batch costs a few numpy calls and a message no Python step of its own. A topic whose
+    (:meth:`push`) in a short tail. A release takes each topic's pieces below the topic's
+    limit, splits the one piece the limit falls in (a binary search) and merges the topics
+    with one stable numpy sort, so a batch costs a few numpy calls and a message no Python
+    step of its own. A topic whose
     times arrive out of order (a processor's late-stamped output) is sorted stably before
     it is cut: the same order a heap of ``(t, topic, arrival)`` gives.
     """
