@@ -181,11 +181,10 @@ def augment_windows(
 ) -> Windows:
     """``w`` plus, for every clip where ``keep`` (bool per clip: the training clips), the
     windows of each variant in ``specs``; clips and their indices stay those of ``w``."""
-    for spec in specs:
-        Variant.parse(spec)
+    parsed = [Variant.parse(spec) for spec in specs]  # every spec checked before any work
     todo = [(k, spec) for spec in specs for k in np.flatnonzero(keep)]
     ref = None
-    if any(Variant.parse(s).mirror for s in specs):  # the skeletons' mirror frames, once
+    if any(v.mirror for v in parsed):  # the skeletons' mirror frames, once
         from motionlog.capture.importers.bvh import parse_bvh
 
         from .motion_mirror import reference_frames

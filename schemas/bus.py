@@ -38,7 +38,7 @@ import struct
 import threading
 import time
 from collections import deque
-from collections.abc import Iterable, Iterator, Mapping, Sequence
+from collections.abc import Iterable, Iterator, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -713,11 +713,6 @@ class OrderedMerge:
         if log_time > self.bound[topic]:
             self.bound[topic] = log_time
 
-    def push_many(self, topic: str, log_times: Sequence[int], items: Sequence[Any]) -> None:
-        """Many messages of one topic, in arrival order (``log_times`` a list or array)."""
-        lts = np.asarray(log_times, dtype=np.int64)
-        self.push_columns(topic, lts, np.zeros(len(lts), np.int64), list(items))
-
     def push_columns(
         self, topic: str, log_times: np.ndarray, publish_times: np.ndarray, items: list[Any]
     ) -> None:
@@ -849,21 +844,16 @@ class OrderedMerge:
         pick = operator.itemgetter(*order.tolist())  # >= 2 parts: always a tuple
         return lt[order], rank[order], pt[order], list(pick(items_all))
 
-    def ready_batch(self, drain: bool = False) -> tuple[np.ndarray, np.ndarray, list[Any]]:
-        """:meth:`ready_columns` without the publish times."""
-        lt, rank, _pt, items = self.ready_columns(drain)
-        return lt, rank, items
-
     def ready(self) -> Iterator[tuple[int, str, Any]]:
         """Pop every releasable message as ``(log_time, topic, item)``."""
-        return self._rows(self.ready_batch())
+        return self._rows(self.ready_columns())
 
     def drain(self) -> Iterator[tuple[int, str, Any]]:
         """Everything still buffered, in order (used when a run is cut short)."""
-        return self._rows(self.ready_batch(drain=True))
+        return self._rows(self.ready_columns(drain=True))
 
-    def _rows(self, released: tuple[np.ndarray, np.ndarray, list[Any]]):
-        lt, rank, items = released
+    def _rows(self, released: tuple[np.ndarray, np.ndarray, np.ndarray, list[Any]]):
+        lt, rank, _pt, items = released
         names = self.names
         return iter(
             [(t, names[k], it) for t, k, it in zip(lt.tolist(), rank.tolist(), items, strict=True)]
