@@ -102,7 +102,7 @@ class MotionGenerator:
         kind: str = "vae",
         adversarial: bool = True,
         near_sampling: bool = True,
-        epochs: int = 100,
+        epochs: int = 500,
         batch_size: int = 8,
         lr: float | None = None,
         frames: int = 32,

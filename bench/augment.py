@@ -22,7 +22,7 @@ Beside every MMD^2: the permutation-test p-value (test and generated motions re-
 the GAN / VAE + both ratio: with 14 test clips the estimator's noise is about +-0.02.
 
     python bench/augment.py [--contents walk,wave-both-hands,raise-up-both-hands]
-        [--epochs 100] [--frames 32] [--batch-size 8] [--adv-weight 0.005] [--n 60]
+        [--epochs 500] [--frames 32] [--batch-size 8] [--adv-weight 0.005] [--n 60]
         [--validate] [--physics 10] [--workers 2] [--train DIR] [--test DIR] [--plots DIR]
         [--labels vae_adv,gan,vae,ik] [--permutations 2000] [--resamples 2000] [--json]
         [--phase auto|off] [--cache DIR]
@@ -64,7 +64,7 @@ ROWS = {"vae_adv": ("vae_adv", "vae_both"), "gan": ("gan",), "vae": ("vae", "vae
         "ik": ("ik", "ik_time")}  # fmt: skip
 GAIT_CONTENTS = ("walk", "walk-turn-left", "walk-turn-right", "run")
 VALIDATION_IDS = ("007", "008")
-EPOCHS, FRAMES, BATCH = 100, 32, 8
+EPOCHS, FRAMES, BATCH = 500, 32, 8  # 500: the validation split's choice of 100 / 300 / 500
 ADV_WEIGHT, ADV_LOSS, ADV_START, DIS_LR = 0.005, "features", 0.5, 2e-4
 GAN_LR, GAN_LOSS = 2e-4, "bce"
 SEED_TABLE = {  # seed 004, Table 1 (HDM05, Euler angles): min-DTW, MMD

@@ -32,7 +32,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     _inputs(v, required=False)
     v.add_argument("--model", help="model from `motionlog train augment` (default: train one "
                    "on the inputs and keep it in the output folder)")  # fmt: skip
-    v.add_argument("--epochs", type=int, default=100, help="epochs when training (default 100)")
+    v.add_argument("--epochs", type=int, default=500, help="epochs when training (default 500)")
     v.add_argument("--no-adversarial", action="store_true", help="train without discriminators")
     v.add_argument("--no-near-sampling", action="store_true",
                    help="sample z ~ N(0, I) instead of near the inputs")  # fmt: skip
@@ -60,7 +60,7 @@ def register_trainer(kinds: argparse._SubParsersAction) -> None:
     tr.add_argument("--no-adversarial", action="store_true", help="VAE without discriminators")
     tr.add_argument("--no-near-sampling", action="store_true",
                     help="the model samples z ~ N(0, I) by default")  # fmt: skip
-    tr.add_argument("--epochs", type=int, default=100, help="epochs (default 100)")
+    tr.add_argument("--epochs", type=int, default=500, help="epochs (default 500)")
     tr.add_argument("--frames", type=int, default=32, help="time-normalised length (32)")
     tr.add_argument("--batch-size", type=int, default=8)
     tr.add_argument("--lr", type=float, help="Adam lr (default 2e-3 VAE, 2e-4 GAN)")
