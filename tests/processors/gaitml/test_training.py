@@ -99,23 +99,9 @@ def test_cli_trains_writes_model_png_report_and_the_model_loads(sim_session, tmp
 def test_refuses_a_session_without_the_label_channels(sim_synced, tmp_path):
     with pytest.raises(MotionlogError, match="no /gait/phase channel"):
         load_session(sim_synced, labels="channels")
-    res = subprocess.run(
-        [
-            *MOTIONLOG,
-            "train",
-            "decoder",
-            str(sim_synced),
-            "-o",
-            str(tmp_path / "m.pt"),
-            "--labels",
-            "channels",
-        ],
-        capture_output=True,
-        text=True,
+    _assert_train_refuses(
+        ["decoder", str(sim_synced), "--labels", "channels"], tmp_path / "m.pt", "/gait/phase"
     )
-    assert res.returncode == 2
-    assert res.stderr.count("\n") == 1 and "/gait/phase" in res.stderr
-    assert not (tmp_path / "m.pt").exists()
 
 
 def test_refuses_a_log_without_the_pelvis_imu(tmp_path):
@@ -242,24 +228,11 @@ def test_augmented_training_is_recorded_and_repeats(session):
 
 
 def test_cli_refuses_negative_noise_in_one_line(sim_session, tmp_path):
-    res = subprocess.run(
-        [
-            *MOTIONLOG,
-            "train",
-            "encoder",
-            str(sim_session),
-            "-o",
-            str(tmp_path / "m.pt"),
-            "--bias-noise",
-            "0.1",
-            "-0.01",
-        ],
-        capture_output=True,
-        text=True,
+    _assert_train_refuses(
+        ["encoder", str(sim_session), "--bias-noise", "0.1", "-0.01"],
+        tmp_path / "m.pt",
+        "--bias-noise",
     )
-    assert res.returncode == 2
-    assert res.stderr.count("\n") == 1 and "--bias-noise" in res.stderr
-    assert not (tmp_path / "m.pt").exists()
 
 
 def test_decoder_scoring_skips_windows_whose_inputs_are_missing(session, tiny_models):
@@ -305,3 +278,13 @@ def test_decoder_scoring_skips_windows_whose_inputs_are_missing(session, tiny_mo
     assert half["scored_share"] < 0.6 * full["scored_share"]
     unmasked = decoder_errors(dec, v2, p2, truth, every, session.body, "s", None)
     assert unmasked["joint_mae_deg"]["right_knee"] > half["joint_mae_deg"]["right_knee"]
+
+
+def _assert_train_refuses(args: list[str], out, needle: str) -> None:
+    """`motionlog train ARGS -o OUT` exits 2 with one line naming ``needle``, writing nothing."""
+    res = subprocess.run(
+        [*MOTIONLOG, "train", *args, "-o", str(out)], capture_output=True, text=True
+    )
+    assert res.returncode == 2
+    assert res.stderr.count("\n") == 1 and needle in res.stderr
+    assert not out.exists()
