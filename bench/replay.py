@@ -121,7 +121,9 @@ def make_session(path: Path, minutes: float) -> None:
     record_sim(path, minutes * 60, seed=7, video=False)
 
 
-def replay_echo(src: Path, out: Path, derived_only: bool, procs: tuple = ("echo",)) -> dict:
+def replay_echo(
+    src: Path, out: Path, derived_only: bool, procs: tuple = ("echo",), copy_inputs: bool = True
+) -> dict:
     from motionlog.replay.orchestrator import Replay, ReplayRequest, plan
     from motionlog.replay.player import PlayOptions
     from motionlog.schemas.bus import BusConfig
@@ -134,6 +136,7 @@ def replay_echo(src: Path, out: Path, derived_only: bool, procs: tuple = ("echo"
         derived_only=derived_only,
         bus=BusConfig(prefix="bench/replay"),
         progress=False,
+        copy_inputs=copy_inputs,
     )
     t, cpu = time.perf_counter(), _cpu()
     res = Replay(req, plan(req)).run()
@@ -157,14 +160,14 @@ def _cpu() -> float:
     return time.process_time() + kids.ru_utime + kids.ru_stime
 
 
-def in_process(src: Path, out: Path | None) -> dict:
+def in_process(src: Path, out: Path | None, derived_only: bool = True) -> dict:
     from motionlog.processors.runtime import run_log
     from motionlog.schemas.log import LogReader
 
     with LogReader(src) as r:
         span = (r.end_time - r.start_time) * 1e-9
     t = time.perf_counter()
-    res = run_log(src, ["window_mean"], out, derived_only=out is not None)
+    res = run_log(src, ["window_mean"], out, derived_only=derived_only and out is not None)
     wall = time.perf_counter() - t
     return {"read": res.read, "wall_s": wall, "x_realtime": span / wall}
 
@@ -323,11 +326,14 @@ def main() -> None:
         make_session(src, args.minutes)
         sim_s = time.perf_counter() - t
         full = replay_echo(src, tmp / "out.mcap", derived_only=False)
+        # the same replay with the inputs sent over the bus and re-chunked (before chunk copy)
+        over_bus = replay_echo(src, tmp / "bus.mcap", derived_only=False, copy_inputs=False)
         derived = replay_echo(src, tmp / "derived.mcap", derived_only=True)
         wm = replay_echo(src, tmp / "wm.mcap", derived_only=False, procs=("window_mean",))
         both = replay_echo(src, tmp / "both.mcap", False, procs=("echo", "window_mean"))
         local = in_process(src, None)
         local_file = in_process(src, tmp / "local.mcap")
+        local_kept = in_process(src, tmp / "local_kept.mcap", derived_only=False)
         topics, data, _ = read_payloads(src)
         raw = raw_throughput(topics, data)
         imu = next(d for tp, d in zip(topics, data, strict=True) if tp == "/imu/pelvis")
@@ -354,19 +360,22 @@ def main() -> None:
           f"simulated in {sim_s:.0f} s")  # fmt: skip
     for name, r in (
         ("echo, inputs+derived", full),
+        ("echo, inputs+derived, inputs re-sent over the bus (--no-copy-inputs)", over_bus),
         ("echo, --derived-only", derived),
         ("window_mean, inputs+derived", wm),
         ("echo+window_mean, inputs+derived", both),
     ):
         print(
-            f"replay --max through {name}: {r['msgs_per_s']:,.0f} msg/s played, "
+            f"replay --max through {name}: {r['played']:,} played on the bus, "
+            f"{r['msgs_per_s']:,.0f} msg/s, "
             f"{r['x_realtime']:.0f}x real time ({r['wall_s']:.1f} s, {r['written']} written; "
             f"{r['cpu_us_per_msg']:.1f} us CPU per played message, all processes)"
             + (" PARTIAL (see the file's motionlog.replay reasons)" if r["partial"] else "")
         )
     print(f"in-process window_mean (run_log): {local['x_realtime']:.0f}x real time "
           f"({local['wall_s']:.2f} s, {local['read']} read); with -o --derived-only: "
-          f"{local_file['x_realtime']:.0f}x")  # fmt: skip
+          f"{local_file['x_realtime']:.0f}x; with -o, inputs kept (copied): "
+          f"{local_kept['x_realtime']:.0f}x")  # fmt: skip
     print(
         f"raw Zenoh pub/sub, one message per sample, same payloads, 2 processes: "
         f"{raw['recv_msgs_per_s']:,.0f} msg/s -> echo ratio {ratio:.2f} (derived-only "

@@ -46,6 +46,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--derived-only", action="store_true", help="write only derived channels")
     p.add_argument(
+        "--no-copy-inputs",
+        action="store_true",
+        help="keep the inputs by re-sending and re-compressing them instead of copying the "
+        "source's chunks (ARCHITECTURE.md, 'Writing logs')",
+    )
+    p.add_argument(
         "--attach",
         action="store_true",
         help="use processors already running (`motionlog process`), start none",
@@ -114,6 +120,7 @@ def run(args: argparse.Namespace) -> int:
         bus=bus_from_args(args),
         progress=False if args.no_progress else None,
         zstd_level=args.zstd_level,
+        copy_inputs=not args.no_copy_inputs,
     )
     p = plan(req)
     result = Replay(req, p).run()
@@ -150,7 +157,7 @@ def run_many_sessions(args: argparse.Namespace) -> int:
         extra += ["--include", pat]
     for pat in args.exclude:
         extra += ["--exclude", pat]
-    for flag in ("derived_only", "fail_fast", "per_message"):
+    for flag in ("derived_only", "fail_fast", "per_message", "no_copy_inputs"):
         if getattr(args, flag, False):
             extra.append("--" + flag.replace("_", "-"))
     for ep in args.connect:

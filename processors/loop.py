@@ -486,19 +486,29 @@ def plan_chain(
 
 
 class _Sink:
-    """Writes inputs and outputs to a new log in the collector's order (and records)."""
+    """Writes inputs and outputs to a new log in the collector's order (and records); with
+    ``source``, its channels (registered first) are copied chunk by chunk, as the collector
+    does with ``copy_inputs``."""
 
     def __init__(
-        self, out: Path, channels: list[tuple[str, str, dict[str, str]]], zstd_level: int
+        self,
+        out: Path,
+        channels: list[tuple[str, str, dict[str, str]]],
+        zstd_level: int,
+        source: Path | None = None,
     ) -> None:
+        from motionlog.schemas.chunkcopy import InputChunks
         from motionlog.schemas.log import LogWriter
 
         self.writer = LogWriter(
             out, atomic=True, flush_interval_s=float("inf"), zstd_level=zstd_level
         )
         self.cids = {t: self.writer.add_channel(t, ty, meta) for t, ty, meta in channels}
-        self.merge = OrderedMerge(list(self.cids))
+        self.copier = None if source is None else InputChunks(self.writer, source)
+        copied = self.copier.counts if self.copier is not None else {}
+        self.merge = OrderedMerge([t for t in self.cids if t not in copied])
         self.counts = dict.fromkeys(self.cids, 0)
+        self._write = self.writer.write_batch if self.copier is None else self.copier.write_batch
 
     def write(self, released: Iterable[tuple[int, str, Any]]) -> None:
         """Released messages into the log's chunks at once (as the collector does)."""
@@ -510,7 +520,12 @@ class _Sink:
             pts.append(pt)
             datas.append(d)
             counts[tp] += 1
-        self.writer.write_batch(ids, lts, pts, datas)
+        self._write(ids, lts, pts, datas)
+
+    def abort(self) -> None:
+        if self.copier is not None:
+            self.copier.close()
+        self.writer.abort()
 
     def write_ready(self) -> None:
         self.write(self.merge.ready())
@@ -539,12 +554,16 @@ def run_log(
     report: Callable[[str, str, int, BaseException], None] | None = None,
     progress: Callable[[int], None] | None = None,
     zstd_level: int = OUTPUT_ZSTD_LEVEL,
+    copy_inputs: bool = True,
 ) -> RunResult:
     """Run a chain of processors over a log in this process; later processors see earlier
     outputs. With ``out``, writes the same file ``motionlog replay -o`` writes (inputs +
     derived channels, or derived only). ``batch_size`` caps how many merged input
     messages are released at once (results must not depend on it); ``zstd_level`` the
-    output's chunk compression, as the collector's."""
+    output's chunk compression, as the collector's; ``copy_inputs`` keeps a whole log's
+    channels by copying its chunks where :func:`~motionlog.schemas.chunkcopy.copy_refusal`
+    allows (as ``replay -o``)."""
+    from motionlog.schemas.chunkcopy import copy_refusal
     from motionlog.schemas.log import LogReader, check_writable
 
     log = Path(log)
@@ -575,15 +594,18 @@ def run_log(
             )
             channels += [(p.topic, p.type, {"processor": s.name}) for s in stages
                          for p in s.binding.outputs]  # fmt: skip
-            sink = _Sink(out, channels, zstd_level)
+            copy = (copy_inputs and not derived_only and selected == reader.topics
+                    and copy_refusal(reader) is None)  # fmt: skip
+            sink = _Sink(out, channels, zstd_level, log if copy else None)
         try:
-            _drive(reader, stages, sink, played if sink else [], consumed, result, batch_size,
-                   fail_fast, report, progress)  # fmt: skip
+            logged = played if sink is not None and sink.copier is None else []
+            _drive(reader, stages, sink, logged, consumed, result, batch_size, fail_fast,
+                   report, progress)  # fmt: skip
             if sink is not None:
                 _close_sink(sink, reader, stages, log, derived_only)
         except BaseException:
             if sink is not None:
-                sink.writer.abort()
+                sink.abort()
             raise
     return result
 
@@ -697,11 +719,14 @@ def _close_sink(sink: _Sink, reader: Any, stages: list[Stage], log: Path, derive
     """Drain, then write records the way the collector does (same bytes as a bus replay)."""
     merge = sink.merge
     sink.write(merge.drain())
+    reasons, errors = merge.end_report()
+    if sink.copier is not None:
+        sink.copier.finish(partial=bool(reasons))
+        sink.counts.update(sink.copier.counts)
     records = {f"motionlog.processor.{s.name}": provenance(s.name, s.proc, s.binding, s.ctx)
                for s in stages}  # fmt: skip
     for doc in records.values():
         doc["attached"] = False
-    reasons, errors = merge.end_report()
     record = {
         "source": log.name,
         "processors": [s.name for s in stages],

@@ -18,6 +18,11 @@ def add_node_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--in", dest="in_file", metavar="FILE", help="run over this log in-process")
     p.add_argument("-o", "--output", metavar="FILE", help="with --in: log to write")
     p.add_argument("--derived-only", action="store_true", help="with --in: only outputs in -o")
+    p.add_argument(
+        "--no-copy-inputs",
+        action="store_true",
+        help="with --in: re-compress the kept inputs instead of copying the source's chunks",
+    )
     p.add_argument("--inputs", help=argparse.SUPPRESS)  # bound inputs, given by `replay`
     p.add_argument("--node-name", help=argparse.SUPPRESS)
     p.add_argument("--once", action="store_true", help="exit after one stream")
@@ -78,6 +83,7 @@ def run_file(args: argparse.Namespace, params: dict[str, str]) -> int:
             args.output,
             fail_fast=args.fail_fast,
             derived_only=args.derived_only,
+            copy_inputs=not args.no_copy_inputs,
             report=report,
             progress=bar.update,
             zstd_level=args.zstd_level,

@@ -1,11 +1,12 @@
 """The collector: bus topics -> one new log, in a deterministic order.
 
-It subscribes to every channel it is told to expect (the replayed inputs and the derived
-outputs), merges them in ``(log_time, topic, arrival)`` order with
-:class:`~motionlog.schemas.bus.OrderedMerge` and writes them, so the output does not
-depend on replay speed. It closes only after end of stream on every channel; if any
-channel ended incomplete (interrupt, a processor that died or failed) the
-``motionlog.replay`` record says ``partial: true`` and why.
+It subscribes to every channel it is told to expect on the bus (the replayed inputs and the
+derived outputs; with ``copy_inputs`` only the derived ones, the inputs' chunks being copied
+from the source: :mod:`motionlog.schemas.chunkcopy`), merges them in
+``(log_time, topic, arrival)`` order with :class:`~motionlog.schemas.bus.OrderedMerge` and
+writes them, so the output does not depend on replay speed. It closes only after end of
+stream on every channel; if any channel ended incomplete (interrupt, a processor that died
+or failed) the ``motionlog.replay`` record says ``partial: true`` and why.
 
 Runs as its own process: ``python -m motionlog.replay.collector JOB.json``.
 """
@@ -32,6 +33,7 @@ from motionlog.schemas.bus import (
     StreamEnd,
 )
 from motionlog.schemas.bus_guard import SampleGuard
+from motionlog.schemas.chunkcopy import InputChunks
 from motionlog.schemas.errors import MotionlogError
 from motionlog.schemas.framing import BATCH
 from motionlog.schemas.log import OUTPUT_ZSTD_LEVEL, LogReader, LogWriter
@@ -53,6 +55,7 @@ class CollectorJob:
     error_file: str | None = None  # where the collector leaves its one-line error
     attach: list[tuple[str, str]] = field(default_factory=list)  # (name, file): model files
     zstd_level: int = OUTPUT_ZSTD_LEVEL  # chunk compression of the output
+    copy_inputs: bool = False  # the source's channels come first and are copied, not sent
 
     def to_json(self) -> dict[str, Any]:
         b = self.bus
@@ -72,6 +75,7 @@ class CollectorJob:
             "error_file": self.error_file,
             "attach": [list(a) for a in self.attach],
             "zstd_level": self.zstd_level,
+            "copy_inputs": self.copy_inputs,
         }
 
     @staticmethod
@@ -88,6 +92,7 @@ class CollectorJob:
             doc.get("error_file"),
             attach=[(n, p) for n, p in doc.get("attach", [])],
             zstd_level=int(doc.get("zstd_level", OUTPUT_ZSTD_LEVEL)),
+            copy_inputs=bool(doc.get("copy_inputs", False)),
         )
 
 
@@ -101,7 +106,12 @@ class Collector:
         self.written = 0
         self._stop = False
         self._abort = False
-        self.guard = SampleGuard(c[0] for c in job.channels)
+        self.copied: set[str] = set()
+        if job.copy_inputs and job.source:
+            with LogReader(job.source) as reader:
+                self.copied = set(reader.topics)
+        self.bus_topics = [c[0] for c in job.channels if c[0] not in self.copied]
+        self.guard = SampleGuard(self.bus_topics)
 
     def request_stop(self, *_args: Any) -> None:
         """Stop now and close the file, flagged partial (SIGTERM)."""
@@ -116,16 +126,20 @@ class Collector:
         """Collect until every channel ended (or a stop request); returns the replay record."""
         job = self.job
         keys = job.bus.keys
-        topics = [c[0] for c in job.channels]
+        topics = self.bus_topics
         writer = LogWriter(
             job.out, atomic=True, flush_interval_s=float("inf"), zstd_level=job.zstd_level
         )
+        copier = None
         try:
             inbox = Inbox(session, keys, topics, guard=self.guard.check)
             token = session.liveliness().declare_token(keys.node_key("collector", "collector"))
             # subscribed and on the bus first: the channels' schema texts (the type store
             # loads in ~0.3 s) are made while the processors start and the first samples wait
             cids = {t: writer.add_channel(t, ty, meta) for t, ty, meta in job.channels}
+            if self.copied:
+                copier = InputChunks(writer, job.source)
+            sink = copier.write_batch if copier is not None else writer.write_batch
             merge = OrderedMerge(topics)
             received = SequenceCheck(topics)
             totals = np.zeros(len(merge.names), dtype=np.int64)
@@ -135,7 +149,7 @@ class Collector:
                 """One released run into the log's chunks (LogWriter.write_batch)."""
                 lts, rank, pts, datas = released
                 if datas:
-                    writer.write_batch(channel_of[rank], lts, pts, datas)
+                    sink(channel_of[rank], lts, pts, datas)
                     totals[:] += np.bincount(rank, minlength=len(totals))
 
             try:
@@ -165,7 +179,10 @@ class Collector:
             finally:
                 token.undeclare()
                 inbox.close()
-            counts = dict.fromkeys(topics, 0)  # channel order, as run_log's
+            if copier is not None:
+                copier.finish(partial=bool(merge.end_report()[0] or received.reasons()))
+            counts = dict.fromkeys((c[0] for c in job.channels), 0)  # channel order, as run_log's
+            counts.update(copier.counts if copier is not None else {})
             counts.update(zip(merge.names, totals.tolist(), strict=True))
             record = self._replay_record(merge, received, counts)
             self._copy_source(writer)
@@ -176,6 +193,8 @@ class Collector:
             self.written = sum(counts.values())
             return record
         except BaseException:
+            if copier is not None:
+                copier.close()
             writer.abort()
             raise
 

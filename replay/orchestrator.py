@@ -38,6 +38,7 @@ from motionlog.processors.runtime import (
 from motionlog.schemas import bus as busmod
 from motionlog.schemas import catalogue
 from motionlog.schemas.bus import BusConfig, TopicPublisher
+from motionlog.schemas.chunkcopy import copy_refusal
 from motionlog.schemas.errors import MotionlogError
 from motionlog.schemas.log import OUTPUT_ZSTD_LEVEL, LogReader, check_writable
 from motionlog.schemas.outputs import guard_outputs
@@ -65,6 +66,7 @@ class ReplayRequest:
     progress: bool | None = None  # None: only on a terminal
     ready_timeout_s: float = READY_TIMEOUT_S
     zstd_level: int = OUTPUT_ZSTD_LEVEL  # the output's chunk compression (--zstd-level)
+    copy_inputs: bool = True  # keep inputs by copying the source's chunks where it can
 
 
 @dataclass
@@ -109,6 +111,15 @@ def plan(req: ReplayRequest) -> Plan:
         file_types = {t: reader.channels[t].type for t in reader.topics}
         chan_meta = {t: reader.channels[t].metadata for t in reader.topics}
         start, end = reader.start_time, reader.end_time
+        copy = (
+            req.copy_inputs
+            and req.out is not None
+            and not req.derived_only
+            and selected == reader.topics
+            and req.play.start is None
+            and req.play.end is None
+            and copy_refusal(reader) is None
+        )
     available = {t: file_types[t] for t in selected if not catalogue.is_truth(t)}
     planned: list[PlannedProcessor] = []
     seen: set[str] = set()
@@ -139,15 +150,15 @@ def plan(req: ReplayRequest) -> Plan:
     if not planned:
         raise MotionlogError("replay: give --processors (see `motionlog processors`)")
     consumed = {p.topic for pp in planned for p in pp.binding.inputs}
-    played = [t for t in selected if t in consumed] if req.derived_only else list(selected)
+    kept = [] if req.derived_only else list(selected)  # input channels of the output
+    # copied inputs need not reach the collector: the player sends only what is consumed
+    played = [t for t in selected if t in consumed] if req.derived_only or copy else kept
     types = {t: file_types[t] for t in played}
     derived = [(p.topic, p.type, pp.name) for pp in planned for p in pp.binding.outputs]
     types.update({t: ty for t, ty, _ in derived})
     job = None
     if req.out is not None:
-        channels = (
-            [(t, file_types[t], dict(chan_meta[t])) for t in played] if not req.derived_only else []
-        )
+        channels = [(t, file_types[t], dict(chan_meta[t])) for t in kept]
         channels += [(t, ty, {"processor": n}) for t, ty, n in derived]
         records = {f"motionlog.processor.{pp.name}": pp.provenance() for pp in planned}
         for pp in planned:
@@ -168,6 +179,7 @@ def plan(req: ReplayRequest) -> Plan:
             },
             parent_pid=os.getpid(),
             zstd_level=req.zstd_level,
+            copy_inputs=copy,
         )
     return Plan(played, types, planned, job)
 

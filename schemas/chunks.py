@@ -1,10 +1,13 @@
 """A fast path for reading a log in log-time order: whole chunks parsed with ``struct``.
 
-The ``mcap`` reader spends ~5.5-7 µs per message in Python. Logs whose chunks do not overlap
-in log time (every log motionlog writes: the recorder, sync and the collector all write in
-log-time order) can be read chunk after chunk, each chunk's messages sorted by log time on
-their own, which gives exactly the global log-time order at a fraction of the cost.
-:func:`ordered_chunks` says whether a file qualifies; anything else goes through ``mcap``.
+The ``mcap`` reader spends ~5.5-7 µs per message in Python. A log's chunks fall into groups
+that do not overlap each other in log time: single chunks in a recording (the recorder and
+sync write in log-time order), a copied input chunk with the derived chunks of its time span
+in a replay output (:mod:`.chunkcopy`). The groups are read one after another, each group's
+messages sorted by log time on their own (equal times: chunk file offset, then position,
+as ``mcap``'s own ordered read), which gives exactly the global log-time order at a fraction
+of the cost. :func:`ordered_chunks` makes the groups; a file whose overlapping chunks would
+make a group too large to hold goes through ``mcap``.
 """
 
 from __future__ import annotations
@@ -36,15 +39,30 @@ class ChunkError(MotionlogError):
         super().__init__(f"damaged chunk at byte {chunk.chunk_start_offset} ({why})")
 
 
-def ordered_chunks(indexes: list[ChunkIndex]) -> list[ChunkIndex] | None:
-    """The chunks sorted by start time, or None if any two overlap in log time."""
-    chunks = sorted(indexes, key=lambda c: (c.message_start_time, c.chunk_start_offset))
-    for a, b in zip(chunks, chunks[1:], strict=False):
-        if a.message_end_time > b.message_start_time:
-            return None
-    if any(c.compression not in ("", "zstd") for c in chunks):
+MAX_GROUP_BYTES = 256 * 1024 * 1024  # uncompressed bytes of overlapping chunks held at once
+
+
+def ordered_chunks(indexes: list[ChunkIndex]) -> list[list[ChunkIndex]] | None:
+    """The chunks in groups that do not overlap each other in log time, groups in time order
+    and each group's chunks in file order; None when a group would exceed
+    :data:`MAX_GROUP_BYTES` or a chunk's compression is not zstd or none."""
+    if any(c.compression not in ("", "zstd") for c in indexes):
         return None
-    return chunks
+    groups: list[list[ChunkIndex]] = []
+    end = None
+    for c in sorted(indexes, key=lambda c: (c.message_start_time, c.chunk_start_offset)):
+        if end is not None and c.message_start_time < end:  # overlaps the group so far
+            groups[-1].append(c)
+            end = max(end, c.message_end_time)
+        else:
+            groups.append([c])
+            end = c.message_end_time
+    for g in groups:
+        if len(g) > 1:
+            if sum(c.uncompressed_size for c in g) > MAX_GROUP_BYTES:
+                return None
+            g.sort(key=lambda c: c.chunk_start_offset)
+    return groups
 
 
 def _indexed_offsets(f: BinaryIO, chunk: ChunkIndex, channels: set[int]) -> np.ndarray | None:
@@ -178,29 +196,51 @@ def chunk_columns(
 _EMPTY = ChunkColumns(*(np.zeros(0, dtype=np.int64),) * 4, [])
 
 
+def _merged(parts: list[ChunkColumns]) -> ChunkColumns:
+    """Several chunks' columns (in file order) as one, in log-time order (ties: file order)."""
+    parts = [p for p in parts if len(p)]
+    if len(parts) <= 1:
+        return parts[0] if parts else _EMPTY
+    lt = np.concatenate([p.log_time for p in parts])
+    order = np.argsort(lt, kind="stable")
+    data = [d for p in parts for d in p.data]
+    return ChunkColumns(
+        lt[order],
+        np.concatenate([p.channel for p in parts])[order],
+        np.concatenate([p.sequence for p in parts])[order],
+        np.concatenate([p.publish_time for p in parts])[order],
+        [data[i] for i in order.tolist()],
+    )
+
+
 def iter_chunks(
     f: BinaryIO,
-    chunks: list[ChunkIndex],
+    groups: list[list[ChunkIndex]],
     channels: set[int] | None,
     start: int | None,
     end: int | None,
 ) -> Iterator[ChunkColumns]:
-    """The (non-overlapping, sorted) ``chunks`` one after another, as columns."""
-    for chunk in chunks:
-        if (end is not None and chunk.message_start_time >= end) or (
-            start is not None and chunk.message_end_time < start
-        ):
-            continue
-        yield chunk_columns(f, chunk, channels, start, end)
+    """The groups of :func:`ordered_chunks` one after another, each as columns."""
+    for group in groups:
+        parts = [
+            chunk_columns(f, c, channels, start, end)
+            for c in group
+            if not (
+                (end is not None and c.message_start_time >= end)
+                or (start is not None and c.message_end_time < start)
+            )
+        ]
+        if parts:
+            yield _merged(parts)
 
 
 def iter_ordered(
     f: BinaryIO,
-    chunks: list[ChunkIndex],
+    groups: list[list[ChunkIndex]],
     channels: set[int] | None,
     start: int | None,
     end: int | None,
 ) -> Iterator[tuple[int, int, int, int, bytes]]:
-    """Every message of the (non-overlapping, sorted) ``chunks`` in log-time order."""
-    for cols in iter_chunks(f, chunks, channels, start, end):
+    """Every message of the groups of :func:`ordered_chunks` in log-time order."""
+    for cols in iter_chunks(f, groups, channels, start, end):
         yield from cols.rows()

@@ -291,6 +291,57 @@ class LevelWriter(Writer):
         builder.reset()
 
 
+def index_counts(raw: bytes, src: ChunkIndex) -> dict[int, int]:
+    """Messages per channel of a chunk, from its message index records: ``raw`` holds the
+    chunk record and those records as they lie in the file, from ``src.chunk_start_offset``."""
+    counts = {}
+    for cid, at in src.message_index_offsets.items():
+        off = at - src.chunk_start_offset
+        if raw[off] != Opcode.MESSAGE_INDEX or off + 15 > len(raw):
+            raise ValueError(f"no message index of channel {cid} at byte {at}")
+        (size,) = struct.unpack_from("<I", raw, off + 11)
+        counts[int(cid)] = size // 16
+    return counts
+
+
+def copy_chunk(writer: Any, raw: bytes, src: ChunkIndex) -> dict[int, int]:
+    """Append another file's chunk with its message indexes to ``writer`` byte for byte
+    (:mod:`.chunkcopy`); its chunk index and the statistics follow. The writer must have
+    no open chunk, and the chunk's channel and schema ids must mean the same here. Returns
+    the chunk's messages per channel."""
+    counts = index_counts(raw, src)
+    writer._Writer__flush()
+    start = writer._Writer__stream.tell()
+    writer._Writer__record_builder.write(raw)
+    writer._Writer__flush()  # through the record builder: the data section's CRC covers it
+    shift = start - src.chunk_start_offset
+    writer._Writer__chunk_indices.append(
+        ChunkIndex(
+            message_start_time=src.message_start_time,
+            message_end_time=src.message_end_time,
+            chunk_start_offset=start,
+            chunk_length=src.chunk_length,
+            message_index_offsets={c: o + shift for c, o in src.message_index_offsets.items()},
+            message_index_length=src.message_index_length,
+            compression=src.compression,
+            compressed_size=src.compressed_size,
+            uncompressed_size=src.uncompressed_size,
+        )
+    )
+    stats = writer._Writer__statistics
+    n = sum(counts.values())
+    stats.chunk_count += 1
+    if n:
+        lo, hi = src.message_start_time, src.message_end_time
+        first = stats.message_count == 0
+        stats.message_start_time = lo if first else min(stats.message_start_time, lo)
+        stats.message_end_time = max(stats.message_end_time, hi)
+        stats.message_count += n
+        for cid, k in counts.items():
+            stats.channel_message_counts[cid] += k
+    return counts
+
+
 def has_internals(writer: Any) -> bool:
     """Whether this ``mcap`` writer has the private members :class:`LevelWriter` uses."""
     names = ("chunk_builder", "statistics", "enable_crcs", "record_builder", "stream",

@@ -75,6 +75,19 @@ def check_writable(path: str | Path) -> Path:
     return path
 
 
+def channel_metadata(topic: str, metadata: dict[str, str] | None) -> dict[str, str]:
+    """What :meth:`LogWriter.add_channel` stores: ``metadata`` plus the catalogue's units,
+    frame and nominal rate where it does not give them."""
+    meta = dict(metadata or {})
+    spec = catalogue.lookup(topic)
+    if spec is not None:
+        meta.setdefault("units", spec.units)
+        meta.setdefault("frame", spec.frame)
+        if spec.rate_hz:
+            meta.setdefault("nominal_rate_hz", f"{spec.rate_hz:g}")
+    return meta
+
+
 class LogWriteError(MotionlogError):
     """The operating system refused a write (disk full, quota, I/O error)."""
 
@@ -187,18 +200,11 @@ class LogWriter:
                 encoding=SchemaEncoding.ROS2,
                 data=schema_text(typename).encode(),
             )
-        meta = dict(metadata or {})
-        spec = catalogue.lookup(topic)
-        if spec is not None:
-            meta.setdefault("units", spec.units)
-            meta.setdefault("frame", spec.frame)
-            if spec.rate_hz:
-                meta.setdefault("nominal_rate_hz", f"{spec.rate_hz:g}")
         cid = self._writer.register_channel(
             topic=topic,
             message_encoding=MessageEncoding.CDR,
             schema_id=self._schemas[typename],
-            metadata=meta,
+            metadata=channel_metadata(topic, metadata),
         )
         self._channels[topic] = cid
         self._types[topic] = typename
@@ -284,9 +290,11 @@ class LogWriter:
         log_times: Any,
         publish_times: Any,
         payloads: list[bytes],
+        sequences: Any = None,
     ) -> None:
         """Append many messages (in this order) at once: the same file as calling
-        :meth:`write` for each, without per-message Python overhead."""
+        :meth:`write` for each, without per-message Python overhead; ``sequences`` keeps
+        copied messages' own sequence numbers."""
         n = len(payloads)
         if n == 0:
             return
@@ -297,9 +305,10 @@ class LogWriter:
         if fast is None or len(cids) != n or len(lts) != n or len(pts) != n:
             if not (len(cids) == len(lts) == len(pts) == n):
                 raise MotionlogError("write_batch: columns of different lengths")
-            for c, t, p, d in zip(cids.tolist(), lts.tolist(), pts.tolist(), payloads,
-                                  strict=True):  # fmt: skip
-                self.write(c, t, p, d)
+            seqs = [None] * n if sequences is None else np.asarray(sequences).tolist()
+            for c, t, p, d, q in zip(cids.tolist(), lts.tolist(), pts.tolist(), payloads, seqs,
+                                     strict=True):  # fmt: skip
+                self.write(c, t, p, d, q)
             return
         if time.monotonic() - self._last_flush >= self._flush_interval:
             self.flush()
@@ -309,6 +318,8 @@ class LogWriter:
             base = self._sequence[c]
             seqs[sel] = base + np.arange(len(sel))
             self._sequence[c] = base + len(sel)
+        if sequences is not None:
+            seqs = np.asarray(sequences, dtype=np.int64).reshape(-1)
         sizes = np.fromiter(map(len, payloads), dtype=np.int64, count=n)
         rec = np.cumsum(sizes + chunkwrite.HEAD_SIZE)  # bytes after each message
         i = 0
@@ -332,6 +343,24 @@ class LogWriter:
             if end < n or len(full):
                 self.flush()
             i = end
+
+    @property
+    def can_copy_chunks(self) -> bool:
+        """Whether :meth:`copy_chunk` works with this ``mcap`` writer."""
+        return self._fast is not None and chunkwrite.has_internals(self._writer)
+
+    def copy_chunk(self, raw: bytes, src: Any) -> dict[int, int]:
+        """Close the open chunk, then append another log's chunk record and message indexes
+        (``raw``, as they lie in that file from ``src.chunk_start_offset``) byte for byte;
+        the caller makes sure its channel and schema ids mean the same here. Returns the
+        chunk's messages per channel id."""
+        self.flush()
+        try:
+            counts = chunkwrite.copy_chunk(self._writer, raw, src)
+            self._file.flush()
+        except OSError as exc:
+            raise self._failed(exc) from None
+        return counts
 
     def write_message(
         self, topic: str, typename: str, msg: Any, log_time: int, publish_time: int
@@ -511,7 +540,7 @@ class LogReader:
         self.start_time = stats.message_start_time if stats else 0
         self.end_time = stats.message_end_time if stats else 0
         self.message_count = stats.message_count if stats else 0
-        # chunks that do not overlap in time read fast, in order (schemas/chunks.py)
+        # chunks read fast, group by group in log-time order (schemas/chunks.py)
         self._ordered = ordered_chunks(list(summary.chunk_indexes))
         self.undecodable: dict[str, int] = {}  # per topic: messages channel() had to skip
         self.damaged_metadata: list[str] = []  # metadata records whose JSON did not parse
@@ -570,8 +599,9 @@ class LogReader:
         self, topics: Iterable[str], start: int | None = None, end: int | None = None
     ) -> Iterator[ChunkColumns] | None:
         """``topics``' messages in ``[start, end)`` chunk by chunk, as columns, in log-time
-        order (channel ids: ``channels[topic].id``); None when the file's chunks overlap in
-        time (then only :meth:`raw_messages` gives the order)."""
+        order (channel ids: ``channels[topic].id``; a copied chunk and the chunks that overlap
+        it come as one); None when the fast path cannot read the file (then only
+        :meth:`raw_messages` gives the order)."""
         if self._ordered is None:
             return None
         ids = {self.info(t).id for t in topics}

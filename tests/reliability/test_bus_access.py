@@ -41,10 +41,10 @@ def _client(endpoint: str, password: str | None):
     return zenoh.open(cfg)
 
 
-def _replay(log, out, port, env=None):
+def _replay(log, out, port, env=None, extra=()):
     return subprocess.Popen(
         [sys.executable, "-m", "motionlog", "replay", str(log), "-o", str(out), "--processors",
-         "echo", "--rate", "1", "--listen", f"tcp/127.0.0.1:{port}", "--no-progress"],
+         "echo", "--rate", "1", "--listen", f"tcp/127.0.0.1:{port}", "--no-progress", *extra],
         cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
     )  # fmt: skip
 
@@ -58,12 +58,20 @@ def _wait_partial(out, proc, timeout=30.0):
     time.sleep(0.5)  # processors up, playing
 
 
-def test_foreign_clients_are_refused_and_malformed_samples_never_written(log4, tmp_path):
+@pytest.mark.parametrize(
+    "topic, extra",
+    [("/echo/imu/pelvis", ()), ("/imu/pelvis", ("--no-copy-inputs",))],
+    ids=["derived", "inputs-on-the-bus"],
+)
+def test_foreign_clients_are_refused_and_malformed_samples_never_written(
+    log4, tmp_path, topic, extra
+):
     """A client without the session's credentials cannot join, so its puts never reach the
-    file; a node that holds them but sends garbage (a bug) is refused sample by sample."""
+    file; a node that holds them but sends garbage (a bug) is refused sample by sample: on a
+    derived topic, and on an input topic when the inputs reach the collector over the bus."""
     out, port = tmp_path / "out.mcap", free_port()
     env = dict(os.environ, **{busmod.SECRET_ENV: "test-secret-123"})
-    proc = _replay(log4, out, port, env=env)
+    proc = _replay(log4, out, port, env=env, extra=extra)
     try:
         _wait_partial(out, proc)
         for password in (None, "guessed"):  # no credentials, wrong credentials: refused
@@ -73,12 +81,12 @@ def test_foreign_clients_are_refused_and_malformed_samples_never_written(log4, t
                             attachment=STAMP.pack(10**18, 0, 0, 0))  # fmt: skip
                 foreign.close()
         s = _client(f"tcp/127.0.0.1:{port}", "test-secret-123")
-        key = "motionlog/imu/pelvis"
+        key = "motionlog" + topic
         s.put(key, b"\x00\x01\x00\x00no-attachment")
         s.put(key, b"\x00\x01\x00\x00short", attachment=b"\x01\x02\x03")
         s.put(key, b"not cdr at all", attachment=STAMP.pack(2**62, 0, 0, 0))
         s.put(key, b"\x00\x01\x00\x00", attachment=STAMP.pack(5, 0, 0, 9))
-        seen = threading.Event()  # the player has sent /imu/pelvis samples (seen here too)
+        seen = threading.Event()  # the topic's own samples flow (seen here too)
         sub = s.declare_subscriber(key, lambda _sample: seen.set())
         assert seen.wait(30)
         time.sleep(0.3)
@@ -94,11 +102,11 @@ def test_foreign_clients_are_refused_and_malformed_samples_never_written(log4, t
     with LogReader(out) as r:
         rec = r.metadata()["motionlog.replay"]
     rejected = rec["rejected"]
-    assert rejected["/imu/pelvis"]["no attachment"] == 1
-    assert rejected["/imu/pelvis"]["attachment of 3 bytes, not 25"] == 1
-    assert rejected["/imu/pelvis"]["payload is not CDR"] == 1
-    assert rejected["/imu/pelvis"]["unknown sample kind 9"] == 1
-    assert rejected["/imu/pelvis"]["log time earlier than the topic's last sample"] == 1
+    assert rejected[topic]["no attachment"] == 1
+    assert rejected[topic]["attachment of 3 bytes, not 25"] == 1
+    assert rejected[topic]["payload is not CDR"] == 1
+    assert rejected[topic]["unknown sample kind 9"] == 1
+    assert rejected[topic]["log time earlier than the topic's last sample"] == 1
     want = {(t, lt, d) for t, lt, _s, d in messages(log4)}
     got = messages(out)
     assert {(t, lt, d) for t, lt, _s, d in got if not t.startswith("/echo")} == want

@@ -57,7 +57,7 @@ def max_run(log2, tmp_path_factory):
 def test_lossless_and_echo_identical_to_inputs(log2, max_run):
     src, out = channels(log2), channels(max_run)
     for topic, msgs in src.items():
-        assert out[topic] == msgs, topic  # inputs copied through the bus unchanged
+        assert out[topic] == msgs, topic  # inputs kept unchanged
     for topic in (
         "/imu/pelvis",
         "/imu/left_foot",
@@ -69,6 +69,36 @@ def test_lossless_and_echo_identical_to_inputs(log2, max_run):
     assert "/echo/truth/gait" not in out  # truth is never a processor input
     rec = replay_record(max_run)
     assert rec["partial"] is False and rec["reasons"] == []
+
+
+def test_inputs_kept_as_copies_of_the_source_chunks(log2, max_run, tmp_path):
+    """Keeping every channel, the output holds the source's chunks byte for byte beside the
+    derived ones; it has the messages an output whose inputs took the bus has, and reads in
+    the order mcap's own reader gives (CRCs checked)."""
+    from mcap.reader import make_reader
+
+    from motionlog.processors.loop import run_log
+
+    src, out = log2.read_bytes(), max_run.read_bytes()
+    with LogReader(log2) as r:
+        chunks = r.summary.chunk_indexes
+        assert len(chunks) > 1
+        for c in chunks:  # each chunk with its message indexes
+            start = c.chunk_start_offset
+            assert src[start : start + c.chunk_length + c.message_index_length] in out
+    rewritten = tmp_path / "rewritten.mcap"
+    run_log(log2, ["echo", ("window_mean", {"window": "4"})], rewritten, copy_inputs=False)
+    assert channels(rewritten) == channels(max_run)
+    assert rewritten.read_bytes() != out
+    with open(max_run, "rb") as f:
+        found = make_reader(f, validate_crcs=True).iter_messages(log_time_order=True)
+        want = [(c.topic, m.log_time, m.sequence, m.data) for _s, c, m in found]
+    with LogReader(max_run) as r:
+        assert len(r._ordered) < len(r.summary.chunk_indexes)  # copies grouped with derived
+        got = [(m.topic, m.log_time, m.sequence, m.data) for m in r.raw_messages()]
+        assert r.channels["/imu/pelvis"].count == len(channels(log2)["/imu/pelvis"])
+    assert got == want
+    assert replay_record(max_run)["counts"] == replay_record(rewritten)["counts"]
 
 
 def test_window_mean_values(log2, max_run):

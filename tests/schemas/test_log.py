@@ -9,6 +9,7 @@ import pytest
 
 from motionlog.capture.recorder import record_session
 from motionlog.schemas import catalogue as c
+from motionlog.schemas import chunks
 from motionlog.schemas.columns import build
 from motionlog.schemas.errors import MotionlogError
 from motionlog.schemas.log import LogReader, LogWriter
@@ -149,7 +150,7 @@ def _mcap_order(path, **kw):
         return [(c.topic, m.log_time, m.publish_time, m.sequence, m.data) for _s, c, m in found]
 
 
-def test_fast_ordered_read_equals_mcap_reader(recorded, tmp_path):
+def test_fast_ordered_read_equals_mcap_reader(recorded, tmp_path, monkeypatch):
     """Non-overlapping chunks are parsed directly; the result is mcap's own ordered read."""
     with LogReader(recorded) as log:
         assert log._ordered is not None  # the recorder writes in log-time order
@@ -168,9 +169,15 @@ def test_fast_ordered_read_equals_mcap_reader(recorded, tmp_path):
         for m in msgs[1::2] + msgs[0::2]:
             w.write(w.add_channel(m.topic, m.type), m.log_time, m.publish_time, m.data)
     with LogReader(shuffled) as log:
+        assert len(log._ordered) == 1  # every chunk overlaps the next: one group
+        got = [(m.topic, m.log_time, m.publish_time, m.sequence, m.data)
+               for m in log.raw_messages()]  # fmt: skip
+    assert got == _mcap_order(shuffled) and len(got) == len(msgs)
+    monkeypatch.setattr(chunks, "MAX_GROUP_BYTES", 1000)  # too large a group to hold:
+    with LogReader(shuffled) as log:  # mcap's reader orders it
         assert log._ordered is None
         times = [m.log_time for m in log.raw_messages()]
-        assert times == sorted(times) and len(times) == len(msgs)
+    assert times == sorted(times) and len(times) == len(msgs)
 
 
 def test_damaged_chunk_is_one_clear_error(recorded, tmp_path):
@@ -183,3 +190,27 @@ def test_damaged_chunk_is_one_clear_error(recorded, tmp_path):
     damaged.write_bytes(bytes(data))
     with LogReader(damaged) as log, pytest.raises(MotionlogError, match="damaged chunk at byte"):
         list(log.raw_messages())
+
+
+def test_chunk_copy_refuses_what_it_cannot_copy(recorded, tmp_path):
+    """Chunks copy only where the new log's ids and channel records are those inside them."""
+    from motionlog.schemas.chunkcopy import InputChunks, copy_refusal
+    from motionlog.schemas.types import schema_text
+
+    with LogReader(recorded) as log:
+        assert copy_refusal(log) is None
+        topics = [(t, log.channels[t].type, log.channels[t].metadata) for t in log.topics]
+    with LogWriter(tmp_path / "reordered.mcap") as w:  # channels registered in another order
+        for t, ty, meta in reversed(topics):
+            w.add_channel(t, ty, meta)
+        with pytest.raises(MotionlogError, match="cannot copy its chunks .*another id"):
+            InputChunks(w, recorded)
+    bare = tmp_path / "bare.mcap"  # a channel record without the catalogue's units and frame
+    with LogWriter(bare) as w:
+        cid = w.add_channel_raw("/imu/pelvis", c.IMU, "ros2msg", schema_text(c.IMU).encode(),
+                                "cdr", {})  # fmt: skip
+        with LogReader(recorded) as log:
+            m = next(log.raw_messages(["/imu/pelvis"]))
+        w.write(cid, m.log_time, m.publish_time, m.data)
+    with LogReader(bare) as log:
+        assert "metadata lacks the catalogue's units" in copy_refusal(log)
