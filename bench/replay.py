@@ -3,8 +3,13 @@
 1. Throughput: a simulated session (default 10 min, no video) replayed ``--max`` into a new
    log through ``echo`` (inputs + derived, and ``--derived-only``), through ``window_mean``
    and through both; wall time of the whole ``replay`` (processes started, file closed)
-   against the session's span. Beside it, raw Zenoh pub/sub of the same payloads, one
-   message per sample, between two processes (reliable, BLOCK, same hub/client topology).
+   against the session's span; and ``echo`` again with ``--no-copy-inputs`` (the inputs
+   re-sent to the collector and re-chunked, the path before chunk copying), the baseline of
+   the copy. Beside it, raw Zenoh pub/sub of the same payloads, one message per sample,
+   between two processes (reliable, BLOCK, same hub/client topology);
+   ``ratio_to_raw_zenoh`` = the session's messages per second of the ``echo`` replay over
+   the raw messages per second (copied inputs do not cross the bus; the ratio of bus
+   messages alone is printed beside it).
 2. In-process: ``run_log`` of ``window_mean`` over the same log (no bus, no file; and
    with ``-o`` as ``motionlog process --in`` writes it).
 3. Live latency: samples published at 1 kHz with their send time as log_time -> ``echo``
@@ -127,6 +132,7 @@ def replay_echo(
     from motionlog.replay.orchestrator import Replay, ReplayRequest, plan
     from motionlog.replay.player import PlayOptions
     from motionlog.schemas.bus import BusConfig
+    from motionlog.schemas.log import LogReader
 
     req = ReplayRequest(
         str(src),
@@ -138,10 +144,13 @@ def replay_echo(
         progress=False,
         copy_inputs=copy_inputs,
     )
+    with LogReader(src) as r:
+        session = r.message_count
     t, cpu = time.perf_counter(), _cpu()
     res = Replay(req, plan(req)).run()
     wall = time.perf_counter() - t
     return {
+        "session_msgs_per_s": session / wall,  # the session replayed, whatever took the bus
         "cpu_us_per_msg": (_cpu() - cpu) / res.messages_played * 1e6,  # all processes
         "played": res.messages_played,
         "written": res.written,
@@ -339,7 +348,9 @@ def main() -> None:
         imu = next(d for tp, d in zip(topics, data, strict=True) if tp == "/imu/pelvis")
         rtt = raw_round_trip(args.latency_samples, imu)
         live = live_latency(args.latency_samples, imu)
-    ratio = full["msgs_per_s"] / raw["recv_msgs_per_s"]
+    # the session replayed through echo per second against the same messages moved raw (the
+    # copied inputs no longer cross the bus: over bus messages alone the ratio is lower)
+    ratio = full["session_msgs_per_s"] / raw["recv_msgs_per_s"]
     keys = {
         "echo_x_realtime": full["x_realtime"],
         "echo_derived_only_x_realtime": derived["x_realtime"],
@@ -378,8 +389,10 @@ def main() -> None:
           f"{local_kept['x_realtime']:.0f}x")  # fmt: skip
     print(
         f"raw Zenoh pub/sub, one message per sample, same payloads, 2 processes: "
-        f"{raw['recv_msgs_per_s']:,.0f} msg/s -> echo ratio {ratio:.2f} (derived-only "
-        f"{derived['msgs_per_s'] / raw['recv_msgs_per_s']:.2f})"
+        f"{raw['recv_msgs_per_s']:,.0f} msg/s -> echo ratio {ratio:.2f} (session messages "
+        f"per second; bus messages per second: {full['msgs_per_s'] / raw['recv_msgs_per_s']:.2f}; "
+        f"derived-only {derived['session_msgs_per_s'] / raw['recv_msgs_per_s']:.2f}; inputs "
+        f"re-sent: {over_bus['session_msgs_per_s'] / raw['recv_msgs_per_s']:.2f})"
     )
     print(
         f"live sample -> echo -> subscriber: p50 {live['p50_us']:.0f} us, "

@@ -175,7 +175,7 @@ class Player:
         watermark at the chunk's last time (chunks do not overlap in time)."""
         by_id = {self.reader.channels[t].id: self.pubs[t] for t in self.topics}
         pub_list = list(self.pubs.values())
-        for cols in chunks:
+        for cols in _runs(chunks, PLAY_RUN):
             n = len(cols)
             if not n:
                 continue
@@ -195,3 +195,32 @@ class Player:
             if stop is not None and stop.is_set():
                 return False
         return True
+
+
+PLAY_RUN = 16384  # --max: messages gathered from consecutive chunks before they leave
+
+
+def _runs(chunks: Iterator[ChunkColumns], size: int) -> Iterator[ChunkColumns]:
+    """Consecutive chunks' columns joined into runs of at least ``size`` messages (the
+    chunks do not overlap in time, so a run stays in log-time order): fuller samples."""
+    parts: list[ChunkColumns] = []
+    count = 0
+    for cols in chunks:
+        if len(cols):
+            parts.append(cols)
+            count += len(cols)
+        if count >= size:
+            yield _joined(parts)
+            parts, count = [], 0
+    if parts:
+        yield _joined(parts)
+
+
+def _joined(parts: list[ChunkColumns]) -> ChunkColumns:
+    if len(parts) == 1:
+        return parts[0]
+    return ChunkColumns(
+        *(np.concatenate([getattr(p, f) for p in parts])
+          for f in ("log_time", "channel", "sequence", "publish_time")),
+        [d for p in parts for d in p.data],
+    )  # fmt: skip
