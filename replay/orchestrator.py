@@ -416,7 +416,9 @@ class Replay:
         deadline = time.monotonic() + FINISH_GRACE_S if interrupted else None
         while collector.poll() is None:
             try:
-                time.sleep(0.05)
+                collector.wait(timeout=0.05)  # returns as it exits (a sleep cost up to 50 ms)
+            except subprocess.TimeoutExpired:
+                pass
             except KeyboardInterrupt:
                 interrupted = True
                 deadline = time.monotonic()

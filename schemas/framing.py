@@ -31,8 +31,9 @@ COUNT = struct.Struct("<I")
 RECORD = struct.Struct("<qqQI")  # log_time, publish_time, sequence, CDR length
 RECORD_DTYPE = np.dtype([("lt", "<i8"), ("pt", "<i8"), ("seq", "<u8"), ("len", "<u4")])
 # a sample's size: per-sample costs (a Zenoh put and callback, the guard's checks, a merge
-# piece) are ~0.1 ms, so --max fills samples to these bounds (bench/replay.py: 256 messages /
-# 48 KiB gave 1.2x the CPU per message); live, BATCH_WAIT_S sends them long before
+# piece) are ~0.1 ms, so --max fills samples to these bounds (the echo replay of
+# bench/replay.py took 1.36x the CPU with 256 messages / 48 KiB); live, BATCH_WAIT_S sends
+# them long before
 BATCH_COUNT = 4096  # messages per sample at most
 BATCH_BYTES = 512 * 1024  # payload bytes per sample at most (about; Zenoh fragments it)
 BATCH_WAIT_S = 0.002  # a message waits at most this long (wall) for others to join it
