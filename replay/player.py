@@ -170,9 +170,10 @@ class Player:
         stop: threading.Event | None,
         progress: Callable[[int], None] | None,
     ) -> bool:
-        """As fast as possible, a chunk at a time: each topic's messages of a chunk leave
-        as full batch samples (headers packed with numpy), then every quiet topic gets a
-        watermark at the chunk's last time (chunks do not overlap in time)."""
+        """As fast as possible, a run of chunks at a time (:func:`_runs`): each topic's
+        messages of a run leave as full batch samples (headers packed with numpy), then
+        every quiet topic gets a watermark at the run's last time (the chunk groups do not
+        overlap in time)."""
         by_id = {self.reader.channels[t].id: self.pubs[t] for t in self.topics}
         pub_list = list(self.pubs.values())
         for cols in _runs(chunks, PLAY_RUN):
@@ -210,17 +211,7 @@ def _runs(chunks: Iterator[ChunkColumns], size: int) -> Iterator[ChunkColumns]:
             parts.append(cols)
             count += len(cols)
         if count >= size:
-            yield _joined(parts)
+            yield ChunkColumns.concat(parts)
             parts, count = [], 0
     if parts:
-        yield _joined(parts)
-
-
-def _joined(parts: list[ChunkColumns]) -> ChunkColumns:
-    if len(parts) == 1:
-        return parts[0]
-    return ChunkColumns(
-        *(np.concatenate([getattr(p, f) for p in parts])
-          for f in ("log_time", "channel", "sequence", "publish_time")),
-        [d for p in parts for d in p.data],
-    )  # fmt: skip
+        yield ChunkColumns.concat(parts)

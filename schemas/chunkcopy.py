@@ -8,7 +8,8 @@ source's chunks (compressed, with their message indexes and CRCs) and the writer
 the derived messages, in chunks cut at the source chunks' start times. Each copied chunk then
 overlaps in log time only the derived chunks of its own span, which
 :func:`.chunks.ordered_chunks` reads as one group, so the output still reads fast and in
-log-time order (equal times: the input first, as ``mcap``'s ordered read gives them).
+log-time order (equal times: file order, the derived messages first, as ``mcap``'s own
+ordered read gives them).
 
 The copied chunks keep their source's compression level; ``--zstd-level`` sets only the
 derived chunks'. :func:`copy_refusal` says why a source cannot be copied (then inputs take

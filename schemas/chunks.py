@@ -106,6 +106,26 @@ class ChunkColumns:
     def __len__(self) -> int:
         return len(self.data)
 
+    @staticmethod
+    def concat(parts: list[ChunkColumns]) -> ChunkColumns:
+        """Several columns one after another (the first when there is one)."""
+        if len(parts) == 1:
+            return parts[0]
+        cols = (np.concatenate([getattr(p, f) for p in parts])
+                for f in ("log_time", "channel", "sequence", "publish_time"))  # fmt: skip
+        return ChunkColumns(*cols, [d for p in parts for d in p.data])
+
+    def take(self, order: np.ndarray) -> ChunkColumns:
+        """The rows in ``order``."""
+        data = self.data
+        return ChunkColumns(
+            self.log_time[order],
+            self.channel[order],
+            self.sequence[order],
+            self.publish_time[order],
+            [data[i] for i in order.tolist()],
+        )
+
     def rows(self) -> list[tuple[int, int, int, int, bytes]]:
         """``(log_time, channel_id, sequence, publish_time, data)`` per message."""
         return list(
@@ -201,16 +221,8 @@ def _merged(parts: list[ChunkColumns]) -> ChunkColumns:
     parts = [p for p in parts if len(p)]
     if len(parts) <= 1:
         return parts[0] if parts else _EMPTY
-    lt = np.concatenate([p.log_time for p in parts])
-    order = np.argsort(lt, kind="stable")
-    data = [d for p in parts for d in p.data]
-    return ChunkColumns(
-        lt[order],
-        np.concatenate([p.channel for p in parts])[order],
-        np.concatenate([p.sequence for p in parts])[order],
-        np.concatenate([p.publish_time for p in parts])[order],
-        [data[i] for i in order.tolist()],
-    )
+    cols = ChunkColumns.concat(parts)
+    return cols.take(np.argsort(cols.log_time, kind="stable"))
 
 
 def iter_chunks(

@@ -297,7 +297,7 @@ def index_counts(raw: bytes, src: ChunkIndex) -> dict[int, int]:
     counts = {}
     for cid, at in src.message_index_offsets.items():
         off = at - src.chunk_start_offset
-        if raw[off] != Opcode.MESSAGE_INDEX or off + 15 > len(raw):
+        if off < 0 or off + 15 > len(raw) or raw[off] != Opcode.MESSAGE_INDEX:
             raise ValueError(f"no message index of channel {cid} at byte {at}")
         (size,) = struct.unpack_from("<I", raw, off + 11)
         counts[int(cid)] = size // 16
