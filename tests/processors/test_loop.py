@@ -259,3 +259,22 @@ def test_per_message_samples_give_the_same_file(log2, tmp_path):
         assert res.returncode == 0, res.stderr
         outs.append(out.read_bytes())
     assert outs[0] == outs[1]
+
+
+def test_a_replay_output_replays_again_with_its_chunks_copied(log2, tmp_path):
+    """An output (copied input chunks grouped with derived ones) is itself a source whose
+    chunks copy: the same messages as re-writing them, in mcap's own order."""
+    from mcap.reader import make_reader
+
+    first = tmp_path / "first.mcap"
+    run_log(log2, ["echo"], first)
+    again, rewritten = tmp_path / "again.mcap", tmp_path / "rewritten.mcap"
+    run_log(first, [("window_mean", {"window": "3"})], again)
+    run_log(first, [("window_mean", {"window": "3"})], rewritten, copy_inputs=False)
+    assert channels(again) == channels(rewritten)
+    with open(again, "rb") as f:
+        found = make_reader(f, validate_crcs=True).iter_messages(log_time_order=True)
+        want = [(c.topic, m.log_time, m.sequence, m.data) for _s, c, m in found]
+    with LogReader(again) as r:
+        assert any(len(g) > 2 for g in r._ordered)  # derived, echo and input chunks together
+        assert [(m.topic, m.log_time, m.sequence, m.data) for m in r.raw_messages()] == want
