@@ -561,9 +561,9 @@ def run_log(
     derived channels, or derived only). ``batch_size`` caps how many merged input
     messages are released at once (results must not depend on it); ``zstd_level`` the
     output's chunk compression, as the collector's; ``copy_inputs`` keeps a whole log's
-    channels by copying its chunks where :func:`~motionlog.schemas.chunkcopy.copy_refusal`
-    allows (as ``replay -o``)."""
-    from motionlog.schemas.chunkcopy import copy_refusal
+    channels by copying its chunks where it can
+    (:func:`~motionlog.schemas.chunkcopy.copyable`, as ``replay -o`` does)."""
+    from motionlog.schemas.chunkcopy import copyable
     from motionlog.schemas.log import LogReader, check_writable
 
     log = Path(log)
@@ -594,8 +594,7 @@ def run_log(
             )
             channels += [(p.topic, p.type, {"processor": s.name}) for s in stages
                          for p in s.binding.outputs]  # fmt: skip
-            copy = (copy_inputs and not derived_only and selected == reader.topics
-                    and copy_refusal(reader) is None)  # fmt: skip
+            copy = copy_inputs and not derived_only and copyable(reader, selected)
             sink = _Sink(out, channels, zstd_level, log if copy else None)
         try:
             logged = played if sink is not None and sink.copier is None else []

@@ -38,7 +38,7 @@ from motionlog.processors.runtime import (
 from motionlog.schemas import bus as busmod
 from motionlog.schemas import catalogue
 from motionlog.schemas.bus import BusConfig, TopicPublisher
-from motionlog.schemas.chunkcopy import copy_refusal
+from motionlog.schemas.chunkcopy import copyable
 from motionlog.schemas.errors import MotionlogError
 from motionlog.schemas.log import OUTPUT_ZSTD_LEVEL, LogReader, check_writable
 from motionlog.schemas.outputs import guard_outputs
@@ -111,15 +111,9 @@ def plan(req: ReplayRequest) -> Plan:
         file_types = {t: reader.channels[t].type for t in reader.topics}
         chan_meta = {t: reader.channels[t].metadata for t in reader.topics}
         start, end = reader.start_time, reader.end_time
-        copy = (
-            req.copy_inputs
-            and req.out is not None
-            and not req.derived_only
-            and selected == reader.topics
-            and req.play.start is None
-            and req.play.end is None
-            and copy_refusal(reader) is None
-        )
+        whole = req.play.start is None and req.play.end is None
+        copy = req.copy_inputs and req.out is not None and not req.derived_only and whole
+        copy = copy and copyable(reader, selected)
     available = {t: file_types[t] for t in selected if not catalogue.is_truth(t)}
     planned: list[PlannedProcessor] = []
     seen: set[str] = set()

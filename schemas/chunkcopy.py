@@ -67,6 +67,12 @@ def copy_refusal(reader: LogReader) -> str | None:
     return None
 
 
+def copyable(reader: LogReader, kept: list[str]) -> bool:
+    """Whether a new log that keeps the channels ``kept`` of ``reader`` (in order) can copy
+    its chunks: it must keep all of them, and :func:`copy_refusal` find nothing."""
+    return kept == reader.topics and copy_refusal(reader) is None
+
+
 class InputChunks:
     """Copies ``source``'s chunks into ``writer`` between the derived messages written
     through :meth:`write_batch` (in log-time order); :meth:`finish` copies the rest.
