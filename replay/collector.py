@@ -1,7 +1,7 @@
 """The collector: bus topics -> one new log, in a deterministic order.
 
 It subscribes to every channel it is told to expect on the bus (the replayed inputs and the
-derived outputs; with ``copy_inputs`` only the derived ones, the inputs' chunks being copied
+derived outputs; with ``copied`` inputs only the derived ones, the inputs' chunks being copied
 from the source: :mod:`motionlog.schemas.chunkcopy`), merges them in
 ``(log_time, topic, arrival)`` order with :class:`~motionlog.schemas.bus.OrderedMerge` and
 writes them, so the output does not depend on replay speed. It closes only after end of
@@ -55,7 +55,7 @@ class CollectorJob:
     error_file: str | None = None  # where the collector leaves its one-line error
     attach: list[tuple[str, str]] = field(default_factory=list)  # (name, file): model files
     zstd_level: int = OUTPUT_ZSTD_LEVEL  # chunk compression of the output
-    copy_inputs: bool = False  # the source's channels come first and are copied, not sent
+    copied: list[str] = field(default_factory=list)  # source channels copied, not sent
 
     def to_json(self) -> dict[str, Any]:
         b = self.bus
@@ -75,7 +75,7 @@ class CollectorJob:
             "error_file": self.error_file,
             "attach": [list(a) for a in self.attach],
             "zstd_level": self.zstd_level,
-            "copy_inputs": self.copy_inputs,
+            "copied": self.copied,
         }
 
     @staticmethod
@@ -92,7 +92,7 @@ class CollectorJob:
             doc.get("error_file"),
             attach=[(n, p) for n, p in doc.get("attach", [])],
             zstd_level=int(doc.get("zstd_level", OUTPUT_ZSTD_LEVEL)),
-            copy_inputs=bool(doc.get("copy_inputs", False)),
+            copied=list(doc.get("copied", [])),
         )
 
 
@@ -106,11 +106,8 @@ class Collector:
         self.written = 0
         self._stop = False
         self._abort = False
-        self.copied: set[str] = set()
-        if job.copy_inputs and job.source:
-            with LogReader(job.source) as reader:
-                self.copied = set(reader.topics)
-        self.bus_topics = [c[0] for c in job.channels if c[0] not in self.copied]
+        copied = set(job.copied)
+        self.bus_topics = [c[0] for c in job.channels if c[0] not in copied]
         self.guard = SampleGuard(self.bus_topics)
 
     def request_stop(self, *_args: Any) -> None:
@@ -137,7 +134,7 @@ class Collector:
             # subscribed and on the bus first: the channels' schema texts (the type store
             # loads in ~0.3 s) are made while the processors start and the first samples wait
             cids = {t: writer.add_channel(t, ty, meta) for t, ty, meta in job.channels}
-            if self.copied:
+            if job.copied and job.source:
                 copier = InputChunks(writer, job.source)
             sink = copier.write_batch if copier is not None else writer.write_batch
             merge = OrderedMerge(topics)

@@ -173,7 +173,7 @@ def plan(req: ReplayRequest) -> Plan:
             },
             parent_pid=os.getpid(),
             zstd_level=req.zstd_level,
-            copy_inputs=copy,
+            copied=kept if copy else [],
         )
     return Plan(played, types, planned, job)
 
