@@ -312,14 +312,15 @@ class LogWriter:
             return
         if time.monotonic() - self._last_flush >= self._flush_interval:
             self.flush()
-        seqs = np.empty(n, dtype=np.int64)
-        for c in np.unique(cids).tolist():
-            sel = np.flatnonzero(cids == c)
-            base = self._sequence[c]
-            seqs[sel] = base + np.arange(len(sel))
-            self._sequence[c] = base + len(sel)
-        if sequences is not None:
+        if sequences is not None:  # copied messages keep theirs
             seqs = np.asarray(sequences, dtype=np.int64).reshape(-1)
+        else:
+            seqs = np.empty(n, dtype=np.int64)
+            for c in np.unique(cids).tolist():
+                sel = np.flatnonzero(cids == c)
+                base = self._sequence[c]
+                seqs[sel] = base + np.arange(len(sel))
+                self._sequence[c] = base + len(sel)
         sizes = np.fromiter(map(len, payloads), dtype=np.int64, count=n)
         rec = np.cumsum(sizes + chunkwrite.HEAD_SIZE)  # bytes after each message
         i = 0

@@ -283,6 +283,11 @@ def test_sigint_leaves_a_valid_partial_file(tmp_path):
     assert 0 < n < 2000
     assert len(got["/echo/imu/pelvis"]) == n  # everything played before the stop was processed
     assert len(got["/window_mean/imu/pelvis"]) == n
+    # the inputs kept are the source's, up to the stop, with their own sequence numbers
+    with LogReader(src) as a, LogReader(out) as b:
+        first = [(m.log_time, m.sequence, m.data) for m in a.raw_messages(["/imu/pelvis"])]
+        kept = [(m.log_time, m.sequence, m.data) for m in b.raw_messages(["/imu/pelvis"])]
+    assert kept == first[:n]
 
 
 def test_processor_dying_at_start_leaves_no_output(log2, tmp_path):
