@@ -6,7 +6,8 @@
    against the session's span; and ``echo`` again with ``--no-copy-inputs`` (the inputs
    re-sent to the collector and re-chunked, the path before chunk copying), the baseline of
    the copy. Beside it, raw Zenoh pub/sub of the same payloads, one message per sample,
-   between two processes (reliable, BLOCK, same hub/client topology);
+   between two processes (reliable, BLOCK, same hub/client topology), three times (the
+   median is the baseline: the rate alone moves by 1.5x from run to run);
    ``ratio_to_raw_zenoh`` = the session's messages per second of the ``echo`` replay over
    the raw messages per second (copied inputs do not cross the bus; the ratio of bus
    messages alone is printed beside it).
@@ -344,7 +345,10 @@ def main() -> None:
         local_file = in_process(src, tmp / "local.mcap")
         local_kept = in_process(src, tmp / "local_kept.mcap", derived_only=False)
         topics, data, _ = read_payloads(src)
-        raw = raw_throughput(topics, data)
+        # the raw rate moves by 1.5x from run to run: the median of three, all printed
+        raws = sorted((raw_throughput(topics, data) for _ in range(3)),
+                      key=lambda r: r["recv_msgs_per_s"])  # fmt: skip
+        raw = raws[1]
         imu = next(d for tp, d in zip(topics, data, strict=True) if tp == "/imu/pelvis")
         rtt = raw_round_trip(args.latency_samples, imu)
         live = live_latency(args.latency_samples, imu)
@@ -387,9 +391,11 @@ def main() -> None:
           f"({local['wall_s']:.2f} s, {local['read']} read); with -o --derived-only: "
           f"{local_file['x_realtime']:.0f}x; with -o, inputs kept (copied): "
           f"{local_kept['x_realtime']:.0f}x")  # fmt: skip
+    rates = ", ".join(f"{r['recv_msgs_per_s']:,.0f}" for r in raws)
     print(
         f"raw Zenoh pub/sub, one message per sample, same payloads, 2 processes: "
-        f"{raw['recv_msgs_per_s']:,.0f} msg/s -> echo ratio {ratio:.2f} (session messages "
+        f"{raw['recv_msgs_per_s']:,.0f} msg/s (median of {rates}) -> echo ratio {ratio:.2f} "
+        f"(session messages "
         f"per second; bus messages per second: {full['msgs_per_s'] / raw['recv_msgs_per_s']:.2f}; "
         f"derived-only {derived['session_msgs_per_s'] / raw['recv_msgs_per_s']:.2f}; inputs "
         f"re-sent: {over_bus['session_msgs_per_s'] / raw['recv_msgs_per_s']:.2f})"
