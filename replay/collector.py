@@ -176,12 +176,14 @@ class Collector:
             finally:
                 token.undeclare()
                 inbox.close()
+            reasons, errors = merge.end_report()
+            reasons += received.reasons()  # a loss on the bus makes the file partial
             if copier is not None:
-                copier.finish(partial=bool(merge.end_report()[0] or received.reasons()))
+                copier.finish(partial=bool(reasons))
             counts = dict.fromkeys((c[0] for c in job.channels), 0)  # channel order, as run_log's
             counts.update(copier.counts if copier is not None else {})
             counts.update(zip(merge.names, totals.tolist(), strict=True))
-            record = self._replay_record(merge, received, counts)
+            record = self._replay_record(reasons, errors, counts)
             self._copy_source(writer)
             for name, doc in job.records.items():
                 writer.add_metadata(name, doc)
@@ -196,10 +198,8 @@ class Collector:
             raise
 
     def _replay_record(
-        self, merge: OrderedMerge, received: SequenceCheck, counts: dict[str, int]
+        self, reasons: list[str], errors: dict[str, int], counts: dict[str, int]
     ) -> dict[str, Any]:
-        reasons, errors = merge.end_report()
-        reasons += received.reasons()  # a loss on the bus makes the file partial, never silent
         doc = dict(self.job.replay)
         doc.update(
             partial=bool(reasons),

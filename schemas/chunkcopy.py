@@ -155,7 +155,7 @@ class InputChunks:
                     self._rewrite(group, until)
                 break
             self._copy_next()
-        self.reader.close()
+        self.close()
 
     def close(self) -> None:
         self.reader.close()
