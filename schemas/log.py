@@ -28,6 +28,7 @@ from .chunks import ChunkColumns, ChunkError, iter_chunks, iter_ordered, ordered
 from .columns import flatten, to_columns
 from .errors import MotionlogError
 from .layout import decode_fixed
+from .syncbehind import SyncBehind
 from .types import encode, schema_text, typestore
 
 PROFILE = "ros2"
@@ -147,6 +148,7 @@ class LogWriter:
         if writer is None:
             writer = Writer(self._file, chunk_size=2**62, compression=compression)
         self._writer = writer
+        self._sync = SyncBehind(self._file.fileno())  # the disk keeps up as chunks close
         self._fast = chunkwrite.attach(self._writer)
         self._writer.start(profile=PROFILE, library=LIBRARY)
         self._chunk_size = chunk_size
@@ -361,6 +363,7 @@ class LogWriter:
             self._file.flush()
         except OSError as exc:
             raise self._failed(exc) from None
+        self._sync.written(self._file.tell())
         return counts
 
     def write_message(
@@ -380,6 +383,7 @@ class LogWriter:
             self._file.flush()
         except OSError as exc:
             raise self._failed(exc) from None
+        self._sync.written(self._file.tell())
         self._chunk_start = None
         self._last_flush = time.monotonic()
 
@@ -416,6 +420,7 @@ class LogWriter:
         try:
             self._writer.finish()
             self._file.flush()
+            self._sync.close()
             os.fsync(self._file.fileno())
             self._file.close()
         except OSError as exc:
@@ -430,6 +435,7 @@ class LogWriter:
         """Give up: remove an atomic output; a non-atomic one is finished so it stays valid."""
         if self.closed:
             return
+        self._sync.close()
         if self._atomic or self.broken is not None:
             self.closed = True
             try:

@@ -214,3 +214,27 @@ def test_chunk_copy_refuses_what_it_cannot_copy(recorded, tmp_path):
         w.write(cid, m.log_time, m.publish_time, m.data)
     with LogReader(bare) as log:
         assert "metadata lacks the catalogue's units" in copy_refusal(log)
+
+
+def test_sync_behind_writes_back_while_the_file_grows(tmp_path, monkeypatch):
+    import threading
+    import time
+
+    from motionlog.schemas import syncbehind
+    from motionlog.schemas.types import encode
+
+    monkeypatch.setattr(syncbehind, "SYNC_BEHIND_BYTES", 4096)
+    out = tmp_path / "out.mcap"
+    w = LogWriter(out, chunk_size=2048)
+    cid = w.add_channel("/imu/pelvis", c.IMU)
+    data = encode(build(c.IMU, {"stamp": 1}), c.IMU)
+    for i in range(2000):
+        w.write(cid, i, i, data)
+    deadline = time.monotonic() + 10
+    while w._sync.synced == 0 and time.monotonic() < deadline:
+        time.sleep(0.01)
+    assert w._sync.synced >= 4096  # written back by the thread, before close
+    w.close()
+    assert not any(t.name == "sync-behind" for t in threading.enumerate())
+    with LogReader(out) as r:
+        assert r.channels["/imu/pelvis"].count == 2000
