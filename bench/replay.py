@@ -10,7 +10,10 @@
    median is the baseline: the rate alone moves by 1.5x from run to run);
    ``ratio_to_raw_zenoh`` = the session's messages per second of the ``echo`` replay over
    the raw messages per second (copied inputs do not cross the bus; the ratio of bus
-   messages alone is printed beside it).
+   messages alone is printed beside it). The raw rate runs from the sink's first message
+   to its last, leaving out its processes' start; the ratio keeps the replay's whole wall
+   time (processes started, file closed), and a like-for-like ratio from the replay's
+   first played message is printed beside it.
 2. In-process: ``run_log`` of ``window_mean`` over the same log (no bus, no file; and
    with ``-o`` as ``motionlog process --in`` writes it).
 3. Live latency: samples published at 1 kHz with their send time as log_time -> ``echo``
@@ -152,6 +155,9 @@ def replay_echo(
     wall = time.perf_counter() - t
     return {
         "session_msgs_per_s": session / wall,  # the session replayed, whatever took the bus
+        # from the first message played: like the raw rate, which leaves out its start
+        "steady_msgs_per_s": session / (wall - res.startup_s),
+        "startup_s": res.startup_s,
         "cpu_us_per_msg": (_cpu() - cpu) / res.messages_played * 1e6,  # all processes
         "played": res.messages_played,
         "written": res.written,
@@ -399,6 +405,11 @@ def main() -> None:
         f"per second; bus messages per second: {full['msgs_per_s'] / raw['recv_msgs_per_s']:.2f}; "
         f"derived-only {derived['session_msgs_per_s'] / raw['recv_msgs_per_s']:.2f}; inputs "
         f"re-sent: {over_bus['session_msgs_per_s'] / raw['recv_msgs_per_s']:.2f})"
+    )
+    print(
+        f"like for like, both from their first message (the raw rate leaves out its processes' "
+        f"start; the echo replay's {full['startup_s']:.2f} s of start-up left out too): echo "
+        f"ratio {full['steady_msgs_per_s'] / raw['recv_msgs_per_s']:.2f}"
     )
     print(
         f"live sample -> echo -> subscriber: p50 {live['p50_us']:.0f} us, "

@@ -12,10 +12,10 @@ from __future__ import annotations
 
 import fnmatch
 import subprocess
-from collections.abc import Callable, Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from functools import cache
-from itertools import repeat
+from itertools import islice, repeat
 from pathlib import Path
 from typing import Any
 
@@ -23,6 +23,7 @@ import numpy as np
 
 from motionlog.schemas import catalogue
 from motionlog.schemas.bus import OrderedMerge, StreamEnd
+from motionlog.schemas.chunks import ChunkColumns, groups_in_order, joined_runs
 from motionlog.schemas.columns import build, rows
 from motionlog.schemas.errors import MotionlogError
 from motionlog.schemas.layout import encode_fixed
@@ -228,14 +229,9 @@ class StreamRunner:
             self.processed += 1
 
     def _batches(self, lt, rank, names, pt, data, out: list[Run]) -> None:
-        if len(rank) and rank[0] == rank[-1] and np.all(rank == rank[0]):
-            groups = [(int(rank[0]), None)]
-        else:  # topics in order of their first message in the run
-            ks, first = np.unique(rank, return_index=True)
-            groups = [(int(k), np.flatnonzero(rank == k)) for k in ks[np.argsort(first)]]
-        for k, sel in groups:
+        for k, sel in groups_in_order(rank):  # topics in order of their first message
             topic = names[k]
-            if sel is None:
+            if isinstance(sel, slice):
                 glt, gpt, gdata = lt, pt, data
             else:
                 glt, gpt, gdata = lt[sel], pt[sel], [data[i] for i in sel.tolist()]
@@ -508,19 +504,17 @@ class _Sink:
         copied = self.copier.counts if self.copier is not None else {}
         self.merge = OrderedMerge([t for t in self.cids if t not in copied])
         self.counts = dict.fromkeys(self.cids, 0)
+        self._channel_of = np.array([self.cids[t] for t in self.merge.names], dtype=np.int64)
         self._write = self.writer.write_batch if self.copier is None else self.copier.write_batch
 
-    def write(self, released: Iterable[tuple[int, str, Any]]) -> None:
-        """Released messages into the log's chunks at once (as the collector does)."""
-        cids, counts = self.cids, self.counts
-        ids, lts, pts, datas = [], [], [], []
-        for t, tp, (pt, d) in released:
-            ids.append(cids[tp])
-            lts.append(t)
-            pts.append(pt)
-            datas.append(d)
-            counts[tp] += 1
-        self._write(ids, lts, pts, datas)
+    def write(self, released: tuple[np.ndarray, np.ndarray, np.ndarray, list[bytes]]) -> None:
+        """Released messages (:meth:`OrderedMerge.ready_columns`) into the log's chunks at
+        once, as the collector does."""
+        lts, rank, pts, datas = released
+        if datas:
+            self._write(self._channel_of[rank], lts, pts, datas)
+            for k, c in zip(*np.unique(rank, return_counts=True), strict=True):
+                self.counts[self.merge.names[k]] += int(c)
 
     def abort(self) -> None:
         if self.copier is not None:
@@ -528,7 +522,7 @@ class _Sink:
         self.writer.abort()
 
     def write_ready(self) -> None:
-        self.write(self.merge.ready())
+        self.write(self.merge.ready_columns())
 
 
 def session_context(reader: Any, wanted: Iterable[str]) -> tuple[dict[str, bytes], dict]:
@@ -647,11 +641,13 @@ def _drive(
     read_topics = [t for t in reader.topics if t in consumed or t in set(played)]
     outputs = result.outputs
 
-    def route(items: list[Item]) -> None:
-        for lt, tp, pt, d in items:
-            outputs[tp].append((lt, pt, d))
-            for m in routes.get(tp, ()):
-                m.push(tp, lt, (pt, d))
+    def route(runs: list[Run]) -> None:
+        for r in runs:
+            outputs[r.topic].extend(
+                zip(r.log_time.tolist(), r.publish_time.tolist(), r.data, strict=True)
+            )
+            for m in routes.get(r.topic, ()):
+                m.push_columns(r.topic, r.log_time, r.publish_time, r.data)
 
     def pump(now: int | None) -> None:
         """Release what every stage may run now (``now``: the log's read position;
@@ -664,12 +660,12 @@ def _drive(
                         m.end(t, StreamEnd(True, "", 0))
                 else:
                     m.advance(t, now)
-            rel = [(t, tp, pt, d) for t, tp, (pt, d) in m.ready()]
-            if rel and not s.runner.failed:
-                route(s.runner.process(rel))
+            lt, rank, pt, data = m.ready_columns()
+            if data and not s.runner.failed:
+                route(s.runner.process_columns(lt, rank, m.names, pt, data))
             done = now is None and m.done
             if done and not s.runner.failed:
-                route(s.runner.end())
+                route(s.runner.end_columns())
             info = StreamEnd(not s.runner.failed, _stop_reason(s), s.runner.errors)
             bound = s.runner.bound(m.low())
             for t in s.output_topics:
@@ -688,26 +684,48 @@ def _drive(
                     sink.merge.advance(t, now)
             sink.write_ready()
 
+    # the log a run of chunks at a time (of batch_size messages where chunks cannot be read)
+    topic_of = {reader.channels[t].id: t for t in read_topics}
+    chunks = reader.raw_chunks(read_topics)
+    if chunks is None:
+        pieces = _message_runs(reader.raw_messages(read_topics), reader, batch_size)
+    else:
+        pieces = joined_runs(chunks)
     n = 0
     now = None
-    for m in reader.raw_messages(read_topics):
-        now = m.log_time
-        for dst in routes.get(m.topic, ()):
-            dst.push(m.topic, now, (m.publish_time, m.data))
-        n += 1
-        if n % batch_size == 0:
-            pump(now)
-            if progress is not None:
-                progress(batch_size)
-    if now is not None:
+    for cols in pieces:
+        if not len(cols):
+            continue
+        for cid, sel in groups_in_order(cols.channel):
+            topic = topic_of[cid]
+            lt, pt, data = cols.log_time[sel], cols.publish_time[sel], cols.pick(sel)
+            for dst in routes.get(topic, ()):
+                dst.push_columns(topic, lt, pt, data)
+        now = int(cols.log_time[-1])
+        n += len(cols)
         pump(now)
+        if progress is not None:
+            progress(len(cols))
     pump(None)
-    if progress is not None:
-        progress(n % batch_size)
     result.read = n
     for s in stages:
         result.errors[s.name] = s.runner.errors
         result.processed[s.name] = s.runner.processed
+
+
+def _message_runs(messages: Iterable[Any], reader: Any, size: int) -> Iterator[ChunkColumns]:
+    """Messages (in log-time order) as columns of ``size`` at most."""
+    ids = {t: info.id for t, info in reader.channels.items()}
+    it = iter(messages)
+    while part := list(islice(it, size)):
+        n = len(part)
+        yield ChunkColumns(
+            np.fromiter((m.log_time for m in part), np.int64, n),
+            np.fromiter((ids[m.topic] for m in part), np.int64, n),
+            np.fromiter((m.sequence for m in part), np.int64, n),
+            np.fromiter((m.publish_time for m in part), np.int64, n),
+            [m.data for m in part],
+        )
 
 
 def _stop_reason(s: Stage) -> str:
@@ -717,7 +735,7 @@ def _stop_reason(s: Stage) -> str:
 def _close_sink(sink: _Sink, reader: Any, stages: list[Stage], log: Path, derived_only: bool):
     """Drain, then write records the way the collector does (same bytes as a bus replay)."""
     merge = sink.merge
-    sink.write(merge.drain())
+    sink.write(merge.ready_columns(drain=True))
     reasons, errors = merge.end_report()
     if sink.copier is not None:
         sink.copier.finish(partial=bool(reasons))

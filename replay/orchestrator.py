@@ -97,6 +97,7 @@ class ReplayResult:
     died: list[str]
     wall_s: float
     log_span_s: float
+    startup_s: float = 0.0  # from the start to the first message played (processes ready)
 
 
 def plan(req: ReplayRequest) -> Plan:
@@ -354,6 +355,7 @@ class Replay:
                 )
                 monitor.start()
                 bar = _bar(player.total(), self.req.progress)
+                startup = time.monotonic() - t0
                 try:
                     player.play(self.stop_play, progress=bar.update if bar else None)
                 except KeyboardInterrupt:
@@ -376,8 +378,9 @@ class Replay:
         if interrupted:
             raise KeyboardInterrupt
         return ReplayResult(
-            played, written, partial, list(self.died.values()), time.monotonic() - t0, span
-        )
+            played, written, partial, list(self.died.values()), time.monotonic() - t0, span,
+            startup,
+        )  # fmt: skip
 
     def _monitor(self, session: Any, keys: busmod.KeyMap, stop: threading.Event) -> None:
         """Watch the processors; end the outputs of one that died so the rest can finish."""

@@ -15,11 +15,9 @@ from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass
 from typing import Any
 
-import numpy as np
-
 from motionlog.schemas import bus as busmod
 from motionlog.schemas.bus import WATERMARK_INTERVAL_NS, KeyMap, TopicPublisher
-from motionlog.schemas.chunks import ChunkColumns
+from motionlog.schemas.chunks import ChunkColumns, groups_in_order, joined_runs
 from motionlog.schemas.errors import MotionlogError
 from motionlog.schemas.log import LogReader
 
@@ -170,25 +168,19 @@ class Player:
         stop: threading.Event | None,
         progress: Callable[[int], None] | None,
     ) -> bool:
-        """As fast as possible, a run of chunks at a time (:func:`_runs`): each topic's
-        messages of a run leave as full batch samples (headers packed with numpy), then
-        every quiet topic gets a watermark at the run's last time (the chunk groups do not
-        overlap in time)."""
+        """As fast as possible, a run of chunks at a time
+        (:func:`~motionlog.schemas.chunks.joined_runs`): each topic's messages of a run
+        leave as full batch samples (headers packed with numpy), then every quiet topic
+        gets a watermark at the run's last time (the chunk groups do not overlap in
+        time)."""
         by_id = {self.reader.channels[t].id: self.pubs[t] for t in self.topics}
         pub_list = list(self.pubs.values())
-        for cols in _runs(chunks, PLAY_RUN):
+        for cols in joined_runs(chunks):
             n = len(cols)
             if not n:
                 continue
-            ch = cols.channel
-            if ch[0] == ch[-1] and np.all(ch == ch[0]):
-                groups = [(int(ch[0]), slice(None))]
-            else:
-                ids, first = np.unique(ch, return_index=True)
-                groups = [(int(c), np.flatnonzero(ch == c)) for c in ids[np.argsort(first)]]
-            for cid, sel in groups:
-                data = cols.data if isinstance(sel, slice) else [cols.data[i] for i in sel.tolist()]
-                by_id[cid].put_many(cols.log_time[sel], cols.publish_time[sel], data)
+            for cid, sel in groups_in_order(cols.channel):
+                by_id[cid].put_many(cols.log_time[sel], cols.publish_time[sel], cols.pick(sel))
             busmod.advance_lagging(pub_list, int(cols.log_time[-1]))
             self.sent += n
             if progress is not None:
@@ -196,22 +188,3 @@ class Player:
             if stop is not None and stop.is_set():
                 return False
         return True
-
-
-PLAY_RUN = 16384  # --max: messages gathered from consecutive chunks before they leave
-
-
-def _runs(chunks: Iterator[ChunkColumns], size: int) -> Iterator[ChunkColumns]:
-    """Consecutive chunks' columns joined into runs of at least ``size`` messages (the
-    chunks do not overlap in time, so a run stays in log-time order): fuller samples."""
-    parts: list[ChunkColumns] = []
-    count = 0
-    for cols in chunks:
-        if len(cols):
-            parts.append(cols)
-            count += len(cols)
-        if count >= size:
-            yield ChunkColumns.concat(parts)
-            parts, count = [], 0
-    if parts:
-        yield ChunkColumns.concat(parts)

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import struct
 import zlib
-from collections.abc import Iterator
+from collections.abc import Iterable, Iterator
 from dataclasses import dataclass
 from typing import BinaryIO
 
@@ -115,6 +115,14 @@ class ChunkColumns:
                 for f in ("log_time", "channel", "sequence", "publish_time"))  # fmt: skip
         return ChunkColumns(*cols, [d for p in parts for d in p.data])
 
+    def pick(self, rows: slice | np.ndarray) -> list[bytes]:
+        """The payloads of ``rows`` (a slice or an index array; all of them: the list
+        itself, not a copy)."""
+        if isinstance(rows, slice):
+            return self.data if rows == slice(None) else self.data[rows]
+        data = self.data
+        return [data[i] for i in rows.tolist()]
+
     def take(self, order: np.ndarray) -> ChunkColumns:
         """The rows in ``order``."""
         data = self.data
@@ -132,6 +140,35 @@ class ChunkColumns:
             zip(self.log_time.tolist(), self.channel.tolist(), self.sequence.tolist(),
                 self.publish_time.tolist(), self.data, strict=True)
         )  # fmt: skip
+
+
+RUN_MESSAGES = 16384  # what joined_runs gathers from consecutive chunks, at least
+
+
+def joined_runs(chunks: Iterable[ChunkColumns], size: int = RUN_MESSAGES) -> Iterator[ChunkColumns]:
+    """Consecutive chunks' columns joined into runs of at least ``size`` messages (the
+    chunk groups do not overlap in time, so a run stays in log-time order): fuller bus
+    samples for the player, fewer and larger processor calls in-process."""
+    parts: list[ChunkColumns] = []
+    count = 0
+    for cols in chunks:
+        if len(cols):
+            parts.append(cols)
+            count += len(cols)
+        if count >= size:
+            yield ChunkColumns.concat(parts)
+            parts, count = [], 0
+    if parts:
+        yield ChunkColumns.concat(parts)
+
+
+def groups_in_order(keys: np.ndarray) -> list[tuple[int, slice | np.ndarray]]:
+    """``(key, rows)`` for each key of ``keys`` in order of its first row; ``rows`` is an
+    index array, or ``slice(None)`` when one key fills them all (the common case)."""
+    if len(keys) and keys[0] == keys[-1] and np.all(keys == keys[0]):
+        return [(int(keys[0]), slice(None))]
+    uniq, first = np.unique(keys, return_index=True)
+    return [(int(k), np.flatnonzero(keys == k)) for k in uniq[np.argsort(first)]]
 
 
 def _chunk_data(f: BinaryIO, chunk: ChunkIndex) -> bytes:

@@ -123,6 +123,20 @@ def test_chain_in_process_matches_the_bus(log2, tmp_path):
     assert replay_record(local)["partial"] is False
 
 
+def test_in_process_reads_the_same_without_the_chunk_reader(log2, tmp_path, monkeypatch):
+    """run_log reads runs of chunks; where the fast reader cannot (raw_chunks None), runs of
+    batch_size messages from mcap's own reader: the same file either way."""
+    chain = ["window_mean", "tests.replay.procs:LagPair"]
+    fast = tmp_path / "fast.mcap"
+    ref = run_log(log2, chain, fast, copy_inputs=False)
+    monkeypatch.setattr(LogReader, "raw_chunks", lambda self, *a, **k: None)
+    for n in (7, 4096):
+        slow = tmp_path / f"slow{n}.mcap"
+        res = run_log(log2, chain, slow, batch_size=n, copy_inputs=False)
+        assert slow.read_bytes() == fast.read_bytes(), n
+        assert res.read == ref.read > 0
+
+
 def test_run_log_columns_and_errors(log2):
     res = run_log(log2, [("window_mean", {"window": 1})])
     cols = res.columns("/window_mean/imu/pelvis")
