@@ -552,8 +552,8 @@ def run_log(
 ) -> RunResult:
     """Run a chain of processors over a log in this process; later processors see earlier
     outputs. With ``out``, writes the same file ``motionlog replay -o`` writes (inputs +
-    derived channels, or derived only). ``batch_size`` caps how many merged input
-    messages are released at once (results must not depend on it); ``zstd_level`` the
+    derived channels, or derived only). ``batch_size`` caps how many input messages one
+    processor call gets (results must not depend on it); ``zstd_level`` the
     output's chunk compression, as the collector's; ``copy_inputs`` keeps a whole log's
     channels by copying its chunks where it can
     (:func:`~motionlog.schemas.chunkcopy.copyable`, as ``replay -o`` does)."""

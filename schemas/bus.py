@@ -848,10 +848,6 @@ class OrderedMerge:
         """Pop every releasable message as ``(log_time, topic, item)``."""
         return self._rows(self.ready_columns())
 
-    def drain(self) -> Iterator[tuple[int, str, Any]]:
-        """Everything still buffered, in order (used when a run is cut short)."""
-        return self._rows(self.ready_columns(drain=True))
-
     def _rows(self, released: tuple[np.ndarray, np.ndarray, np.ndarray, list[Any]]):
         lt, rank, _pt, items = released
         names = self.names
