@@ -6,7 +6,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from motionlog.schemas.bus import add_bus_args, bus_from_args, parse_params
+from motionlog.schemas.bus import add_bus_args, bus_from_args, parse_params, quick_exit
 from motionlog.schemas.errors import MotionlogError
 from motionlog.schemas.log import add_zstd_level_arg, check_zstd_level
 
@@ -112,7 +112,7 @@ def main(argv: list[str] | None = None) -> None:
         raise SystemExit(2) from None
     except KeyboardInterrupt:
         raise SystemExit(130) from None
-    raise SystemExit(code)
+    quick_exit(code)
 
 
 if __name__ == "__main__":

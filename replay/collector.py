@@ -31,6 +31,7 @@ from motionlog.schemas.bus import (
     OrderedMerge,
     SequenceCheck,
     StreamEnd,
+    quick_exit,
 )
 from motionlog.schemas.bus_guard import SampleGuard
 from motionlog.schemas.chunkcopy import InputChunks
@@ -276,7 +277,7 @@ def main(argv: list[str] | None = None) -> None:
     except _Stop:
         raise SystemExit(3) from None
     del record
-    raise SystemExit(0)
+    quick_exit(0)
 
 
 if __name__ == "__main__":

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import json
 import os
+import select
 import signal
 import socket
 import subprocess
@@ -413,9 +414,7 @@ class Replay:
         deadline = time.monotonic() + FINISH_GRACE_S if interrupted else None
         while collector.poll() is None:
             try:
-                collector.wait(timeout=0.05)  # returns as it exits (a sleep cost up to 50 ms)
-            except subprocess.TimeoutExpired:
-                pass
+                wait_exit(collector, 0.05)
             except KeyboardInterrupt:
                 interrupted = True
                 deadline = time.monotonic()
@@ -473,6 +472,24 @@ class Replay:
                 proc.wait(timeout=5)
             except subprocess.TimeoutExpired:
                 proc.kill()
+
+
+def wait_exit(proc: subprocess.Popen, timeout: float) -> None:
+    """Wait up to ``timeout`` s for ``proc`` to exit, waking the moment it does: a pidfd
+    where Linux has one (``Popen.wait``'s polling sleeps up to 50 ms past the exit, on the
+    path of every replay's end)."""
+    try:
+        fd = os.pidfd_open(proc.pid)
+    except (AttributeError, OSError):  # not Linux >= 5.3, or already reaped
+        try:
+            proc.wait(timeout=timeout)
+        except subprocess.TimeoutExpired:
+            pass
+        return
+    try:
+        select.select([fd], [], [], timeout)
+    finally:
+        os.close(fd)
 
 
 def stream_context(reader: LogReader, planned: list[PlannedProcessor]) -> dict[str, Any] | None:

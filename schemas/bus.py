@@ -35,12 +35,13 @@ import operator
 import os
 import queue
 import struct
+import sys
 import threading
 import time
 from collections import deque
 from collections.abc import Iterable, Iterator, Mapping
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, NoReturn
 
 import numpy as np
 
@@ -386,6 +387,15 @@ class TopicPublisher:
     def undeclare(self) -> None:
         self.flush()
         self._pub.undeclare()
+
+
+def quick_exit(code: int) -> NoReturn:
+    """End a bus child process (node, collector) whose session is closed and whose files
+    are written: flush stdio, then leave without the interpreter's teardown (~55 ms of
+    module clean-up with numpy and zenoh loaded, on the path of every replay's end)."""
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(code)
 
 
 def flush_stale(pubs: Iterable[TopicPublisher]) -> None:
