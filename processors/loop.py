@@ -503,8 +503,8 @@ class _Sink:
         self.copier = None if source is None else InputChunks(self.writer, source)
         copied = self.copier.counts if self.copier is not None else {}
         self.merge = OrderedMerge([t for t in self.cids if t not in copied])
-        self.counts = dict.fromkeys(self.cids, 0)
         self._channel_of = np.array([self.cids[t] for t in self.merge.names], dtype=np.int64)
+        self._totals = np.zeros(len(self.merge.names), dtype=np.int64)  # written, per name
         self._write = self.writer.write_batch if self.copier is None else self.copier.write_batch
 
     def write(self, released: tuple[np.ndarray, np.ndarray, np.ndarray, list[bytes]]) -> None:
@@ -513,8 +513,14 @@ class _Sink:
         lts, rank, pts, datas = released
         if datas:
             self._write(self._channel_of[rank], lts, pts, datas)
-            for k, c in zip(*np.unique(rank, return_counts=True), strict=True):
-                self.counts[self.merge.names[k]] += int(c)
+            self._totals += np.bincount(rank, minlength=len(self._totals))
+
+    def counts(self) -> dict[str, int]:
+        """Messages written per channel, in channel order (as the collector's record)."""
+        counts = dict.fromkeys(self.cids, 0)
+        counts.update(self.copier.counts if self.copier is not None else {})
+        counts.update(zip(self.merge.names, self._totals.tolist(), strict=True))
+        return counts
 
     def abort(self) -> None:
         if self.copier is not None:
@@ -739,7 +745,6 @@ def _close_sink(sink: _Sink, reader: Any, stages: list[Stage], log: Path, derive
     reasons, errors = merge.end_report()
     if sink.copier is not None:
         sink.copier.finish(partial=bool(reasons))
-        sink.counts.update(sink.copier.counts)
     records = {f"motionlog.processor.{s.name}": provenance(s.name, s.proc, s.binding, s.ctx)
                for s in stages}  # fmt: skip
     for doc in records.values():
@@ -753,7 +758,7 @@ def _close_sink(sink: _Sink, reader: Any, stages: list[Stage], log: Path, derive
         "partial": bool(reasons),
         "reasons": list(dict.fromkeys(reasons)),
         "message_errors": errors,
-        "counts": sink.counts,
+        "counts": sink.counts(),
     }
     w = sink.writer
     for name, doc in reader.metadata().items():

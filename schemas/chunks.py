@@ -125,13 +125,12 @@ class ChunkColumns:
 
     def take(self, order: np.ndarray) -> ChunkColumns:
         """The rows in ``order``."""
-        data = self.data
         return ChunkColumns(
             self.log_time[order],
             self.channel[order],
             self.sequence[order],
             self.publish_time[order],
-            [data[i] for i in order.tolist()],
+            self.pick(order),
         )
 
     def rows(self) -> list[tuple[int, int, int, int, bytes]]:
