@@ -3,9 +3,13 @@
 1. Throughput: a simulated session (default 10 min, no video) replayed ``--max`` into a new
    log through ``echo`` (inputs + derived, and ``--derived-only``), through ``window_mean``
    and through both; wall time of the whole ``replay`` (processes started, file closed)
-   against the session's span; and ``echo`` again with ``--no-copy-inputs`` (the inputs
-   re-sent to the collector and re-chunked, the path before chunk copying), the baseline of
-   the copy. Beside it, raw Zenoh pub/sub of the same payloads, one message per sample,
+   against the session's span, each the median of three runs; and ``echo`` again with
+   ``--no-copy-inputs`` (the inputs re-sent to the collector and re-chunked, the path before
+   chunk copying), the baseline of the copy. This process runs many replays, so it starts a
+   fork server first (replay/forkserver.py: each replay's processes are forked from one
+   warm interpreter, ~0.3 s less start-up each); ``echo`` once more with its processes
+   started anew, as a single ``motionlog replay`` starts them, is printed beside it.
+   Beside it, raw Zenoh pub/sub of the same payloads, one message per sample,
    between two processes (reliable, BLOCK, same hub/client topology), three times (the
    median is the baseline: the rate alone moves by 1.5x from run to run);
    ``ratio_to_raw_zenoh`` = the session's messages per second of the ``echo`` replay over
@@ -158,7 +162,7 @@ def replay_echo(
         # from the first message played: like the raw rate, which leaves out its start
         "steady_msgs_per_s": session / (wall - res.startup_s),
         "startup_s": res.startup_s,
-        "cpu_us_per_msg": (_cpu() - cpu) / res.messages_played * 1e6,  # all processes
+        "cpu_us_per_msg": (_cpu() - cpu + res.forked_cpu_s) / res.messages_played * 1e6,
         "played": res.messages_played,
         "written": res.written,
         "wall_s": wall,
@@ -166,6 +170,16 @@ def replay_echo(
         "x_realtime": res.log_span_s / wall,
         "partial": res.partial,
     }
+
+
+RUNS = 3  # each bus replay runs this many times; the median (by wall time) is reported
+
+
+def median_of(runs: int, fn, *args, **kwargs) -> dict:
+    """``fn(*args, **kwargs)`` ``runs`` times: the run of median wall time, with every wall
+    time under ``walls`` (one run's figure moves by +-10 % on an idle machine)."""
+    results = sorted((fn(*args, **kwargs) for _ in range(runs)), key=lambda r: r["wall_s"])
+    return dict(results[len(results) // 2], walls=[r["wall_s"] for r in results])
 
 
 def _cpu() -> float:
@@ -335,18 +349,26 @@ def main() -> None:
     if args.role == "latency":
         return role_latency(args.ep, args.n)
 
+    from motionlog.replay import forkserver
+
+    forkserver.start()  # this process runs many replays: it loads while the session is made
     with tempfile.TemporaryDirectory(prefix="bench-replay-") as tmp:
         tmp = Path(tmp)
         src = tmp / "session.mcap"
         t = time.perf_counter()
         make_session(src, args.minutes)
         sim_s = time.perf_counter() - t
-        full = replay_echo(src, tmp / "out.mcap", derived_only=False)
+        full = median_of(RUNS, replay_echo, src, tmp / "out.mcap", derived_only=False)
         # the same replay with the inputs sent over the bus and re-chunked (before chunk copy)
-        over_bus = replay_echo(src, tmp / "bus.mcap", derived_only=False, copy_inputs=False)
-        derived = replay_echo(src, tmp / "derived.mcap", derived_only=True)
-        wm = replay_echo(src, tmp / "wm.mcap", derived_only=False, procs=("window_mean",))
-        both = replay_echo(src, tmp / "both.mcap", False, procs=("echo", "window_mean"))
+        over_bus = median_of(RUNS, replay_echo, src, tmp / "bus.mcap", False, copy_inputs=False)
+        derived = median_of(RUNS, replay_echo, src, tmp / "derived.mcap", derived_only=True)
+        wm = median_of(RUNS, replay_echo, src, tmp / "wm.mcap", False, procs=("window_mean",))
+        both = median_of(RUNS, replay_echo, src, tmp / "both.mcap", False,
+                         procs=("echo", "window_mean"))  # fmt: skip
+        # as one `motionlog replay` runs: its processes started anew, not forked
+        os.environ["MOTIONLOG_FORKSERVER"] = "0"
+        anew = median_of(RUNS, replay_echo, src, tmp / "anew.mcap", derived_only=False)
+        del os.environ["MOTIONLOG_FORKSERVER"]
         local = in_process(src, None)
         local_file = in_process(src, tmp / "local.mcap")
         local_kept = in_process(src, tmp / "local_kept.mcap", derived_only=False)
@@ -385,11 +407,14 @@ def main() -> None:
         ("echo, --derived-only", derived),
         ("window_mean, inputs+derived", wm),
         ("echo+window_mean, inputs+derived", both),
+        ("echo, inputs+derived, processes started anew (no fork server)", anew),
     ):
+        walls = "/".join(f"{w:.2f}" for w in r["walls"])
         print(
             f"replay --max through {name}: {r['played']:,} played on the bus, "
             f"{r['msgs_per_s']:,.0f} msg/s, "
-            f"{r['x_realtime']:.0f}x real time ({r['wall_s']:.1f} s, {r['written']} written; "
+            f"{r['x_realtime']:.0f}x real time (median of {walls} s; {r['written']} written; "
+            f"start-up {r['startup_s']:.2f} s; "
             f"{r['cpu_us_per_msg']:.1f} us CPU per played message, all processes)"
             + (" PARTIAL (see the file's motionlog.replay reasons)" if r["partial"] else "")
         )

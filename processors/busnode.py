@@ -17,7 +17,6 @@ import base64
 import json
 import os
 import sys
-import threading
 import time
 import traceback
 from collections.abc import Mapping
@@ -85,7 +84,7 @@ class ProcessorNode:
 
     def run(self) -> int:
         if self.opts.parent_pid:
-            _watch_parent(self.opts.parent_pid)
+            busmod.watch_parent(self.opts.parent_pid, lambda: os._exit(1))
         session = busmod.open_session(self.opts.bus, hub=False)
         try:
             return self._serve(session)
@@ -258,15 +257,3 @@ class ProcessorNode:
         for pub in out_pubs:
             pub.end(complete, reason, runner.errors)
         return 0 if ok else FAIL_FAST_EXIT
-
-
-def _watch_parent(pid: int) -> None:
-    """Exit when the process that started us is gone (so no node outlives a replay)."""
-
-    def watch() -> None:
-        while True:
-            time.sleep(0.5)
-            if os.getppid() != pid:
-                os._exit(1)
-
-    threading.Thread(target=watch, daemon=True, name="parent-watch").start()

@@ -228,20 +228,6 @@ class Collector:
                 writer.add_attachment(name, "application/octet-stream", Path(path).read_bytes())
 
 
-def _watch_parent(pid: int, collector: Collector) -> None:
-    """If the replay that started us dies, stop and leave a closed, partial file."""
-    import os
-    import threading
-    import time
-
-    def watch() -> None:
-        while os.getppid() == pid:
-            time.sleep(0.5)
-        collector.request_stop()
-
-    threading.Thread(target=watch, daemon=True, name="parent-watch").start()
-
-
 def main(argv: list[str] | None = None) -> None:
     argv = sys.argv[1:] if argv is None else argv
     if len(argv) != 1:
@@ -251,7 +237,7 @@ def main(argv: list[str] | None = None) -> None:
     doc = json.loads(Path(argv[0]).read_text())
     collector = Collector(job)
     if doc.get("parent_pid"):
-        _watch_parent(int(doc["parent_pid"]), collector)
+        busmod.watch_parent(int(doc["parent_pid"]), collector.request_stop)
     signal.signal(signal.SIGTERM, collector.request_stop)
     signal.signal(signal.SIGUSR1, collector.request_abort)
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the replay decides when to stop

@@ -44,6 +44,7 @@ from motionlog.schemas.errors import MotionlogError
 from motionlog.schemas.log import OUTPUT_ZSTD_LEVEL, LogReader, check_writable
 from motionlog.schemas.outputs import guard_outputs
 
+from . import forkserver
 from .collector import CollectorJob
 from .player import Player, PlayOptions, select_topics
 
@@ -99,6 +100,7 @@ class ReplayResult:
     wall_s: float
     log_span_s: float
     startup_s: float = 0.0  # from the start to the first message played (processes ready)
+    forked_cpu_s: float = 0.0  # CPU of the processes the fork server started (not children)
 
 
 def plan(req: ReplayRequest) -> Plan:
@@ -193,7 +195,7 @@ class Replay:
     def __init__(self, req: ReplayRequest, plan_: Plan) -> None:
         self.req = req
         self.plan = plan_
-        self.children: dict[str, subprocess.Popen] = {}
+        self.children: dict[str, subprocess.Popen | forkserver.ForkedProcess] = {}
         self.tokens: set[str] = set()
         self.lost: set[str] = set()
         self.died: dict[str, str] = {}
@@ -260,6 +262,13 @@ class Replay:
         env["PYTHONPATH"] = os.pathsep.join(p or os.getcwd() for p in sys.path)
         if self.secret is not None:  # never on the command line (ps shows it)
             env[busmod.SECRET_ENV] = self.secret
+        server = forkserver.running()
+        if server is not None:
+            try:
+                self.children[name] = server.spawn(argv, env, f"ml {name}")
+                return
+            except OSError:  # the server is gone: start the process anew
+                pass
         self.children[name] = subprocess.Popen(
             [sys.executable, *argv], env=env, start_new_session=True, stdin=subprocess.DEVNULL
         )
@@ -378,9 +387,10 @@ class Replay:
             self._tmp.cleanup()
         if interrupted:
             raise KeyboardInterrupt
+        forked = sum(p.cpu_s for p in self.children.values() if hasattr(p, "cpu_s"))
         return ReplayResult(
             played, written, partial, list(self.died.values()), time.monotonic() - t0, span,
-            startup,
+            startup, forked,
         )  # fmt: skip
 
     def _monitor(self, session: Any, keys: busmod.KeyMap, stop: threading.Event) -> None:
@@ -474,10 +484,13 @@ class Replay:
                 proc.kill()
 
 
-def wait_exit(proc: subprocess.Popen, timeout: float) -> None:
-    """Wait up to ``timeout`` s for ``proc`` to exit, waking the moment it does: a pidfd
-    where Linux has one (``Popen.wait``'s polling sleeps up to 50 ms past the exit, on the
-    path of every replay's end)."""
+def wait_exit(proc: subprocess.Popen | forkserver.ForkedProcess, timeout: float) -> None:
+    """Wait up to ``timeout`` s for ``proc`` to exit, waking the moment it does: on a forked
+    process's status socket, or a pidfd where Linux has one (``Popen.wait``'s polling sleeps
+    up to 50 ms past the exit, on the path of every replay's end)."""
+    if isinstance(proc, forkserver.ForkedProcess):
+        select.select([proc], [], [], timeout)
+        return
     try:
         fd = os.pidfd_open(proc.pid)
     except (AttributeError, OSError):  # not Linux >= 5.3, or already reaped

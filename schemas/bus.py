@@ -34,12 +34,13 @@ import json
 import operator
 import os
 import queue
+import select
 import struct
 import sys
 import threading
 import time
 from collections import deque
-from collections.abc import Iterable, Iterator, Mapping
+from collections.abc import Callable, Iterable, Iterator, Mapping
 from dataclasses import dataclass, field
 from typing import Any, NoReturn
 
@@ -396,6 +397,38 @@ def quick_exit(code: int) -> NoReturn:
     sys.stdout.flush()
     sys.stderr.flush()
     os._exit(code)
+
+
+def watch_parent(pid: int, on_exit: Callable[[], None]) -> None:
+    """Call ``on_exit`` from a daemon thread as soon as process ``pid`` (the replay that
+    started this bus child) has ended. It watches that pid, not the parent: a fork server
+    (:mod:`motionlog.replay.forkserver`) is the parent of the replay's children. A pidfd
+    wakes the moment it ends where Linux has one; elsewhere the pid is polled every 0.5 s."""
+
+    def watch() -> None:
+        try:
+            fd = os.pidfd_open(pid)
+        except ProcessLookupError:
+            fd = None
+        except (AttributeError, OSError):
+            while _alive(pid):
+                time.sleep(0.5)
+            fd = None
+        if fd is not None:
+            select.select([fd], [], [])
+        on_exit()
+
+    threading.Thread(target=watch, daemon=True, name="parent-watch").start()
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
 
 
 def flush_stale(pubs: Iterable[TopicPublisher]) -> None:

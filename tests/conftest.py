@@ -13,6 +13,15 @@ SHARED_DATA = ROOT.parent / "shared" / "data"
 MOTIONLOG = [sys.executable, "-m", "motionlog"]
 
 
+@pytest.fixture(scope="session", autouse=True)
+def fork_server():
+    """The replays this process runs fork their processes from one warm server, as a
+    notebook's would (replay/forkserver.py); CLI tests start theirs anew."""
+    from motionlog.replay import forkserver
+
+    return forkserver.start()
+
+
 @pytest.fixture
 def shared_data() -> Path:
     if not SHARED_DATA.is_dir():

@@ -140,6 +140,18 @@ def test_live_recording_refuses_malformed_outputs(tmp_path):
     assert sink.guard.rejected == {"/echo/imu/pelvis": {"no attachment": 1}}
 
 
+def _descendants(pid: int) -> list[int]:
+    kids = [int(k) for k in open(f"/proc/{pid}/task/{pid}/children").read().split()]
+    return kids + [d for k in kids for d in _descendants(k)]
+
+
+def _names(pid: int) -> set[str]:
+    """The process's name and its ``-m`` module, if any."""
+    comm = open(f"/proc/{pid}/comm").read().strip()
+    argv = open(f"/proc/{pid}/cmdline", "rb").read().decode().split("\0")
+    return {comm, *(a.removeprefix("motionlog.") for a in argv)}
+
+
 def test_killed_collector_stops_the_replay_at_once_and_names_what_it_left(tmp_path):
     log = write_log(tmp_path / "long.mcap", seconds=12.0, seed=4)
     out, port = tmp_path / "out.mcap", free_port()
@@ -147,9 +159,8 @@ def test_killed_collector_stops_the_replay_at_once_and_names_what_it_left(tmp_pa
     try:
         _wait_partial(out, proc)
         time.sleep(3.0)  # a few chunks of log time written
-        kids = open(f"/proc/{proc.pid}/task/{proc.pid}/children").read().split()
-        cmdlines = {int(k): open(f"/proc/{k}/cmdline", "rb").read() for k in kids}
-        collector = next(k for k, cmd in cmdlines.items() if b"replay.collector" in cmd)
+        kids = _descendants(proc.pid)  # the fork server's children, or the replay's own
+        collector = next(k for k in kids if _names(k) & {"ml collector", "replay.collector"})
         t0 = time.monotonic()
         os.kill(collector, signal.SIGKILL)
         _, err = proc.communicate(timeout=30)
