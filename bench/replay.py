@@ -5,10 +5,10 @@
    and through both; wall time of the whole ``replay`` (processes started, file closed)
    against the session's span, each the median of three runs; and ``echo`` again with
    ``--no-copy-inputs`` (the inputs re-sent to the collector and re-chunked, the path before
-   chunk copying), the baseline of the copy. This process runs many replays, so it starts a
-   fork server first (replay/forkserver.py: each replay's processes are forked from one
-   warm interpreter, ~0.3 s less start-up each); ``echo`` once more with its processes
-   started anew, as a single ``motionlog replay`` starts them, is printed beside it.
+   chunk copying), the baseline of the copy. Each replay's processes are forked from a
+   fork server (replay/forkserver.py), made by the first replay as ``motionlog replay``
+   makes it; ``echo`` once more with its processes started anew (``MOTIONLOG_FORKSERVER=0``,
+   the path before it) is printed beside it.
    Beside it, raw Zenoh pub/sub of the same payloads, one message per sample,
    between two processes (reliable, BLOCK, same hub/client topology), three times (the
    median is the baseline: the rate alone moves by 1.5x from run to run);
@@ -349,9 +349,6 @@ def main() -> None:
     if args.role == "latency":
         return role_latency(args.ep, args.n)
 
-    from motionlog.replay import forkserver
-
-    forkserver.start()  # this process runs many replays: it loads while the session is made
     with tempfile.TemporaryDirectory(prefix="bench-replay-") as tmp:
         tmp = Path(tmp)
         src = tmp / "session.mcap"

@@ -2,11 +2,12 @@
 
 A new ``python -m motionlog.processors.node`` spends ~0.2-0.3 s of CPU before it can take a
 message (the interpreter, numpy, zenoh, the ROS type store), and a replay starts one per
-processor plus the collector. Where one process runs several replays (a notebook, a test
-suite, a benchmark), :func:`start` gives it a :class:`ForkServer`: one process that has
-imported all of that once (and never opened a Zenoh session, whose runtime threads would
-not survive a fork), which the orchestrator then uses (:func:`running`) for every replay's
-processes instead of starting them anew. Each :meth:`ForkServer.spawn` forks it
+processor plus the collector. A :class:`ForkServer` has loaded all of that once (and never
+opened a Zenoh session, whose runtime threads would not survive a fork); the orchestrator
+forks every replay's processes from it (:func:`for_replay`). In a process that never
+opened a session the server is a fork of that process, made just before the orchestrator
+opens its own; a process that did (a test suite, a benchmark) calls :func:`start` early for
+one started as a new interpreter. Each :meth:`ForkServer.spawn` forks it
 into a new process that runs a module's ``main()`` with the caller's arguments, environment,
 working directory and standard streams (passed as file descriptors, so output goes where the
 caller's goes now). A fork starts in a few milliseconds.
@@ -101,24 +102,49 @@ class ForkedProcess:
 class ForkServer:
     """One warm process that forks the replay's children (see the module docstring)."""
 
-    def __init__(self) -> None:
+    def __init__(self, fork: bool = False) -> None:
+        """A new server: a new interpreter, or with ``fork`` a copy of this process (which
+        must never have opened a Zenoh session: ``bus.fork_safe()``), which then has most of
+        the imports already."""
         ours, theirs = socket.socketpair(socket.AF_UNIX, socket.SOCK_SEQPACKET)
-        env = dict(os.environ)
-        env["PYTHONPATH"] = os.pathsep.join(p or os.getcwd() for p in sys.path)
-        self._proc = subprocess.Popen(
-            [sys.executable, "-m", "motionlog.replay.forkserver", str(theirs.fileno())],
-            pass_fds=(theirs.fileno(),),
-            env=env,
-            stdin=subprocess.DEVNULL,
-            start_new_session=True,  # a Ctrl-C at the terminal is the orchestrator's to handle
-        )
+        self._proc: subprocess.Popen | None = None
+        self._pid = 0
+        if fork:
+            self._pid = os.fork()
+            if self._pid == 0:
+                ours.close()
+                os.setsid()  # a Ctrl-C at the terminal is the orchestrator's to handle
+                code = 1
+                try:
+                    _load_and_serve(theirs)
+                    code = 0
+                finally:
+                    os._exit(code)
+        else:
+            env = dict(os.environ)
+            env["PYTHONPATH"] = os.pathsep.join(p or os.getcwd() for p in sys.path)
+            self._proc = subprocess.Popen(
+                [sys.executable, "-m", "motionlog.replay.forkserver", str(theirs.fileno())],
+                pass_fds=(theirs.fileno(),),
+                env=env,
+                stdin=subprocess.DEVNULL,
+                start_new_session=True,  # as above
+            )
         theirs.close()
         self._sock = ours
         self._lock = threading.Lock()  # replays may spawn from several threads
         self._ready = False
+        self._exited = False
 
     def alive(self) -> bool:
-        return self._proc.poll() is None
+        if self._proc is not None:
+            return self._proc.poll() is None
+        if not self._exited:
+            try:
+                self._exited = os.waitpid(self._pid, os.WNOHANG)[0] != 0
+            except ChildProcessError:
+                self._exited = True
+        return not self._exited
 
     def ready(self) -> bool:
         """Loaded and forking (it says so once, after its imports)."""
@@ -153,6 +179,8 @@ class ForkServer:
 
     def close(self) -> None:
         self._sock.close()  # the server reads the end and leaves
+        if self._proc is None:
+            return  # a forked server: it leaves on its own (and the kernel reaps it with us)
         try:
             self._proc.wait(timeout=5)
         except subprocess.TimeoutExpired:
@@ -166,28 +194,38 @@ _shared_lock = threading.Lock()
 def start() -> ForkServer | None:
     """Start this process's fork server (once; it loads in the background) for the replays
     that follow; None where there can be none (no ``fork``; ``MOTIONLOG_FORKSERVER=0``).
-    Worth it where one process runs several replays: a notebook, a test suite, a benchmark.
-    A single ``motionlog replay`` starts its processes anew, in parallel."""
+    For a process that runs several replays after opening Zenoh sessions of its own (a test
+    suite, a benchmark): otherwise :func:`for_replay` makes one when it is first needed."""
+    return _get(lambda: ForkServer())
+
+
+def for_replay() -> ForkServer | None:
+    """The server a replay's processes come from: the loaded one; else, in a process that
+    never opened a Zenoh session (``motionlog replay``, a fresh notebook), a new one forked
+    from this process, which has imported most of what they need (the orchestrator calls
+    this before it opens its own session); else None (they start anew, in parallel)."""
+    server = _shared
+    if server is not None and _enabled() and server.ready():
+        return server
+    from motionlog.schemas.bus import fork_safe
+
+    if server is None and fork_safe() and threading.active_count() == 1:
+        return _get(lambda: ForkServer(fork=True))
+    return None
+
+
+def _get(make) -> ForkServer | None:
     global _shared
     if not _enabled():
         return None
     with _shared_lock:
         if _shared is None or not _shared.alive():
             try:
-                _shared = ForkServer()
+                _shared = make()
             except OSError:
                 return None
             atexit.register(_shared.close)
         return _shared
-
-
-def running() -> ForkServer | None:
-    """The fork server, if :func:`start` started one and it has loaded; else None (the
-    caller starts its processes as usual)."""
-    server = _shared
-    if server is None or not _enabled() or not server.ready():
-        return None
-    return server
 
 
 def _enabled() -> bool:
@@ -307,8 +345,7 @@ def _set_name(name: str) -> None:
         pass
 
 
-def main() -> None:
-    control = socket.socket(fileno=int(sys.argv[1]))
+def _load_and_serve(control: socket.socket) -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the caller stops the children
     for name in PRELOAD:
         importlib.import_module(name)
@@ -317,6 +354,10 @@ def main() -> None:
     typestore()  # ~0.1 s per process otherwise (the schema texts, the codecs)
     control.send(_READY)
     serve(control)
+
+
+def main() -> None:
+    _load_and_serve(socket.socket(fileno=int(sys.argv[1])))
 
 
 if __name__ == "__main__":

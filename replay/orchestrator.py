@@ -205,6 +205,7 @@ class Replay:
         self.stop_play = threading.Event()  # set when the collector dies mid-replay
         self.collector_lost: str | None = None
         # the bus admits only this session's nodes: a secret per replay, handed to children
+        self._server: forkserver.ForkServer | None = None
         self.secret = busmod.session_secret(req.bus)
         if self.secret is None and not req.attach:
             self.secret = busmod.new_secret()
@@ -262,7 +263,7 @@ class Replay:
         env["PYTHONPATH"] = os.pathsep.join(p or os.getcwd() for p in sys.path)
         if self.secret is not None:  # never on the command line (ps shows it)
             env[busmod.SECRET_ENV] = self.secret
-        server = forkserver.running()
+        server = self._server
         if server is not None:
             try:
                 self.children[name] = server.spawn(argv, env, f"ml {name}")
@@ -297,6 +298,7 @@ class Replay:
     def run(self) -> ReplayResult:
         t0 = time.monotonic()
         hub_bus, child_bus = self._hub_bus()
+        self._server = forkserver.for_replay()  # before our session: a fork must precede it
         session = busmod.open_session(hub_bus, hub=True)
         keys = hub_bus.keys
         interrupted = False

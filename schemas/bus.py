@@ -228,14 +228,25 @@ def bus_auth(cfg: Any, bus: BusConfig, hub: bool) -> str | None:
     return path
 
 
+_opened = False  # this process has opened a Zenoh session (see fork_safe)
+
+
+def fork_safe() -> bool:
+    """Whether a fork of this process could still use Zenoh: it never opened a session here
+    (Zenoh's runtime threads, started with the first session, do not survive a fork)."""
+    return not _opened
+
+
 def open_session(bus: BusConfig, *, hub: bool) -> Any:
     """Open a Zenoh session, turning failures into one line naming the endpoints."""
     import zenoh
 
+    global _opened
     dictionary = None
     try:
         cfg = bus.zenoh_config(hub)
         dictionary = bus_auth(cfg, bus, hub)
+        _opened = True
         return zenoh.open(cfg)
     except MotionlogError:
         raise

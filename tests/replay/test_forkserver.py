@@ -92,3 +92,29 @@ def test_a_replay_writes_the_same_file_forked_or_started_anew(server, tmp_path, 
     anew, res = run(tmp_path / "anew.mcap", "test/fork/b")
     assert res.forked_cpu_s == 0
     assert forked == anew
+
+
+def test_a_fresh_process_forks_its_server_from_itself(tmp_path):
+    """`motionlog replay` in a new process: no server yet, no Zenoh session opened, so the
+    orchestrator forks one from itself before it opens its own."""
+    src = write_log(tmp_path / "in.mcap", seconds=2.0, seed=3)
+    script = (
+        "from motionlog.replay.orchestrator import ReplayRequest, replay\n"
+        "from motionlog.replay.player import PlayOptions\n"
+        "from motionlog.schemas.bus import BusConfig\n"
+        "import sys\n"
+        "req = ReplayRequest(sys.argv[1], sys.argv[2], ['echo'], play=PlayOptions(rate=None),\n"
+        "                    bus=BusConfig(prefix='test/fork/fresh'), progress=False)\n"
+        "res = replay(req)\n"
+        "print(res.forked_cpu_s > 0, res.partial)\n"
+    )
+    outs = {}
+    for fs in ("1", "0"):
+        out = tmp_path / f"out{fs}.mcap"
+        env = dict(os.environ, MOTIONLOG_FORKSERVER=fs)
+        res = subprocess.run([sys.executable, "-c", script, str(src), str(out)], env=env,
+                             capture_output=True, text=True, timeout=120)  # fmt: skip
+        assert res.returncode == 0, res.stderr
+        assert res.stdout.split() == [str(fs == "1"), "False"]
+        outs[fs] = hashlib.sha256(out.read_bytes()).hexdigest()
+    assert outs["1"] == outs["0"]
