@@ -10,8 +10,9 @@
    makes it; ``echo`` once more with its processes started anew (``MOTIONLOG_FORKSERVER=0``,
    the path before it) is printed beside it.
    Beside it, raw Zenoh pub/sub of the same payloads, one message per sample,
-   between two processes (reliable, BLOCK, same hub/client topology), three times (the
-   median is the baseline: the rate alone moves by 1.5x from run to run);
+   between two processes (reliable, BLOCK, same hub/client topology), three times, in turns
+   with the three ``echo`` runs (the medians are compared: the rate alone moves by 1.5x from
+   run to run, and the machine's speed drifts within one);
    ``ratio_to_raw_zenoh`` = the session's messages per second of the ``echo`` replay over
    the raw messages per second (copied inputs do not cross the bus; the ratio of bus
    messages alone is printed beside it). The raw rate runs from the sink's first message
@@ -176,9 +177,14 @@ RUNS = 3  # each bus replay runs this many times; the median (by wall time) is r
 
 
 def median_of(runs: int, fn, *args, **kwargs) -> dict:
-    """``fn(*args, **kwargs)`` ``runs`` times: the run of median wall time, with every wall
-    time under ``walls`` (one run's figure moves by +-10 % on an idle machine)."""
-    results = sorted((fn(*args, **kwargs) for _ in range(runs)), key=lambda r: r["wall_s"])
+    """``fn(*args, **kwargs)`` ``runs`` times: see :func:`_median`."""
+    return _median([fn(*args, **kwargs) for _ in range(runs)])
+
+
+def _median(results: list[dict]) -> dict:
+    """The run of median wall time, with every wall time under ``walls`` (one run's figure
+    moves by +-10 % on an idle machine)."""
+    results = sorted(results, key=lambda r: r["wall_s"])
     return dict(results[len(results) // 2], walls=[r["wall_s"] for r in results])
 
 
@@ -355,7 +361,16 @@ def main() -> None:
         t = time.perf_counter()
         make_session(src, args.minutes)
         sim_s = time.perf_counter() - t
-        full = median_of(RUNS, replay_echo, src, tmp / "out.mcap", derived_only=False)
+        topics, data, _ = read_payloads(src)
+        # the ratio's two rates, measured in turns (the machine's speed drifts over a run;
+        # the raw rate alone moved by 1.5x between runs): the median of three each
+        fulls, raws = [], []
+        for _ in range(RUNS):
+            fulls.append(replay_echo(src, tmp / "out.mcap", derived_only=False))
+            raws.append(raw_throughput(topics, data))
+        full = _median(fulls)
+        raws.sort(key=lambda r: r["recv_msgs_per_s"])
+        raw = raws[len(raws) // 2]
         # the same replay with the inputs sent over the bus and re-chunked (before chunk copy)
         over_bus = median_of(RUNS, replay_echo, src, tmp / "bus.mcap", False, copy_inputs=False)
         derived = median_of(RUNS, replay_echo, src, tmp / "derived.mcap", derived_only=True)
@@ -369,11 +384,6 @@ def main() -> None:
         local = in_process(src, None)
         local_file = in_process(src, tmp / "local.mcap")
         local_kept = in_process(src, tmp / "local_kept.mcap", derived_only=False)
-        topics, data, _ = read_payloads(src)
-        # the raw rate moves by 1.5x from run to run: the median of three, all printed
-        raws = sorted((raw_throughput(topics, data) for _ in range(3)),
-                      key=lambda r: r["recv_msgs_per_s"])  # fmt: skip
-        raw = raws[1]
         imu = next(d for tp, d in zip(topics, data, strict=True) if tp == "/imu/pelvis")
         rtt = raw_round_trip(args.latency_samples, imu)
         live = live_latency(args.latency_samples, imu)

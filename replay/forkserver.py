@@ -209,9 +209,21 @@ def for_replay() -> ForkServer | None:
         return server
     from motionlog.schemas.bus import fork_safe
 
-    if server is None and fork_safe() and threading.active_count() == 1:
+    if server is None and fork_safe() and _only_thread():
         return _get(lambda: ForkServer(fork=True))
     return None
+
+
+def _only_thread() -> bool:
+    """Whether this is the process's one thread (a fork copies only the caller's: locks held
+    by others would stay held); tqdm's monitor, left by an earlier progress bar, is
+    stopped first (the next bar starts another)."""
+    bar = sys.modules.get("tqdm")
+    monitor = getattr(getattr(bar, "tqdm", None), "monitor", None)
+    if monitor is not None:
+        monitor.exit()
+        bar.tqdm.monitor = None
+    return threading.active_count() == 1
 
 
 def _get(make) -> ForkServer | None:
