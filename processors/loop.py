@@ -28,12 +28,12 @@ from motionlog.schemas.columns import build, rows
 from motionlog.schemas.errors import MotionlogError
 from motionlog.schemas.layout import encode_fixed
 from motionlog.schemas.log import OUTPUT_ZSTD_LEVEL
+from motionlog.schemas.replay_output import finish_output, replay_record
 from motionlog.schemas.types import decode, encode
 
 from .base import Batch, Binding, Context, Processor, bind, legacy_setup, make_context
 
 MAX_BATCH = 4096
-REPLAY_RECORD = "motionlog.replay"
 # (log_time, topic, publish_time, data): a released input or an encoded output
 Item = tuple[int, str, int, bytes]
 Reporter = Callable[[str, int, BaseException], None]
@@ -749,29 +749,13 @@ def _close_sink(sink: _Sink, reader: Any, stages: list[Stage], log: Path, derive
                for s in stages}  # fmt: skip
     for doc in records.values():
         doc["attached"] = False
-    record = {
+    base = {
         "source": log.name,
         "processors": [s.name for s in stages],
         "derived_only": derived_only,
         "start": reader.start_time,
         "end": reader.end_time,
-        "partial": bool(reasons),
-        "reasons": list(dict.fromkeys(reasons)),
-        "message_errors": errors,
-        "counts": sink.counts(),
     }
-    w = sink.writer
-    for name, doc in reader.metadata().items():
-        if name != REPLAY_RECORD and name not in records:
-            w.add_metadata(name, doc)
-    attached = set(reader.attachments())
-    for name, (media_type, data) in reader.attachments().items():
-        w.add_attachment(name, media_type, data)
-    for name, path in model_attachments(s.proc for s in stages):  # attach_model processors
-        if name not in attached:
-            attached.add(name)
-            w.add_attachment(name, "application/octet-stream", path.read_bytes())
-    for name, doc in records.items():
-        w.add_metadata(name, doc)
-    w.add_metadata(REPLAY_RECORD, record)
-    w.close()
+    record = replay_record(base, reasons, errors, sink.counts())  # fmt: skip
+    models = model_attachments(s.proc for s in stages)  # attach_model processors
+    finish_output(sink.writer, reader, records, record, models)

@@ -38,8 +38,7 @@ from motionlog.schemas.chunkcopy import InputChunks
 from motionlog.schemas.errors import MotionlogError
 from motionlog.schemas.framing import BATCH
 from motionlog.schemas.log import OUTPUT_ZSTD_LEVEL, LogReader, LogWriter
-
-REPLAY_RECORD = "motionlog.replay"
+from motionlog.schemas.replay_output import finish_output, replay_record
 
 
 @dataclass
@@ -184,12 +183,14 @@ class Collector:
             counts = dict.fromkeys((c[0] for c in job.channels), 0)  # channel order, as run_log's
             counts.update(copier.counts if copier is not None else {})
             counts.update(zip(merge.names, totals.tolist(), strict=True))
-            record = self._replay_record(reasons, errors, counts)
-            self._copy_source(writer)
-            for name, doc in job.records.items():
-                writer.add_metadata(name, doc)
-            writer.add_metadata(REPLAY_RECORD, record)
-            writer.close()
+            record = replay_record(job.replay, reasons, errors, counts)
+            if self.guard.rejected:  # only when something was refused (same bytes as run_log)
+                record["rejected"] = self.guard.rejected
+            if job.source:
+                with LogReader(job.source) as source:
+                    finish_output(writer, source, job.records, record, job.attach)
+            else:
+                finish_output(writer, None, job.records, record, job.attach)
             self.written = sum(counts.values())
             return record
         except BaseException:
@@ -197,35 +198,6 @@ class Collector:
                 copier.close()
             writer.abort()
             raise
-
-    def _replay_record(
-        self, reasons: list[str], errors: dict[str, int], counts: dict[str, int]
-    ) -> dict[str, Any]:
-        doc = dict(self.job.replay)
-        doc.update(
-            partial=bool(reasons),
-            reasons=list(dict.fromkeys(reasons)),
-            message_errors=errors,
-            counts=counts,
-        )
-        if self.guard.rejected:  # only when something was refused (same bytes as run_log)
-            doc["rejected"] = self.guard.rejected
-        return doc
-
-    def _copy_source(self, writer: LogWriter) -> None:
-        have: set[str] = set()
-        if self.job.source:
-            with LogReader(self.job.source) as reader:
-                for name, doc in reader.metadata().items():
-                    if name != REPLAY_RECORD and name not in self.job.records:
-                        writer.add_metadata(name, doc)
-                have = set(reader.attachments())
-                for name, (media_type, data) in reader.attachments().items():
-                    writer.add_attachment(name, media_type, data)
-        for name, path in self.job.attach:  # processors' model files (attach_model)
-            if name not in have:
-                have.add(name)
-                writer.add_attachment(name, "application/octet-stream", Path(path).read_bytes())
 
 
 def main(argv: list[str] | None = None) -> None:
