@@ -215,11 +215,11 @@ def for_replay() -> ForkServer | None:
 
 
 def _only_thread() -> bool:
-    """Whether this is the process's one thread (a fork copies only the caller's: locks held
-    by others would stay held); tqdm's monitor, left by an earlier progress bar, is
-    stopped first (the next bar starts another). A process that loaded torch may hold an
-    OpenMP thread pool, which does not survive a fork: it is never forked."""
-    if "torch" in sys.modules:
+    """Whether this is the process's one thread, its main one (a fork copies only the
+    caller's: locks held by others would stay held); tqdm's monitor, left by an earlier
+    progress bar, is stopped first (the next bar starts another). A process that loaded
+    torch may hold an OpenMP thread pool, which does not survive a fork: never forked."""
+    if "torch" in sys.modules or threading.current_thread() is not threading.main_thread():
         return False
     bar = sys.modules.get("tqdm")
     monitor = getattr(getattr(bar, "tqdm", None), "monitor", None)
