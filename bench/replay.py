@@ -189,7 +189,8 @@ def _median(results: list[dict]) -> dict:
 
 
 def _cpu() -> float:
-    """CPU seconds of this process and its finished children (the replay's nodes)."""
+    """CPU seconds of this process and its finished children (processes started anew; a
+    forked replay's come from its result; the fork server's one-off loading is in neither)."""
     import resource
 
     kids = resource.getrusage(resource.RUSAGE_CHILDREN)

@@ -756,6 +756,6 @@ def _close_sink(sink: _Sink, reader: Any, stages: list[Stage], log: Path, derive
         "start": reader.start_time,
         "end": reader.end_time,
     }
-    record = replay_record(base, reasons, errors, sink.counts())  # fmt: skip
+    record = replay_record(base, reasons, errors, sink.counts())
     models = model_attachments(s.proc for s in stages)  # attach_model processors
     finish_output(sink.writer, reader, records, record, models)

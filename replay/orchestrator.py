@@ -204,8 +204,8 @@ class Replay:
         self.playing = False
         self.stop_play = threading.Event()  # set when the collector dies mid-replay
         self.collector_lost: str | None = None
+        self._server: forkserver.ForkServer | None = None  # where the children are forked
         # the bus admits only this session's nodes: a secret per replay, handed to children
-        self._server: forkserver.ForkServer | None = None
         self.secret = busmod.session_secret(req.bus)
         if self.secret is None and not req.attach:
             self.secret = busmod.new_secret()
@@ -389,7 +389,9 @@ class Replay:
             self._tmp.cleanup()
         if interrupted:
             raise KeyboardInterrupt
-        forked = sum(p.cpu_s for p in self.children.values() if hasattr(p, "cpu_s"))
+        forked = sum(
+            p.cpu_s for p in self.children.values() if isinstance(p, forkserver.ForkedProcess)
+        )
         return ReplayResult(
             played, written, partial, list(self.died.values()), time.monotonic() - t0, span,
             startup, forked,

@@ -15,8 +15,9 @@ MOTIONLOG = [sys.executable, "-m", "motionlog"]
 
 @pytest.fixture(scope="session", autouse=True)
 def fork_server():
-    """The replays this process runs fork their processes from one warm server, as a
-    notebook's would (replay/forkserver.py); CLI tests start theirs anew."""
+    """The replays this process runs fork their processes from one warm server, started
+    now (replay/forkserver.py: this process opens Zenoh sessions of its own, so it cannot
+    be forked for one later); a CLI test's `motionlog replay` forks its own."""
     from motionlog.replay import forkserver
 
     return forkserver.start()
