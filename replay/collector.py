@@ -37,6 +37,7 @@ from motionlog.schemas.bus_guard import SampleGuard
 from motionlog.schemas.chunkcopy import InputChunks
 from motionlog.schemas.errors import MotionlogError
 from motionlog.schemas.framing import BATCH
+from motionlog.schemas.gather import SegmentStore
 from motionlog.schemas.log import OUTPUT_ZSTD_LEVEL, LogReader, LogWriter
 from motionlog.schemas.replay_output import finish_output, replay_record
 
@@ -142,11 +143,14 @@ class Collector:
             totals = np.zeros(len(merge.names), dtype=np.int64)
             channel_of = np.array([cids[t] for t in merge.names], dtype=np.int64)
 
+            # the merge carries numbers; the payloads wait in the samples they came in
+            held = SegmentStore()
+
             def write(released: tuple[np.ndarray, np.ndarray, np.ndarray, list]) -> None:
                 """One released run into the log's chunks (LogWriter.write_batch)."""
-                lts, rank, pts, datas = released
-                if datas:
-                    sink(channel_of[rank], lts, pts, datas)
+                lts, rank, pts, numbers = released
+                if numbers:
+                    sink(channel_of[rank], lts, pts, held.take(numbers))
                     totals[:] += np.bincount(rank, minlength=len(totals))
 
             try:
@@ -157,10 +161,11 @@ class Collector:
                     for topic, (log_time, publish_time, sequence, kind), body in samples:
                         if kind == BATCH:
                             received.batch(topic, body.sequence)
-                            merge.push_columns(topic, body.log_time, body.publish_time, body.data)
+                            numbers = held.add(body.payload, body.starts, body.sizes)
+                            merge.push_columns(topic, body.log_time, body.publish_time, numbers)
                         elif kind == DATA:
                             received.data(topic, sequence)
-                            merge.push(topic, log_time, body, publish_time)
+                            merge.push(topic, log_time, held.add_one(body), publish_time)
                         elif kind == WATERMARK:
                             merge.advance(topic, log_time)
                         else:

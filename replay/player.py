@@ -180,7 +180,8 @@ class Player:
             if not n:
                 continue
             for cid, sel in groups_in_order(cols.channel):
-                by_id[cid].put_many(cols.log_time[sel], cols.publish_time[sel], cols.pick(sel))
+                payload, sizes = cols.payloads(sel)
+                by_id[cid].put_joined(cols.log_time[sel], cols.publish_time[sel], payload, sizes)
             busmod.advance_lagging(pub_list, int(cols.log_time[-1]))
             self.sent += n
             if progress is not None:

@@ -49,6 +49,7 @@ import numpy as np
 from . import framing
 from .errors import MotionlogError
 from .framing import BATCH
+from .gather import Segments
 
 DEFAULT_PREFIX = "motionlog"
 DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"
@@ -343,18 +344,32 @@ class TopicPublisher:
 
     def put_many(self, log_times: np.ndarray, publish_times: np.ndarray, data: list) -> None:
         """Many messages at once (in log-time order): what is buffered leaves first, then
-        these as full samples, headers packed with numpy."""
-        n = len(data)
-        if not n:
-            return
+        these as full samples (:meth:`put_joined`)."""
         if not self.batch:
             for lt, pt, d in zip(log_times.tolist(), publish_times.tolist(), data, strict=True):
                 self.put(d, lt, pt)
             return
+        sizes = np.fromiter(map(len, data), np.int64, len(data))
+        self.put_joined(log_times, publish_times, b"".join(data), sizes)
+
+    def put_joined(
+        self, log_times: np.ndarray, publish_times: np.ndarray, payload: bytes, sizes: np.ndarray
+    ) -> None:
+        """Many messages at once whose payloads lie back to back in ``payload`` (``sizes``
+        each): what is buffered leaves first, then these as full samples, headers packed
+        with numpy and each sample's payloads one slice of ``payload``."""
+        n = len(sizes)
+        if not n:
+            return
+        offsets = np.zeros(n + 1, dtype=np.int64)
+        np.cumsum(sizes, out=offsets[1:])
+        if not self.batch:
+            data = Segments.of(payload, offsets[:-1], sizes).split()
+            self.put_many(log_times, publish_times, data)
+            return
         self.flush()
-        sizes = np.fromiter(map(len, data), np.int64, n)
         seqs = np.arange(self.count, self.count + n, dtype=np.int64)
-        ends = np.cumsum(sizes + framing.RECORD.size)
+        ends = offsets[1:] + framing.RECORD.size * np.arange(1, n + 1)  # framed bytes
         i = 0
         while i < n:
             done = int(ends[i - 1]) if i else 0
@@ -363,7 +378,7 @@ class TopicPublisher:
             head = framing.pack_headers(log_times[i:j], publish_times[i:j], seqs[i:j],
                                         sizes[i:j])  # fmt: skip
             att = STAMP.pack(int(log_times[j - 1]), int(log_times[i]), j - i, BATCH)
-            self._put(head + b"".join(data[i:j]), attachment=att)
+            self._put(head + payload[int(offsets[i]) : int(offsets[j])], attachment=att)
             i = j
         self.count += n
         self.last_time = int(log_times[-1])

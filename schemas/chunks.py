@@ -15,7 +15,6 @@ from __future__ import annotations
 import struct
 import zlib
 from collections.abc import Iterable, Iterator
-from dataclasses import dataclass
 from typing import BinaryIO
 
 import numpy as np
@@ -23,6 +22,7 @@ import zstandard
 from mcap.records import ChunkIndex
 
 from .errors import MotionlogError
+from .gather import Segments
 
 MESSAGE = 0x05
 MESSAGE_INDEX = 0x07
@@ -93,27 +93,58 @@ _HEAD_DTYPE = np.dtype(
 )  # a message record's opcode, length and fixed fields (31 bytes)
 
 
-@dataclass
 class ChunkColumns:
-    """The messages of one chunk as columns, in log-time order (equal times: file order)."""
+    """The messages of one chunk as columns, in log-time order (equal times: file order).
 
-    log_time: np.ndarray  # int64 (N,)
-    channel: np.ndarray  # int64 (N,) channel ids
-    sequence: np.ndarray  # int64 (N,)
-    publish_time: np.ndarray  # int64 (N,)
-    data: list[bytes]
+    The payloads are a list of ``bytes`` or, as the reader makes them,
+    :class:`~motionlog.schemas.gather.Segments` of the decompressed chunks:
+    :meth:`payloads` then joins a channel's payloads in one copy, and :attr:`data` slices
+    them only when asked for.
+    """
+
+    __slots__ = ("log_time", "channel", "sequence", "publish_time", "_data", "segments")
+
+    def __init__(
+        self,
+        log_time: np.ndarray,  # int64 (N,)
+        channel: np.ndarray,  # int64 (N,) channel ids
+        sequence: np.ndarray,  # int64 (N,)
+        publish_time: np.ndarray,  # int64 (N,)
+        data: list[bytes] | None = None,
+        segments: Segments | None = None,
+    ) -> None:
+        if (data is None) == (segments is None):
+            raise ValueError("ChunkColumns: give the payloads as data or as segments")
+        self.log_time = log_time
+        self.channel = channel
+        self.sequence = sequence
+        self.publish_time = publish_time
+        self._data = data
+        self.segments = segments
 
     def __len__(self) -> int:
-        return len(self.data)
+        return len(self.log_time)
+
+    @property
+    def data(self) -> list[bytes]:
+        """The payloads, one ``bytes`` each (sliced out of the segments on first use)."""
+        if self._data is None:
+            self._data = self.segments.split()
+        return self._data
 
     @staticmethod
     def concat(parts: list[ChunkColumns]) -> ChunkColumns:
         """Several columns one after another (the first when there is one)."""
         if len(parts) == 1:
             return parts[0]
-        cols = (np.concatenate([getattr(p, f) for p in parts])
-                for f in ("log_time", "channel", "sequence", "publish_time"))  # fmt: skip
-        return ChunkColumns(*cols, [d for p in parts for d in p.data])
+        cols = [np.concatenate([getattr(p, f) for p in parts])
+                for f in ("log_time", "channel", "sequence", "publish_time")]  # fmt: skip
+        if all(p._data is None for p in parts):
+            return ChunkColumns(*cols, segments=Segments.concat([p.segments for p in parts]))
+        data: list[bytes] = []
+        for p in parts:
+            data += p.data
+        return ChunkColumns(*cols, data)
 
     def pick(self, rows: slice | np.ndarray) -> list[bytes]:
         """The payloads of ``rows`` (a slice or an index array; all of them: the list
@@ -123,15 +154,21 @@ class ChunkColumns:
         data = self.data
         return [data[i] for i in rows.tolist()]
 
+    def payloads(self, rows: slice | np.ndarray) -> tuple[bytes, np.ndarray]:
+        """The payloads of ``rows`` back to back, and their sizes."""
+        if self._data is None:
+            segs = self.segments[rows]
+            return segs.joined(), segs.sizes
+        data = self.pick(rows)
+        return b"".join(data), np.fromiter(map(len, data), np.int64, len(data))
+
     def take(self, order: np.ndarray) -> ChunkColumns:
         """The rows in ``order``."""
-        return ChunkColumns(
-            self.log_time[order],
-            self.channel[order],
-            self.sequence[order],
-            self.publish_time[order],
-            self.pick(order),
-        )
+        cols = (self.log_time[order], self.channel[order], self.sequence[order],
+                self.publish_time[order])  # fmt: skip
+        if self._data is None:
+            return ChunkColumns(*cols, segments=self.segments[order])
+        return ChunkColumns(*cols, self.pick(order))
 
     def rows(self) -> list[tuple[int, int, int, int, bytes]]:
         """``(log_time, channel_id, sequence, publish_time, data)`` per message."""
@@ -242,10 +279,10 @@ def chunk_columns(
         raise ChunkError(chunk, "message index past the chunk")
     sel = np.flatnonzero(keep)
     sel = sel[np.argsort(lt[sel], kind="stable")]  # log-time order, file order on ties
-    begin = (offsets + _HEAD_DTYPE.itemsize)[sel].tolist()  # the payload follows
+    begin = (offsets + _HEAD_DTYPE.itemsize)[sel]  # the payload follows
     return ChunkColumns(
         lt[sel], ch[sel], head["seq"].astype(np.int64)[sel], head["pt"].astype(np.int64)[sel],
-        [data[a:b] for a, b in zip(begin, stop[sel].tolist(), strict=True)],
+        segments=Segments.of(data, begin, stop[sel] - begin),
     )  # fmt: skip
 
 

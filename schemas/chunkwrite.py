@@ -26,6 +26,8 @@ from mcap.opcode import Opcode
 from mcap.records import Chunk, ChunkIndex, MessageIndex
 from mcap.writer import CompressionType, IndexType, Writer
 
+from .gather import Segments
+
 _HEAD = struct.Struct("<BQHIQQ")  # opcode, record length, channel, sequence, log, publish
 HEAD_SIZE = _HEAD.size  # 31
 _HEAD_DTYPE = np.dtype(
@@ -150,7 +152,7 @@ class RecordChunk:
         seqs: np.ndarray,
         log_times: np.ndarray,
         publish_times: np.ndarray,
-        payloads: list[bytes],
+        payloads: list[bytes] | Segments,
         sizes: np.ndarray,
     ) -> None:
         """Many message records at once (all arrays of one length, ``sizes`` = len of each
@@ -168,10 +170,13 @@ class RecordChunk:
         raw = head.tobytes()
         rec = sizes + HEAD_SIZE
         offsets = self.count + np.concatenate([[0], np.cumsum(rec[:-1])])
-        parts: list[Any] = [None] * (2 * n)
-        parts[0::2] = [raw[i : i + HEAD_SIZE] for i in range(0, n * HEAD_SIZE, HEAD_SIZE)]
-        parts[1::2] = payloads
-        self._parts.append(b"".join(parts))
+        if isinstance(payloads, Segments):
+            self._parts.append(payloads.records(raw, HEAD_SIZE))
+        else:
+            parts: list[Any] = [None] * (2 * n)
+            parts[0::2] = [raw[i : i + HEAD_SIZE] for i in range(0, n * HEAD_SIZE, HEAD_SIZE)]
+            parts[1::2] = payloads
+            self._parts.append(b"".join(parts))
         self._pending += int(rec.sum())
         self._times(int(log_times.min()), int(log_times.max()))
         self.num_messages += n

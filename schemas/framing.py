@@ -22,9 +22,10 @@ the attachment's last byte (0 = one message, 3 = a batch). Every receiver here a
 from __future__ import annotations
 
 import struct
-from dataclasses import dataclass
 
 import numpy as np
+
+from .gather import Segments
 
 BATCH = 3  # attachment kind of a batched sample
 COUNT = struct.Struct("<I")
@@ -39,19 +40,42 @@ BATCH_BYTES = 512 * 1024  # payload bytes per sample at most (about; Zenoh fragm
 BATCH_WAIT_S = 0.002  # a message waits at most this long (wall) for others to join it
 
 
-@dataclass
 class Records:
-    """The messages of one batch sample, as columns (one row per message)."""
+    """The messages of one batch sample, as columns (one row per message); the payloads
+    stay in the sample (``payload[starts[i]:starts[i] + sizes[i]]``) until :attr:`data`
+    is asked for."""
 
-    log_time: np.ndarray  # int64 (N,)
-    publish_time: np.ndarray  # int64 (N,)
-    sequence: np.ndarray  # int64 (N,)
-    data: list[bytes]  # the CDR payloads
-    first_bytes: np.ndarray  # uint8 (N, 2): each payload's first two bytes (0 when shorter)
-    sizes: np.ndarray  # int64 (N,): each payload's length
+    __slots__ = ("log_time", "publish_time", "sequence", "first_bytes", "sizes", "payload",
+                 "starts", "_data")  # fmt: skip
+
+    def __init__(
+        self,
+        log_time: np.ndarray,  # int64 (N,)
+        publish_time: np.ndarray,  # int64 (N,)
+        sequence: np.ndarray,  # int64 (N,)
+        first_bytes: np.ndarray,  # uint8 (N, 2): each payload's first two bytes (0 if shorter)
+        sizes: np.ndarray,  # int64 (N,): each payload's length
+        payload: bytes,  # the sample
+        starts: np.ndarray,  # int64 (N,): where each payload begins in it
+    ) -> None:
+        self.log_time = log_time
+        self.publish_time = publish_time
+        self.sequence = sequence
+        self.first_bytes = first_bytes
+        self.sizes = sizes
+        self.payload = payload
+        self.starts = starts
+        self._data: list[bytes] | None = None
 
     def __len__(self) -> int:
-        return len(self.data)
+        return len(self.sizes)
+
+    @property
+    def data(self) -> list[bytes]:
+        """The CDR payloads, one ``bytes`` each (sliced on first use)."""
+        if self._data is None:
+            self._data = Segments.of(self.payload, self.starts, self.sizes).split()
+        return self._data
 
     def rows(self) -> list[tuple[int, int, int, bytes]]:
         """``(log_time, publish_time, sequence, data)`` per message."""
@@ -103,7 +127,6 @@ def unpack_records(payload: bytes) -> Records:
     if not n and data_at != len(payload):
         raise ValueError("empty batch with trailing bytes")
     starts = ends - sizes
-    data = _slices(payload, starts, ends)
     raw = np.frombuffer(payload, dtype=np.uint8)
     first = np.zeros((n, 2), dtype=np.uint8)
     if n:
@@ -113,10 +136,5 @@ def unpack_records(payload: bytes) -> Records:
         first[ok1, 1] = raw[starts[ok1] + 1]
     return Records(
         head["lt"].astype(np.int64), head["pt"].astype(np.int64),
-        head["seq"].astype(np.int64), data, first, sizes,
+        head["seq"].astype(np.int64), first, sizes, payload, starts,
     )  # fmt: skip
-
-
-def _slices(payload: bytes, starts: np.ndarray, ends: np.ndarray) -> list[bytes]:
-    """``payload[s:e]`` for each pair."""
-    return [payload[s:e] for s, e in zip(starts.tolist(), ends.tolist(), strict=True)]

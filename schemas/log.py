@@ -27,6 +27,7 @@ from . import catalogue, chunkwrite
 from .chunks import ChunkColumns, ChunkError, iter_chunks, iter_ordered, ordered_chunks
 from .columns import flatten, to_columns
 from .errors import MotionlogError
+from .gather import Segments
 from .layout import decode_fixed
 from .syncbehind import SyncBehind
 from .types import encode, schema_text, typestore
@@ -291,12 +292,14 @@ class LogWriter:
         channel_ids: Any,
         log_times: Any,
         publish_times: Any,
-        payloads: list[bytes],
+        payloads: list[bytes] | Segments,
         sequences: Any = None,
     ) -> None:
         """Append many messages (in this order) at once: the same file as calling
         :meth:`write` for each, without per-message Python overhead; ``sequences`` keeps
-        copied messages' own sequence numbers."""
+        copied messages' own sequence numbers. ``payloads`` may be
+        :class:`~motionlog.schemas.gather.Segments` (the collector's: no ``bytes`` per
+        message)."""
         n = len(payloads)
         if n == 0:
             return
@@ -323,7 +326,10 @@ class LogWriter:
                 base = self._sequence[c]
                 seqs[sel] = base + np.arange(len(sel))
                 self._sequence[c] = base + len(sel)
-        sizes = np.fromiter(map(len, payloads), dtype=np.int64, count=n)
+        if isinstance(payloads, Segments):
+            sizes = payloads.sizes
+        else:
+            sizes = np.fromiter(map(len, payloads), dtype=np.int64, count=n)
         rec = np.cumsum(sizes + chunkwrite.HEAD_SIZE)  # bytes after each message
         i = 0
         while i < n:
