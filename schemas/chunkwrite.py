@@ -170,13 +170,9 @@ class RecordChunk:
         raw = head.tobytes()
         rec = sizes + HEAD_SIZE
         offsets = self.count + np.concatenate([[0], np.cumsum(rec[:-1])])
-        if isinstance(payloads, Segments):
-            self._parts.append(payloads.records(raw, HEAD_SIZE))
-        else:
-            parts: list[Any] = [None] * (2 * n)
-            parts[0::2] = [raw[i : i + HEAD_SIZE] for i in range(0, n * HEAD_SIZE, HEAD_SIZE)]
-            parts[1::2] = payloads
-            self._parts.append(b"".join(parts))
+        if not isinstance(payloads, Segments):
+            payloads = Segments.of(b"".join(payloads), np.cumsum(sizes) - sizes, sizes)
+        self._parts.append(payloads.records(raw, HEAD_SIZE))
         self._pending += int(rec.sum())
         self._times(int(log_times.min()), int(log_times.max()))
         self.num_messages += n
